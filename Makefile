@@ -1,0 +1,53 @@
+# linkedftc — fault-tolerant control of two linked 2WD robots (Ma et al., AMCS 2017).
+#
+# Two commands set up a fresh machine (Python 3.11, make and a C compiler):
+#   make demo    create the environment if needed, then run the paper's scenario
+#   make test    run the test suite (includes the freshness check of generated/)
+# `make help` lists every target.
+
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+export PYTHONHASHSEED ?= 0
+
+.PHONY: help venv demo test test-slow generate check-generated verify lint bench clean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 18
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[derive,test]"
+	@touch $@
+
+venv: $(STAMP)  ## create/update the virtual environment in .venv
+
+demo: $(STAMP)  ## derivation check, verification report, then the paper's scenario with figures
+	$(PY) -m linkedftc derive --check
+	$(PY) -m linkedftc verify
+
+test: $(STAMP)  ## the default test run (fast; slow tests excluded)
+	$(PY) -m pytest
+
+test-slow: $(STAMP)  ## only the tests marked slow
+	$(PY) -m pytest -m slow
+
+generate: $(STAMP)  ## derive both models and rewrite generated/
+	$(PY) -m linkedftc derive
+
+check-generated: $(STAMP)  ## fail if generated/ is stale with respect to derivation/
+	$(PY) -m linkedftc derive --check
+
+verify: $(STAMP)  ## the verification report of the paper's equations
+	$(PY) -m linkedftc verify
+
+lint: $(STAMP)  ## ruff over the whole tree
+	$(PY) -m ruff check derivation src tests
+
+bench: $(STAMP)  ## benchmarks (arrive with the compiled simulation)
+	@echo "bench: no benchmarks yet (the compiled closed loop comes with the simulation issue)"
+
+clean:  ## remove the environment and caches (not generated/)
+	rm -rf $(VENV) .pytest_cache build *.egg-info src/*.egg-info

@@ -1,0 +1,184 @@
+"""The linked-2WD model: the one place that describes it (Ma et al., AMCS 2017, Fig. 1).
+
+Geometry, seen from above::
+
+                    Robot 1 (front)                 Y
+                 ||=====||                          ^
+          b1 {   || C1  ||  wheel 1l                |
+                 ||  *--||--> theta1                +---> X   (inertial frame OXY)
+                 ||  ^  ||
+          b1 {   || P1  ||  wheel 1r        P1 = P2 + d (cos theta2, sin theta2)
+                 ||=|===||                  C1 = P1 + a1 (cos theta1, sin theta1)
+                    |  hinge (passive joint at P1)
+                    |  link of length d, fixed to Robot 2 (its axis is theta2)
+                 ||=|===||
+          b2 {   || C2  ||  wheel 2l        C2 = P2 + a2 (cos theta2, sin theta2)
+                 ||  *  ||
+          b2 {   || P2  ||  wheel 2r        (x, y) = P2, the point the controller tracks
+                 ||=====||
+                    Robot 2 (rear)
+
+P_i is the midpoint of robot i's driven axle, C_i its centre of mass, a_i = |P_i C_i|
+(ahead of P_i), b_i half the wheel track, r_i the wheel radius.  The right wheel of robot
+i touches the ground at P_i + b_i (sin theta_i, -cos theta_i); a positive torque on it
+pushes the robot forward and turns it counter-clockwise.
+
+Units: lengths in m, masses in kg, inertias I_mi in kg m^2 about C_i, angles in rad,
+torques in N m, viscous wheel friction c_i in N m s/rad.
+
+Generalized coordinates q = [x, y, theta2, theta1]; quasi-velocities eta = [v2, omega1]
+(eq. 7); wheel torques tau = [tau_1r, tau_1l, tau_2r, tau_2l] (eq. 15).
+
+A *model variant* adds physics without touching the derivation: it names its extra
+parameters and gives a Rayleigh dissipation function of the wheel speeds.  To add one,
+append a ``ModelVariant`` to ``MODELS`` below; ``linkedftc derive --model NAME`` then
+emits it into ``generated/NAME/``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import sympy as sp
+
+# --- symbols ---------------------------------------------------------------------------
+x, y, theta2, theta1 = sp.symbols("x y theta2 theta1", real=True)
+xdot, ydot, theta2dot, theta1dot = sp.symbols("xdot ydot theta2dot theta1dot", real=True)
+v2, omega1 = sp.symbols("v2 omega1", real=True)
+v2dot, omega1dot = sp.symbols("v2dot omega1dot", real=True)
+tau_1r, tau_1l, tau_2r, tau_2l = sp.symbols("tau_1r tau_1l tau_2r tau_2l", real=True)
+
+a1, a2, b1, b2, r1, r2, m1, m2, Im1, Im2, d = sp.symbols(
+    "a1 a2 b1 b2 r1 r2 m1 m2 Im1 Im2 d", positive=True
+)
+
+# Reference signals of the virtual unicycle (22)-(24) and their derivatives.
+x_d, y_d, theta_d = sp.symbols("x_d y_d theta_d", real=True)
+v_d, omega_d = sp.symbols("v_d omega_d", real=True)
+v_d_dot, omega_d_dot, v_d_ddot, omega_d_ddot = sp.symbols(
+    "v_d_dot omega_d_dot v_d_ddot omega_d_ddot", real=True
+)
+k1, k2, k3 = sp.symbols("k1 k2 k3", positive=True)
+
+q = sp.Matrix([x, y, theta2, theta1])
+qdot = sp.Matrix([xdot, ydot, theta2dot, theta1dot])
+eta = sp.Matrix([v2, omega1])
+eta_dot = sp.Matrix([v2dot, omega1dot])
+tau = sp.Matrix([tau_1r, tau_1l, tau_2r, tau_2l])
+ref = sp.Matrix([x_d, y_d, theta_d, v_d, omega_d, v_d_dot, omega_d_dot, v_d_ddot, omega_d_ddot])
+gains = sp.Matrix([k1, k2, k3])
+
+#: Physical parameters in the order of the emitted ``p`` input (public contract).
+PARAMETERS: tuple[sp.Symbol, ...] = (a1, a2, b1, b2, r1, r2, m1, m2, Im1, Im2, d)
+
+#: Time derivative of each reference signal, written in the reference signals themselves
+#: (22)-(24); v_d_ddot and omega_d_ddot are the highest derivatives eta_c_dot needs.
+REF_RATES: dict[sp.Symbol, sp.Expr] = {
+    x_d: v_d * sp.cos(theta_d),
+    y_d: v_d * sp.sin(theta_d),
+    theta_d: omega_d,
+    v_d: v_d_dot,
+    omega_d: omega_d_dot,
+    v_d_dot: v_d_ddot,
+    omega_d_dot: omega_d_ddot,
+}
+
+#: Section 4.1 of the paper (Fukao et al. 2000 robots, d = 1.7 m).
+PAPER_PARAMETERS: dict[str, float] = {
+    "a1": 0.3, "a2": 0.3, "b1": 0.75, "b2": 0.75, "r1": 0.15, "r2": 0.15,
+    "m1": 30.0, "m2": 30.0, "Im1": 15.625, "Im2": 15.625, "d": 1.7,
+}
+
+
+# --- geometry ---------------------------------------------------------------------------
+def heading(theta: sp.Expr) -> sp.Matrix:
+    return sp.Matrix([sp.cos(theta), sp.sin(theta)])
+
+
+def right_normal(theta: sp.Expr) -> sp.Matrix:
+    """Unit vector from P_i towards the right wheel of a robot heading ``theta``."""
+    return sp.Matrix([sp.sin(theta), -sp.cos(theta)])
+
+
+def points() -> dict[str, sp.Matrix]:
+    """Planar positions of the named points of Fig. 1 as functions of q."""
+    P2 = sp.Matrix([x, y])
+    P1 = P2 + d * heading(theta2)
+    return {
+        "P2": P2,
+        "C2": P2 + a2 * heading(theta2),
+        "P1": P1,
+        "C1": P1 + a1 * heading(theta1),
+        "W1r": P1 + b1 * right_normal(theta1),
+        "W1l": P1 - b1 * right_normal(theta1),
+        "W2r": P2 + b2 * right_normal(theta2),
+        "W2l": P2 - b2 * right_normal(theta2),
+    }
+
+
+#: For each torque of tau: (wheel contact point, heading angle of its robot, wheel radius).
+WHEELS: tuple[tuple[str, sp.Symbol, sp.Symbol], ...] = (
+    ("W1r", theta1, r1),
+    ("W1l", theta1, r1),
+    ("W2r", theta2, r2),
+    ("W2l", theta2, r2),
+)
+
+
+def time_derivative(expr, coords=q, rates=qdot):
+    """d/dt of a scalar or matrix expression in ``coords`` moving at ``rates`` (chain rule)."""
+    if isinstance(expr, sp.MatrixBase):
+        return expr.applyfunc(lambda e: time_derivative(e, coords, rates))
+    return sum((sp.diff(expr, c) * r for c, r in zip(coords, rates)), sp.S.Zero)
+
+
+def wheel_rates() -> sp.Matrix:
+    """Angular speed of each driven wheel, rolling without slip: phi_dot_j = (v_Wj . h_i)/r_i."""
+    pts = points()
+    return sp.Matrix(
+        [
+            sp.expand_trig((time_derivative(pts[name]).T * heading(th))[0]) / r
+            for name, th, r in WHEELS
+        ]
+    ).applyfunc(sp.simplify)
+
+
+# --- model variants ---------------------------------------------------------------------
+c1, c2 = sp.symbols("c1 c2", nonnegative=True)
+
+
+@dataclass(frozen=True)
+class ModelVariant:
+    """A variant of the nominal model: extra parameters and a Rayleigh dissipation function.
+
+    ``dissipation(phi_dot)`` receives the four wheel speeds (``wheel_rates()``) and returns
+    R(q, qdot) >= 0; its generalized force -dR/dqdot joins E(q, qdot) in (15).
+    """
+
+    name: str
+    description: str
+    extra_parameters: tuple[sp.Symbol, ...] = ()
+    extra_units: tuple[str, ...] = ()
+    dissipation: Callable[[sp.Matrix], sp.Expr] = lambda phi_dot: sp.S.Zero
+
+    @property
+    def parameters(self) -> tuple[sp.Symbol, ...]:
+        return PARAMETERS + self.extra_parameters
+
+
+MODELS: dict[str, ModelVariant] = {
+    m.name: m
+    for m in (
+        ModelVariant("nominal", "The paper's model: no dissipative forces (Section 2.3)."),
+        ModelVariant(
+            "friction",
+            "Viscous friction at each driven wheel, torque -c_i * phi_dot (c1 on Robot 1, "
+            "c2 on Robot 2); not in the paper.",
+            extra_parameters=(c1, c2),
+            extra_units=("N m s/rad", "N m s/rad"),
+            dissipation=lambda w: sp.Rational(1, 2)
+            * (c1 * (w[0] ** 2 + w[1] ** 2) + c2 * (w[2] ** 2 + w[3] ** 2)),
+        ),
+    )
+}

@@ -1,0 +1,1 @@
+"""Subcommands of the ``linkedftc`` command line (see :mod:`linkedftc.cli`)."""
