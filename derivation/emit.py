@@ -149,6 +149,16 @@ def emit_model(dv: Derived, folder: Path) -> dict:
         "derivation_sha256": derivation_hash(),
         "parameters": [str(s) for s in dv.variant.parameters],
         "functions": functions,
+        # Actuation redundancy (21) for all 16 patterns; sigma digits in the order 1r 1l 2r 2l.
+        "redundancy": [
+            {
+                "sigma": "".join(map(str, r.sigma)),
+                "rank": r.generic_rank,
+                "compensable": r.compensable,
+                "singular_set": r.singular_set,
+            }
+            for r in dv.redundancy
+        ],
         "files": {str(p.relative_to(folder)): _sha(p) for p in sorted(files)},
     }
     (folder / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
