@@ -76,9 +76,14 @@ def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
     )
 
 
+#: Derivation modules that do not feed the emitted files (the paper check).
+NOT_EMITTING = frozenset({"paper.py", "verify.py"})
+
+
 def derivation_hash() -> str:
+    """SHA-256 of the derivation sources that produce generated/."""
     h = hashlib.sha256()
-    for f in sorted(HERE.glob("*.py")):
+    for f in sorted(p for p in HERE.glob("*.py") if p.name not in NOT_EMITTING):
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 
