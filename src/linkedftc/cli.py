@@ -17,6 +17,8 @@ from .errors import LinkedFTCError
 COMMANDS = {
     "derive": "derive",
     "verify": "verify",
+    "scenarios": "scenarios",
+    "simulate": "simulate",
 }
 
 

@@ -37,6 +37,8 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise UsageError(f"unknown model '{unknown[0]}'; available models: {', '.join(known)}")
     out = (args.out or generated_root()).resolve()
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder; choose a folder")
     t0 = time.perf_counter()
     if args.check:
         problems = emit.stale_files(out, tuple(models))

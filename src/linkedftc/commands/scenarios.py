@@ -1,0 +1,22 @@
+"""List the shipped scenarios (use a name with `linkedftc simulate NAME`)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..scenario import SCENARIO_DIR, shipped_scenarios
+
+HELP = "list the shipped scenarios"
+
+
+def setup_arguments(p: argparse.ArgumentParser) -> None:
+    pass
+
+
+def run(args: argparse.Namespace) -> int:
+    items = shipped_scenarios()
+    width = max(map(len, items))
+    for name, desc in items.items():
+        print(f"{name:<{width}}  {desc}")
+    print(f"\n(files in {SCENARIO_DIR}; copy one to start your own)")
+    return 0

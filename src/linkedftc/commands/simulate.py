@@ -1,0 +1,119 @@
+"""Simulate a scenario with the compiled closed loop and write its results.
+
+Writes, into DIR (default runs/<scenario>-<timestamp>): trajectory.csv, summary.json, the
+paper's figures (Figs. 4-8) as PNG and, with --mat, trajectory.mat.  The folder appears only
+when complete.  Exit 0 when the run completed, 3 when it diverged (what was computed is kept
+and summary.json says when and why), 2 for a mistake in the scenario or the options.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from ..errors import UsageError
+from ..scenario import load_scenario
+from ..scenario_overrides import parse_override
+from ..simulate import simulate
+
+HELP = "simulate a scenario (a shipped name or a .toml file)"
+EXIT_DIVERGED = 3
+
+
+def setup_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", metavar="NAME|FILE.toml", help="shipped scenario (see `linkedftc scenarios`) or a file")
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default runs/<scenario>-<timestamp>)")
+    p.add_argument("--duration", type=float, metavar="T", help="override the duration [s]")
+    p.add_argument("--dt", type=float, metavar="DT", help="override the step [s]")
+    p.add_argument("--seed", type=int, metavar="N", help="override the noise seed")
+    p.add_argument("--noise-std", type=float, metavar="S", help="override the noise std of all six signals")
+    p.add_argument("--monitor", metavar="NAME", help="override the monitor (instantaneous, memory)")
+    p.add_argument("--gamma", type=float, metavar="G", help="override the filter pole gamma of (59)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any scenario key, e.g. --set gains.k1=2 (repeatable)")
+    p.add_argument("--no-plots", action="store_true", help="do not write the figures")
+    p.add_argument("--mat", action="store_true", help="also write trajectory.mat (MATLAB)")
+    p.add_argument("--force", action="store_true", help="replace DIR if it exists")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
+
+
+def _overrides(args) -> dict:
+    out = {}
+    for key, val in (("duration", args.duration), ("dt", args.dt), ("noise.seed", args.seed),
+                     ("noise.std", args.noise_std), ("monitor.name", args.monitor), ("switching.gamma", args.gamma)):
+        if val is not None:
+            out[key] = val
+    for item in args.set:
+        key, val = parse_override(item)
+        out[key] = val
+    return out
+
+
+def _output_folder(args, name: str) -> Path:
+    out = args.out or Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if out.exists() and not args.force:
+        raise UsageError(f"output folder {out} exists; choose another --out or pass --force to replace it")
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file; choose a folder")
+    return out
+
+
+def write_outputs(res, out: Path, plots: bool, mat: bool) -> list[Path]:
+    """Write everything into a temporary sibling of ``out``, then move it into place."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.partial"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        files = [res.to_csv(tmp / "trajectory.csv"), res.write_summary(tmp / "summary.json")]
+        if mat:
+            files.append(res.to_mat(tmp / "trajectory.mat"))
+        if plots:
+            files += res.plot(tmp)
+        if out.exists():
+            old = out.parent / f".{out.name}.replaced"
+            shutil.rmtree(old, ignore_errors=True)
+            out.rename(old)
+            tmp.rename(out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return [out / f.name for f in files]
+
+
+def print_summary(res, out: Path, files: list[Path]) -> None:
+    print(f"scenario '{res.scenario.name}': {res.status_text}"
+          + (f" at t = {res.t_fail:.3f} s" if res.status else "")
+          + f"; {res.steps} steps in {res.loop_time:.2f} s ({res.steps_per_second / 1e6:.2f} M steps/s, {res.backend})")
+    print(f"dominant switching sequence {res.dominant_sequence}; {len(res.events)} switches")
+    print(f"{'window':>6} {'true':>5} {'law':>4} {'on true':>8} {'hold [s]':>9} {'max|ex|':>9} {'max|ey|':>9}"
+          f" {'max|eth|':>9} {'final e':>9}")
+    for w in res.windows:
+        hold = "-" if w["time_to_hold_true_law"] is None else f"{w['time_to_hold_true_law']:.3f}"
+        fin = max(abs(w["final_e_x"]), abs(w["final_e_y"]), abs(w["final_e_theta"]))
+        print(f"{w['window']:>6} {w['true_pattern']:>5} {w['dominant_law']!s:>4} {100 * w['share_on_true_law']:7.1f}%"
+              f" {hold:>9} {w['max_abs_e_x']:9.2e} {w['max_abs_e_y']:9.2e} {w['max_abs_e_theta']:9.2e} {fin:9.2e}")
+    print(f"wrote {len(files)} files to {out}")
+
+
+def run(args: argparse.Namespace) -> int:
+    sc = load_scenario(args.scenario)
+    ov = _overrides(args)
+    if ov:
+        sc = sc.with_overrides(ov)
+    out = _output_folder(args, sc.name)
+    res = simulate(sc, progress=None if not args.quiet else False)
+    files = write_outputs(res, out, plots=not args.no_plots, mat=args.mat)
+    if not args.quiet:
+        print_summary(res, out, files)
+    if res.status:
+        print(f"linkedftc simulate: the run diverged at t = {res.t_fail:.3f} s ({res.status_text});"
+              f" results up to then are in {out}", file=sys.stderr)
+        return EXIT_DIVERGED
+    return 0

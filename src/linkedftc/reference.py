@@ -1,0 +1,105 @@
+"""Reference trajectories of a virtual unicycle (22)-(24), exact to the second derivatives.
+
+Each reference is written as a closed-form planar curve (x_d(t), y_d(t)) with a closed-form,
+*continuous* heading theta_d(t).  v_d, omega_d and their first and second derivatives are
+taken by CasADi's algorithmic differentiation of those formulas: exact, never finite
+differences.  The signals form the controller's ``ref`` vector
+
+    ref = [x_d, y_d, theta_d, v_d, omega_d, v_d_dot, omega_d_dot, v_d_ddot, omega_d_ddot].
+
+References are chosen by name from :data:`REFERENCES`; their numeric parameters are inputs of
+the compiled loop, so changing them needs no recompilation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+REF_NAMES = ("x_d", "y_d", "theta_d", "v_d", "omega_d", "v_d_dot", "omega_d_dot", "v_d_ddot", "omega_d_ddot")
+
+
+def _rotate(x, y, angle):
+    c, s = math.cos(angle), math.sin(angle)
+    return c * x - s * y, s * x + c * y
+
+
+def figure_eight(t: ca.SX, P: ca.SX):
+    """Section 4.1: x' = Ax sin(2 w t), y' = Ay sin(w t), rotated so that theta_d(0) = 0.
+
+    Paper: Ax = 9 m, Ay = 15 m, w = 0.075 rad/s gives v_d^2 = 1.8225 cos^2(0.15 t) +
+    1.265625 cos^2(0.075 t) and the printed omega_d.  The velocity is never along +x' (where
+    y'_dot = 0, x'_dot = -2 w Ax < 0), so theta = pi + atan2(-y'_dot, -x'_dot) is continuous.
+    """
+    Ax, Ay, w = P[0], P[1], P[2]
+    xs, ys = Ax * ca.sin(2 * w * t), Ay * ca.sin(w * t)
+    xsd, ysd = 2 * w * Ax * ca.cos(2 * w * t), w * Ay * ca.cos(w * t)
+    heading = ca.pi + ca.atan2(-ysd, -xsd)
+    rot = ca.atan2(w * Ay, 2 * w * Ax)  # heading at t = 0
+    c, s = ca.cos(-rot), ca.sin(-rot)
+    return c * xs - s * ys, s * xs + c * ys, heading - rot
+
+
+def circle(t: ca.SX, P: ca.SX):
+    """Counter-clockwise circle of radius R at speed v, from the origin heading along +X."""
+    R, v = P[0], P[1]
+    th = v / R * t
+    return R * ca.sin(th), R * (1 - ca.cos(th)), th
+
+
+def line(t: ca.SX, P: ca.SX):
+    """Straight line from the origin at speed v and heading psi."""
+    v, psi = P[0], P[1]
+    return v * t * ca.cos(psi), v * t * ca.sin(psi), psi + 0 * t
+
+
+@dataclass(frozen=True)
+class ReferenceKind:
+    name: str
+    curve: Callable
+    parameters: tuple[str, ...]
+    defaults: tuple[float, ...]
+    doc: str
+
+
+#: Registry of reference trajectories (name -> kind); at most 3 parameters each.
+REFERENCES: dict[str, ReferenceKind] = {
+    k.name: k
+    for k in (
+        ReferenceKind("figure_eight", figure_eight, ("Ax", "Ay", "w"), (9.0, 15.0, 0.075),
+                      "the paper's figure eight (Section 4.1)"),
+        ReferenceKind("circle", circle, ("radius", "speed"), (5.0, 1.0), "a circle at constant speed"),
+        ReferenceKind("line", line, ("speed", "heading"), (1.0, 0.0), "a straight line at constant speed"),
+    )
+}
+N_REF_PARAMS = 3
+
+
+def reference_signals(kind: str, t: ca.SX, P: ca.SX) -> ca.SX:
+    """The 9 reference signals at time ``t`` (SX), for reference parameters ``P`` (SX, 3)."""
+    x, y, th = REFERENCES[kind].curve(t, P)
+    xd, yd = ca.jacobian(x, t), ca.jacobian(y, t)
+    v = ca.sqrt(xd**2 + yd**2)
+    omega = ca.jacobian(th, t)
+    v1, w1 = ca.jacobian(v, t), ca.jacobian(omega, t)
+    v2, w2 = ca.jacobian(v1, t), ca.jacobian(w1, t)
+    return ca.vertcat(x, y, th, v, omega, v1, w1, v2, w2)
+
+
+def reference_function(kind: str) -> ca.Function:
+    """CasADi Function ref(t, P) -> 9 signals."""
+    t, P = ca.SX.sym("t"), ca.SX.sym("P", N_REF_PARAMS)
+    return ca.Function(f"ref_{kind}", [t, P], [reference_signals(kind, t, P)], ["t", "P"], ["ref"])
+
+
+def evaluate(kind: str, params, times) -> np.ndarray:
+    """Reference signals at the given times, shape (len(times), 9)."""
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    P = np.zeros(N_REF_PARAMS)
+    P[: len(params)] = params
+    f = reference_function(kind).map(len(times))
+    return np.array(f(times[None, :], np.tile(P[:, None], (1, len(times))))).T

@@ -1,0 +1,99 @@
+"""Dotted-key overrides of a scenario, in the TOML vocabulary of its file.
+
+``gains.k1``, ``switching.gamma``, ``noise.std`` (or ``noise.std.theta2``), ``monitor.name``,
+``duration``, ``failures[1].time`` (0-based), ``bank[0]``, ``reference.Ax``,
+``parameters.m1``, ``initial.y`` ...: every key that the scenario's :meth:`to_dict` holds,
+tables and arrays included (``gains``, ``failures``).  The values are validated afterwards
+exactly as if they had been written in the file.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+
+from .errors import UsageError
+from .generated import available_models
+from .reference import REFERENCES
+from .scenario_checks import suggest
+
+_INDEX = re.compile(r"\[(\d+)\]")
+
+
+def valid_keys(data: dict) -> list[str]:
+    """Every dotted key of a scenario dict: tables, arrays, their items and leaves."""
+    from .scenario import NOISE_SIGNALS
+
+    out: list[str] = []
+
+    def walk(prefix: str, value: object) -> None:
+        if prefix:
+            out.append(prefix)
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(f"{prefix}.{k}" if prefix else str(k), v)
+        elif isinstance(value, list):
+            for i, v in enumerate(value):
+                walk(f"{prefix}[{i}]", v)
+
+    walk("", data)
+    out += [k for k in (f"noise.std.{s}" for s in NOISE_SIGNALS) if k not in out]
+    return out
+
+
+def _parts(key: str) -> list[str | int]:
+    parts: list[str | int] = []
+    for segment in key.split("."):
+        parts.append(segment.split("[", 1)[0])
+        parts += [int(i) for i in _INDEX.findall(segment)]
+    return parts
+
+
+def apply_override(data: dict, key: str, value: object) -> None:
+    """Set ``key`` (dotted) to ``value`` in the TOML-shaped ``data``, in place."""
+    from .scenario import NOISE_SIGNALS, PAPER_PARAMETERS, _manifest
+
+    if key == "model":
+        data["model"] = value
+        if isinstance(value, str) and value in available_models():
+            old = data["parameters"]
+            names = _manifest(value)["parameters"]
+            known = {**PAPER_PARAMETERS, **old}
+            data["parameters"] = {n: known[n] for n in names if n in known}
+        return
+    if key == "reference.kind":
+        if value != data["reference"]["kind"]:
+            kind = REFERENCES.get(value) if isinstance(value, str) else None
+            defaults = dict(zip(kind.parameters, kind.defaults, strict=True)) if kind else {}
+            data["reference"] = {"kind": value, **defaults}
+        return
+    valid = valid_keys(data)
+    if key not in valid:
+        shape = {_INDEX.sub("[0]", k): k.split("[", 1)[0] for k in valid if "[" in k}
+        array = shape.get(_INDEX.sub("[0]", key))
+        if array is not None:
+            n = len(data[array])
+            raise UsageError(f"override '{key}': index out of range; {array} has {n} entries "
+                             f"({array}[0] .. {array}[{n - 1}])")
+        raise UsageError(f"override '{key}': unknown key{suggest(key, valid)}")
+    parts = _parts(key)
+    if parts[:2] == ["noise", "std"] and len(parts) == 3 and not isinstance(data["noise"]["std"], dict):
+        data["noise"]["std"] = dict.fromkeys(NOISE_SIGNALS, data["noise"]["std"])
+    node = data
+    for p in parts[:-1]:
+        node = node[p]
+    node[parts[-1]] = value
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``"gains.k1=2"`` -> ``("gains.k1", 2)``: the value is read as a TOML value
+    (``2``, ``0.5``, ``true``, ``"0111"``, ``[0, 1, 1, 1]``), else taken as a bare string
+    (``monitor.name=memory``).  Quote patterns: ``bank[0]="0111"``."""
+    key, sep, raw = text.partition("=")
+    key, raw = key.strip(), raw.strip()
+    if not sep or not key:
+        raise UsageError(f"override {text!r}: expected KEY=VALUE, e.g. gains.k1=2 or failures[1].time=50")
+    try:
+        return key, tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return key, raw
