@@ -74,8 +74,6 @@ def read_manifest(folder: Path) -> dict:
 
 
 def load_function(path: Path, manifest: dict, rel: str) -> ca.Function:
-    if manifest["casadi"] != ca.__version__:
-        raise _fail(path, f"written by CasADi {manifest['casadi']}, but CasADi {ca.__version__} is installed")
     if not path.is_file():
         raise _fail(path, "missing")
     expected = manifest["files"].get(rel)
@@ -91,6 +89,9 @@ def load_function(path: Path, manifest: dict, rel: str) -> ca.Function:
 @cache
 def _load(model: str, folder: Path) -> GeneratedModel:
     manifest = read_manifest(folder)
+    if manifest["casadi"] != ca.__version__:
+        raise _fail(folder / "manifest.json",
+                    f"these files were written by CasADi {manifest['casadi']}, but CasADi {ca.__version__} is installed")
     funcs = {}
     for spec in manifest["functions"]:
         rel = f"{spec['name']}.casadi"

@@ -1,0 +1,433 @@
+"""The emitted ``generated/`` folder: its contract, its agreement with the SymPy derivation,
+its freshness and determinism, its C code, and the loader's error messages.
+
+Regeneration is costly (deriving both models takes ~12 s), so the derivation is reused from
+the session fixtures ``nominal`` and ``friction`` of conftest.py: ``write_generated`` and
+``stale_files`` run unchanged, with ``derivation.emit.derive`` answering from those fixtures
+(``derive(name)`` with the default ``check=True`` is exactly what they hold).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.integrate import solve_ivp
+
+from derivation import emit
+from derivation.model import MODELS as VARIANTS
+from linkedftc.errors import GeneratedFilesError
+from linkedftc.generated import load_model
+
+ROOT = Path(__file__).resolve().parents[1]
+GENERATED = ROOT / "generated"
+MODELS = ("nominal", "friction")
+N_PARAMETERS = {"nominal": 11, "friction": 13}
+N_POINTS = 100
+REL_TOL = 1e-12
+FLOOR = 1e-9  # absolute floor of the relative error's denominator
+
+#: The public contract (issue 2, section 4): name -> (inputs in order, output shape); "p" has
+#: 11 entries (13 for friction).  z, kinetic_energy and wheel_speed are emitted as well.
+CONTRACT: dict[str, tuple[tuple[tuple[str, int], ...], tuple[int, int]]] = {
+    "M": ((("q", 4), ("p", 0)), (4, 4)),
+    "E": ((("q", 4), ("qdot", 4), ("p", 0)), (4, 1)),
+    "B": ((("q", 4), ("p", 0)), (4, 4)),
+    "A": ((("q", 4), ("p", 0)), (2, 4)),
+    "S": ((("q", 4), ("p", 0)), (4, 2)),
+    "M1bar": ((("q", 4), ("p", 0)), (2, 2)),
+    "M2bar": ((("q", 4), ("eta", 2), ("p", 0)), (2, 2)),
+    "Ebar": ((("q", 4), ("eta", 2), ("p", 0)), (2, 1)),
+    "Bbar": ((("q", 4), ("p", 0)), (2, 4)),
+    "eta_dot": ((("q", 4), ("eta", 2), ("tau", 4), ("p", 0)), (2, 1)),
+    "T_alpha": ((("q", 4), ("ref", 9), ("p", 0)), (2, 2)),
+    "f_alpha": ((("q", 4), ("ref", 9), ("p", 0)), (2, 1)),
+    "eta_c": ((("q", 4), ("ref", 9), ("k", 3), ("p", 0)), (2, 1)),
+    "eta_c_dot": ((("q", 4), ("eta", 2), ("ref", 9), ("k", 3), ("p", 0)), (2, 1)),
+    "z": ((("q", 4), ("ref", 9), ("p", 0)), (4, 1)),
+    "kinetic_energy": ((("q", 4), ("eta", 2), ("p", 0)), (1, 1)),
+    "wheel_speed": ((("q", 4), ("eta", 2), ("p", 0)), (4, 1)),
+}
+
+
+def contract_inputs(name: str, model: str) -> list[tuple[str, int]]:
+    return [(n, N_PARAMETERS[model] if n == "p" else size) for n, size in CONTRACT[name][0]]
+
+
+# --- helpers ------------------------------------------------------------------------------
+def all_files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@contextlib.contextmanager
+def reuse_derivations(nominal, friction):
+    """Let ``write_generated``/``stale_files`` take the session's derivations instead of redoing them."""
+    have = {"nominal": nominal, "friction": friction}
+
+    def derive(name, check=True):
+        assert check, "the emission must derive with its checks on"
+        return have[name]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(emit, "derive", derive)
+        yield
+
+
+def random_parameters(rng: np.random.Generator, model: str) -> np.ndarray:
+    """Random positive parameters in the order of PARAMETERS (+ c1, c2 for friction)."""
+    p = np.concatenate(
+        [
+            rng.uniform(0.05, 0.6, 2),  # a1 a2
+            rng.uniform(0.2, 1.0, 2),  # b1 b2
+            rng.uniform(0.05, 0.3, 2),  # r1 r2
+            rng.uniform(5.0, 60.0, 2),  # m1 m2
+            rng.uniform(0.5, 25.0, 2),  # Im1 Im2
+            rng.uniform(0.5, 2.5, 1),  # d
+        ]
+    )
+    return np.concatenate([p, rng.uniform(0.05, 2.0, N_PARAMETERS[model] - 11)])
+
+
+def random_inputs(rng: np.random.Generator, model: str) -> dict[str, np.ndarray]:
+    """One random point: |theta1 - theta2| <= 1.2, |theta2 - theta_d| <= 1.0, |v_d| in [0.5, 2]."""
+    th2 = rng.uniform(-np.pi, np.pi)
+    q = np.array([rng.normal(0, 2), rng.normal(0, 2), th2, th2 + rng.uniform(-1.2, 1.2)])
+    v_d = rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 2.0)
+    ref = np.array(
+        [
+            q[0] + rng.normal(0, 0.5), q[1] + rng.normal(0, 0.5), th2 + rng.uniform(-1.0, 1.0),
+            v_d, rng.uniform(-1, 1), *rng.uniform(-1, 1, 4),
+        ]
+    )
+    return {
+        "q": q, "qdot": rng.normal(0, 1, 4), "eta": rng.normal(0, 1, 2), "tau": rng.normal(0, 5, 4),
+        "ref": ref, "k": rng.uniform(0.5, 5.0, 3), "p": random_parameters(rng, model),
+    }
+
+
+def rel_err(got: np.ndarray, want: np.ndarray) -> float:
+    return float(np.linalg.norm(got - want) / max(np.linalg.norm(want), FLOOR))
+
+
+def call(f: ca.Function, *args) -> np.ndarray:
+    return np.array(f(*args), dtype=float)
+
+
+# --- fixtures -----------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def loaded():
+    return {m: load_model(m, root=GENERATED) for m in MODELS}
+
+
+@pytest.fixture(scope="session")
+def regenerated(nominal, friction, tmp_path_factory) -> Path:
+    """``write_generated`` into a fresh temporary folder, both models."""
+    out = tmp_path_factory.mktemp("regenerated")
+    with reuse_derivations(nominal, friction):
+        emit.write_generated(out)
+    return out
+
+
+@pytest.fixture
+def gen_copy(tmp_path) -> Path:
+    """A private copy of generated/ (the loader caches per folder, so never corrupt the original)."""
+    dst = tmp_path / "generated"
+    shutil.copytree(GENERATED, dst)
+    return dst
+
+
+# --- contract -----------------------------------------------------------------------------
+@pytest.mark.parametrize("model", MODELS)
+def test_manifest_lists_exactly_the_contract(model, loaded):
+    gm = loaded[model]
+    assert gm.manifest["model"] == model
+    assert [f["name"] for f in gm.manifest["functions"]] == [s.name for s in emit.SPECS]
+    assert set(gm.functions) == set(CONTRACT)
+    assert gm.parameters == tuple(str(s) for s in VARIANTS[model].parameters)
+    assert len(gm.parameters) == N_PARAMETERS[model]
+    assert gm.manifest["casadi"] == ca.__version__
+    assert gm.manifest["sympy"] == sp.__version__
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("name", list(CONTRACT))
+def test_function_signature(model, name, loaded):
+    f = loaded[model][name]
+    want_in = contract_inputs(name, model)
+    assert f.name() == name
+    assert f.n_in() == len(want_in) and f.n_out() == 1
+    got_in = [(f.name_in(i), f.size1_in(i)) for i in range(f.n_in())]
+    assert got_in == want_in
+    assert all(f.size2_in(i) == 1 for i in range(f.n_in())), "inputs are column vectors"
+    assert f.name_out(0) == name
+    assert (f.size1_out(0), f.size2_out(0)) == CONTRACT[name][1]
+    # ... and the manifest says the same.
+    spec = next(s for s in loaded[model].manifest["functions"] if s["name"] == name)
+    assert [tuple(i) for i in spec["inputs"]] == want_in
+    assert spec["outputs"] == [[name, list(CONTRACT[name][1])]]
+
+
+def test_contract_matches_emit_specs():
+    for spec in emit.SPECS:
+        assert tuple(n for n, _ in CONTRACT[spec.name][0]) == spec.inputs
+
+
+# --- CasADi == SymPy ---------------------------------------------------------------------
+@pytest.mark.parametrize("model", MODELS)
+def test_functions_agree_with_sympy(model, loaded, nominal, friction, rng):
+    dv = {"nominal": nominal, "friction": friction}[model]
+    syms = emit.input_symbols(dv.variant)
+    lambdified = {}
+    for spec in emit.SPECS:
+        args = [syms[n] for n in spec.inputs]
+        if spec.solve_with:
+            lhs = sp.lambdify(args, dv[spec.solve_with], "numpy")
+            rhs = sp.lambdify(args, dv[spec.output], "numpy")
+            lambdified[spec.name] = lambda *a, lhs=lhs, rhs=rhs: np.linalg.solve(lhs(*a), rhs(*a))
+        else:
+            lambdified[spec.name] = sp.lambdify(args, dv[spec.output], "numpy")
+    worst = dict.fromkeys(lambdified, 0.0)
+    for _ in range(N_POINTS):
+        point = random_inputs(rng, model)
+        for spec in emit.SPECS:
+            args = [point[n] for n in spec.inputs]
+            want = np.array(lambdified[spec.name](*args), dtype=float).reshape(CONTRACT[spec.name][1])
+            got = call(loaded[model][spec.name], *args)
+            assert np.all(np.isfinite(want)), (spec.name, point)
+            worst[spec.name] = max(worst[spec.name], rel_err(got, want))
+    bad = {n: e for n, e in worst.items() if e > REL_TOL}
+    assert not bad, f"{model}: CasADi differs from SymPy (max relative error): {bad}"
+
+
+def test_eta_dot_solves_the_reduced_dynamics(loaded, paper_p, rng):
+    """M1bar eta_dot + M2bar eta + Ebar = Bbar tau (17), with the emitted matrices."""
+    f = loaded["nominal"]
+    for _ in range(20):
+        pt = random_inputs(rng, "nominal")
+        q, eta, tau = pt["q"], pt["eta"], pt["tau"]
+        eta_dot = call(f["eta_dot"], q, eta, tau, paper_p)
+        lhs = call(f["M1bar"], q, paper_p) @ eta_dot + call(f["M2bar"], q, eta, paper_p) @ eta[:, None]
+        lhs += call(f["Ebar"], q, eta, paper_p)
+        assert rel_err(lhs, call(f["Bbar"], q, paper_p) @ tau[:, None]) < 1e-12
+
+
+# --- eta_c_dot is the time derivative of eta_c --------------------------------------------
+def _reference(t: float, sign: float) -> tuple[float, float, float, float, float, float]:
+    """v_d, omega_d and their first and second derivatives, analytic."""
+    return (
+        sign * (1 + 0.2 * np.sin(t)), 0.3 * np.cos(0.5 * t),
+        sign * 0.2 * np.cos(t), -0.15 * np.sin(0.5 * t),
+        -sign * 0.2 * np.sin(t), -0.075 * np.cos(0.5 * t),
+    )
+
+
+def _eta(t: float, q: np.ndarray, sign: float) -> np.ndarray:
+    """Smooth quasi-velocities; reversing, omega1 also keeps the link from jackknifing."""
+    omega1 = 0.25 * np.cos(0.6 * t) + 0.1 * np.sin(1.7 * t) - (2.0 if sign < 0 else 0.0) * (q[3] - q[2])
+    return np.array([sign * (1 + 0.3 * np.sin(0.7 * t)), omega1])
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["forward", "reverse"])
+def test_eta_c_dot_is_derivative_along_trajectory(model, sign, loaded, paper_p):
+    """(eta_c(t+h) - eta_c(t-h)) / 2h along q' = S(q) eta(t) and the reference (22)-(24)."""
+    p = np.concatenate([paper_p, [0.4, 0.6]]) if model == "friction" else paper_p
+    d = p[10]
+    k = np.array([1.5, 2.0, 3.0])
+    f = loaded[model]
+
+    def rhs(t, s):
+        x, y, th2, th1, xd, yd, thd = s
+        v2, om1 = _eta(t, s[:4], sign)
+        v_d, om_d = _reference(t, sign)[:2]
+        # Fig. 1 without lateral slip at P2 and P1 (independent of the emitted S).
+        return [v2 * np.cos(th2), v2 * np.sin(th2), v2 * np.tan(th1 - th2) / d, om1,
+                v_d * np.cos(thd), v_d * np.sin(thd), om_d]
+
+    t_end = 8.0
+    sol = solve_ivp(rhs, (0.0, t_end + 0.1), [0.2, -0.3, 0.15, 0.1, 0.0, 0.0, 0.0],
+                    method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True)
+    assert sol.success
+
+    def state(t):
+        s = sol.sol(t)
+        return s[:4], np.concatenate([s[4:], _reference(t, sign)])
+
+    h, worst = 1e-4, 0.0
+    for t in np.linspace(0.5, t_end, 25):
+        q, ref = state(t)
+        assert abs(q[3] - q[2]) <= 1.2 and abs(q[2] - ref[2]) <= 1.0, "trajectory left the test domain"
+        eta = _eta(t, q, sign)
+        np.testing.assert_allclose((call(f["S"], q, p) @ eta).ravel(),
+                                   rhs(t, np.concatenate([q, ref[:3]]))[:4], rtol=1e-13, atol=1e-13)
+        exact = call(f["eta_c_dot"], q, eta, ref, k, p)
+        fd = (call(f["eta_c"], *state(t + h), k, p) - call(f["eta_c"], *state(t - h), k, p)) / (2 * h)
+        worst = max(worst, rel_err(fd, exact))
+    assert worst < 1e-6, f"max relative error of the central difference: {worst:.2e}"
+
+
+# --- freshness and determinism -----------------------------------------------------------
+def test_committed_generated_is_fresh(nominal, friction):
+    """What `make check-generated` checks: regenerating reproduces generated/ exactly."""
+    with reuse_derivations(nominal, friction):
+        problems = emit.stale_files(GENERATED)
+    assert problems == [], "generated/ is stale; run `make generate`:\n" + "\n".join(problems)
+    assert emit.foreign_files(GENERATED) == []
+
+
+def test_generation_is_deterministic(regenerated):
+    """A fresh write_generated gives byte-identical files, and exactly the same files."""
+    fresh, committed = all_files(regenerated), all_files(GENERATED)
+    assert sorted(fresh) == sorted(committed)
+    differ = [rel for rel in fresh if fresh[rel] != committed[rel]]
+    assert differ == []
+
+
+def test_manifest_hashes_match_files(regenerated):
+    for folder in (regenerated, regenerated / "friction"):
+        manifest = json.loads((folder / "manifest.json").read_text())
+        on_disk = {rel for rel in all_files(folder) if not rel.startswith("friction/")} - {"manifest.json"}
+        assert set(manifest["files"]) == on_disk
+        for rel, sha in manifest["files"].items():
+            assert hashlib.sha256((folder / rel).read_bytes()).hexdigest() == sha, rel
+
+
+def test_stale_files_names_each_difference(nominal, friction, regenerated, tmp_path):
+    gen_copy = tmp_path / "generated"
+    shutil.copytree(regenerated, gen_copy)  # fresh, whatever the state of the committed folder
+    assert emit.foreign_files(gen_copy) == []
+    (gen_copy / "friction" / "c" / "eta_dot.c").write_text("// edited\n", encoding="utf-8")
+    (gen_copy / "M.casadi").unlink()
+    (gen_copy / "c" / "extra.c").write_text("int x;\n")
+    with reuse_derivations(nominal, friction):
+        problems = emit.stale_files(gen_copy)
+    assert sorted(problems) == sorted(
+        [
+            f"differs: {gen_copy / 'friction' / 'c' / 'eta_dot.c'}",
+            f"missing: {gen_copy / 'M.casadi'}",
+            f"not generated any more: {gen_copy / 'c' / 'extra.c'}",
+        ]
+    )
+
+
+# --- the C code compiles and agrees ------------------------------------------------------
+@pytest.fixture(scope="module")
+def compiler() -> str:
+    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if cc is None:
+        pytest.skip("no C compiler (cc, gcc or clang) on PATH: cannot compile generated/*/c")
+    return cc
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_c_code_compiles_and_agrees(model, compiler, loaded, tmp_path, rng):
+    """Every generated/c/<name>.c compiles (with its own header force-included) into one
+    shared library; each function, loaded with casadi.external, equals the .casadi one."""
+    cdir = (GENERATED if model == "nominal" else GENERATED / model) / "c"
+    names = [s.name for s in emit.SPECS]
+    procs = [
+        subprocess.Popen(
+            [compiler, "-std=c99", "-O2", "-fPIC", "-include", str(cdir / f"{n}.h"), "-c",
+             str(cdir / f"{n}.c"), "-o", str(tmp_path / f"{n}.o")],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        )
+        for n in names
+    ]
+    logs = [p.communicate()[0] for p in procs]
+    failed = [(n, log) for n, p, log in zip(names, procs, logs, strict=True) if p.returncode != 0]
+    assert not failed, f"C compilation failed: {failed[:2]}"
+    lib = tmp_path / f"{model}.so"
+    link = subprocess.run([compiler, "-shared", "-o", str(lib), *(str(tmp_path / f"{n}.o") for n in names),
+                           "-lm"], capture_output=True, text=True)
+    assert link.returncode == 0, link.stderr
+    worst = 0.0
+    for name in names:
+        ext, f = ca.external(name, str(lib)), loaded[model][name]
+        assert [ext.name_in(i) for i in range(ext.n_in())] == [f.name_in(i) for i in range(f.n_in())]
+        for _ in range(10):
+            pt = random_inputs(rng, model)
+            args = [pt[n] for n, _ in CONTRACT[name][0]]
+            worst = max(worst, rel_err(call(ext, *args), call(f, *args)))
+    assert worst <= 1e-12
+
+
+# --- loader errors ------------------------------------------------------------------------
+def _raises(root: Path, model: str = "nominal") -> str:
+    with pytest.raises(GeneratedFilesError) as info:
+        load_model(model, root=root)
+    msg = str(info.value)
+    assert "make generate" in msg
+    assert "\n" not in msg, "one line"
+    return msg
+
+
+def test_loader_missing_manifest(gen_copy):
+    (gen_copy / "manifest.json").unlink()
+    msg = _raises(gen_copy)
+    assert str(gen_copy / "manifest.json") in msg and "missing" in msg
+
+
+@pytest.mark.parametrize(
+    "text", ["{not json", "{}", "[1, 2]", ""], ids=["syntax", "empty-object", "list", "empty"]
+)
+def test_loader_corrupt_manifest(gen_copy, text):
+    (gen_copy / "manifest.json").write_text(text)
+    msg = _raises(gen_copy)
+    assert str(gen_copy / "manifest.json") in msg and "corrupt" in msg
+
+
+def test_loader_corrupt_casadi_file(gen_copy):
+    path = gen_copy / "eta_dot.casadi"
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    path.write_bytes(bytes(data))
+    msg = _raises(gen_copy)
+    assert str(path) in msg and "SHA-256" in msg
+
+
+def test_loader_unloadable_casadi_file_with_matching_hash(gen_copy):
+    """A file CasADi cannot read is reported even when manifest.json vouches for it."""
+    path = gen_copy / "eta_dot.casadi"
+    path.write_bytes(path.read_bytes()[:200])
+    man = json.loads((gen_copy / "manifest.json").read_text())
+    man["files"]["eta_dot.casadi"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    (gen_copy / "manifest.json").write_text(json.dumps(man))
+    msg = _raises(gen_copy)
+    assert str(path) in msg and "CasADi cannot load it" in msg
+
+
+def test_loader_missing_casadi_file(gen_copy):
+    (gen_copy / "friction" / "M.casadi").unlink()
+    msg = _raises(gen_copy, "friction")
+    assert str(gen_copy / "friction" / "M.casadi") in msg and "missing" in msg
+    assert load_model("nominal", root=gen_copy).functions.keys() == set(CONTRACT)
+
+
+def test_loader_other_casadi_version(gen_copy):
+    man = json.loads((gen_copy / "manifest.json").read_text())
+    man["casadi"] = "3.0.0"
+    (gen_copy / "manifest.json").write_text(json.dumps(man))
+    msg = _raises(gen_copy)
+    assert "3.0.0" in msg and ca.__version__ in msg
+    assert str(gen_copy) in msg and ".casadi" in msg
+
+
+def test_loader_unknown_function_name(gen_copy):
+    gm = load_model("nominal", root=gen_copy)
+    with pytest.raises(GeneratedFilesError, match="no generated function 'nope'.*make generate"):
+        gm["nope"]
+
+
+def test_loader_honours_environment_variable(gen_copy, monkeypatch):
+    (gen_copy / "friction" / "manifest.json").unlink()
+    monkeypatch.setenv("LINKEDFTC_GENERATED", str(gen_copy))
+    msg = _raises(None, "friction")
+    assert str(gen_copy / "friction" / "manifest.json") in msg
