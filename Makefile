@@ -24,9 +24,10 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)  ## create/update the virtual environment in .venv
 
-demo: $(STAMP)  ## derivation check, verification report, then the paper's scenario with figures
-	$(PY) -m linkedftc derive --check
-	$(PY) -m linkedftc verify
+demo: $(STAMP)  ## the paper's scenario (Section 4.1) with its figures, then with the memory monitor
+	$(PY) -m linkedftc simulate paper --out runs/paper --force
+	$(PY) -m linkedftc simulate paper --monitor memory --out runs/paper-memory --force
+	@echo "figures: runs/paper/fig*.png and runs/paper-memory/fig*.png"
 
 test: $(STAMP)  ## the default test run (fast; slow tests excluded)
 	$(PY) -m pytest
@@ -46,8 +47,8 @@ verify: $(STAMP)  ## the verification report of the paper's equations
 lint: $(STAMP)  ## ruff over the whole tree
 	$(PY) -m ruff check derivation src tests
 
-bench: $(STAMP)  ## benchmarks (arrive with the compiled simulation)
-	@echo "bench: no benchmarks yet (the compiled closed loop comes with the simulation issue)"
+bench: $(STAMP)  ## speed of the compiled loop against the NumPy per-step baseline
+	$(PY) benchmarks/bench_simulate.py
 
 clean:  ## remove the environment and caches (not generated/)
 	rm -rf $(VENV) .pytest_cache build *.egg-info src/*.egg-info

@@ -11,7 +11,7 @@ is ``rate(err_sq, mu, P)`` and the cost ``cost(err_sq, mu, P)``, with P = [c1, c
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import casadi as ca
@@ -24,18 +24,25 @@ class MonitorKind:
     n_states: int
     cost: Callable[[ca.SX, ca.SX, ca.SX], ca.SX]
     rate: Callable[[ca.SX, ca.SX, ca.SX], ca.SX] | None = None
+    #: Scenario defaults of [monitor] when this monitor is named (chosen by measurement for
+    #: ``memory``: docs/choices.md).
+    defaults: dict = field(default_factory=dict)
 
 
 MONITORS: dict[str, MonitorKind] = {
     m.name: m
     for m in (
-        MonitorKind("instantaneous", "eq. (63): J = |eta_tilde|^2", 0, lambda e2, mu, P: e2),
+        MonitorKind("instantaneous", "eq. (63): J = |eta_tilde|^2", 0, lambda e2, mu, P: e2,
+                    defaults={"c1": 1.0, "c2": 1.0, "lambda": 1.0, "hysteresis_factor": 0.0,
+                              "hysteresis_margin": 0.0}),
         MonitorKind(
             "memory",
             "J = c1 |eta_tilde|^2 + c2 int exp(-lambda (t-s)) |eta_tilde(s)|^2 ds",
             1,
             lambda e2, mu, P: P[0] * e2 + P[1] * mu[0],
             lambda e2, mu, P: ca.vertcat(-P[2] * mu[0] + e2),
+            defaults={"c1": 0.0, "c2": 1.0, "lambda": 1.0, "hysteresis_factor": 1.0,
+                      "hysteresis_margin": 0.0},
         ),
     )
 }

@@ -1,9 +1,11 @@
 """Reference trajectories of a virtual unicycle (22)-(24), exact to the second derivatives.
 
 Each reference is written as a closed-form planar curve (x_d(t), y_d(t)) with a closed-form,
-*continuous* heading theta_d(t).  v_d, omega_d and their first and second derivatives are
-taken by CasADi's algorithmic differentiation of those formulas: exact, never finite
-differences.  The signals form the controller's ``ref`` vector
+*continuous* heading theta_d(t).  The curve's derivatives up to the fourth come from
+CasADi's algorithmic differentiation of those formulas, and v_d, omega_d and their first two
+derivatives from the unicycle's flatness (v = |r'|, omega v^2 = r' x r'', differentiated
+twice): exact, never finite differences, and cheap enough to evaluate at every step.  The
+signals form the controller's ``ref`` vector
 
     ref = [x_d, y_d, theta_d, v_d, omega_d, v_d_dot, omega_d_dot, v_d_ddot, omega_d_ddot].
 
@@ -82,12 +84,23 @@ N_REF_PARAMS = 3
 def reference_signals(kind: str, t: ca.SX, P: ca.SX) -> ca.SX:
     """The 9 reference signals at time ``t`` (SX), for reference parameters ``P`` (SX, 3)."""
     x, y, th = REFERENCES[kind].curve(t, P)
-    xd, yd = ca.jacobian(x, t), ca.jacobian(y, t)
-    v = ca.sqrt(xd**2 + yd**2)
-    omega = ca.jacobian(th, t)
-    v1, w1 = ca.jacobian(v, t), ca.jacobian(omega, t)
-    v2, w2 = ca.jacobian(v1, t), ca.jacobian(w1, t)
-    return ca.vertcat(x, y, th, v, omega, v1, w1, v2, w2)
+    dx, dy = [x], [y]
+    for _ in range(4):
+        dx.append(ca.jacobian(dx[-1], t))
+        dy.append(ca.jacobian(dy[-1], t))
+    _, x1, x2, x3, x4 = dx
+    _, y1, y2, y3, y4 = dy
+    v = ca.sqrt(x1 * x1 + y1 * y1)
+    # s = v v', c = omega v^2 and their derivatives.
+    s, s1 = x1 * x2 + y1 * y2, x2 * x2 + y2 * y2 + x1 * x3 + y1 * y3
+    c, c1, c2 = x1 * y2 - y1 * x2, x1 * y3 - y1 * x3, x2 * y3 - y2 * x3 + x1 * y4 - y1 * x4
+    v_dot = s / v
+    v_ddot = (s1 - v_dot * v_dot) / v
+    v2 = v * v
+    omega = c / v2
+    omega_dot = (c1 - 2 * omega * v * v_dot) / v2
+    omega_ddot = (c2 - 4 * omega_dot * v * v_dot - 2 * omega * (v_dot * v_dot + v * v_ddot)) / v2
+    return ca.vertcat(x, y, th, v, omega, v_dot, omega_dot, v_ddot, omega_ddot)
 
 
 def reference_function(kind: str) -> ca.Function:

@@ -25,6 +25,7 @@ import numpy as np
 from . import reference as ref
 from .errors import UsageError
 from .generated import available_models, generated_root, model_folder, read_manifest
+from .monitors import MONITORS
 from .patterns import Pattern, compensability, noncompensable_reason, parse_pattern
 from .scenario_checks import MISSING, Table, suggest
 
@@ -178,14 +179,14 @@ class Scenario:
     def with_overrides(self, overrides: Mapping[str, object]) -> Scenario:
         """A validated copy with dotted-key overrides, e.g. ``{"gains.k1": 2, "failures[1].time": 50}``.
 
-        ``model`` and ``reference.kind`` are applied first: a new model drops the parameters
-        it does not have (missing ones take their defaults), a new reference kind starts from
-        that kind's default parameters.
+        ``model``, ``reference.kind`` and ``monitor.name`` are applied first: a new model drops
+        the parameters it does not have (missing ones take their defaults), a new reference
+        kind starts from that kind's default parameters, a new monitor from its defaults.
         """
         from .scenario_overrides import apply_override
 
         data = self.to_dict()
-        order = sorted(overrides.items(), key=lambda kv: kv[0] not in ("model", "reference.kind"))
+        order = sorted(overrides.items(), key=lambda kv: kv[0] not in ("model", "reference.kind", "monitor.name"))
         for key, value in order:
             apply_override(data, key, value)
         return load_scenario_dict(data, f"{self.name} (with overrides)")
@@ -310,13 +311,14 @@ def _read_monitor(t: Table) -> Monitor:
     if name not in MONITOR_NAMES:
         raise t.fail("name", f"unknown monitor{suggest(name, MONITOR_NAMES)}; available: "
                              f"{', '.join(MONITOR_NAMES)}", name)
-    c1, c2 = t.number("c1", 1.0, ge=0, example=1.0), t.number("c2", 1.0, ge=0, example=1.0)
+    dflt = MONITORS[name].defaults  # each monitor has its own defaults
+    c1, c2 = t.number("c1", dflt["c1"], ge=0, example=1.0), t.number("c2", dflt["c2"], ge=0, example=1.0)
     if c1 == 0 and c2 == 0:
         raise UsageError(f"scenario {t.source}: [monitor] c1 = {c1!r}, c2 = {c2!r}: both 0, the cost would "
                          "vanish; e.g. c1 = 1.0")
-    return Monitor(name, c1, c2, t.number("lambda", 1.0, gt=0, example=1.0, unit="1/s"),
-                   t.number("hysteresis_factor", 0.0, ge=0, example=0.0),
-                   t.number("hysteresis_margin", 0.0, ge=0, example=0.0))
+    return Monitor(name, c1, c2, t.number("lambda", dflt["lambda"], gt=0, example=1.0, unit="1/s"),
+                   t.number("hysteresis_factor", dflt["hysteresis_factor"], ge=0, example=0.0),
+                   t.number("hysteresis_margin", dflt["hysteresis_margin"], ge=0, example=0.0))
 
 
 def _read_noise(t: Table) -> Noise:

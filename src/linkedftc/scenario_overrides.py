@@ -14,6 +14,7 @@ import tomllib
 
 from .errors import UsageError
 from .generated import available_models
+from .monitors import MONITORS
 from .reference import REFERENCES
 from .scenario_checks import suggest
 
@@ -66,6 +67,12 @@ def apply_override(data: dict, key: str, value: object) -> None:
             kind = REFERENCES.get(value) if isinstance(value, str) else None
             defaults = dict(zip(kind.parameters, kind.defaults, strict=True)) if kind else {}
             data["reference"] = {"kind": value, **defaults}
+        return
+    if key == "monitor.name":
+        # A new monitor starts from its own defaults (as a new reference kind does).
+        if value != data.get("monitor", {}).get("name"):
+            kind = MONITORS.get(value) if isinstance(value, str) else None
+            data["monitor"] = {"name": value, **(kind.defaults if kind else {})}
         return
     valid = valid_keys(data)
     if key not in valid:

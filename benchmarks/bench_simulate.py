@@ -1,0 +1,80 @@
+"""Speed of the compiled closed loop against the per-step NumPy baseline, in one run.
+
+    python benchmarks/bench_simulate.py        (or: make bench)
+
+Measures, on this machine and in this process, best of REPEATS:
+* the simulation core (time inside the compiled loop) on the paper scenario, 500 s, dt = 1 ms,
+  5 laws, noise on; targets >= 1.5 M steps/s;
+* the whole `linkedftc simulate paper` process with a warm cache (figures included), target <= 3 s;
+* the NumPy per-step baseline (benchmarks/numpy_loop.py) on the first BASELINE_STEPS steps;
+and prints the ratio (target >= 30x).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from linkedftc.compiled import get_loop
+from linkedftc.scenario import load_scenario
+from linkedftc.simulate import loop_structure, simulate
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks.numpy_loop import NumpyLoop  # noqa: E402
+
+REPEATS = 3
+BASELINE_STEPS = 2000
+
+
+def compiled_steps_per_s(name: str) -> tuple[float, float]:
+    sc = load_scenario(name)
+    loop = get_loop(loop_structure(sc))
+    runs = [simulate(sc, progress=False, loop=loop) for _ in range(REPEATS)]
+    best = max(runs, key=lambda r: r.steps_per_second)
+    return best.steps_per_second, best.wall_time
+
+
+def process_seconds(name: str) -> float:
+    best = float("inf")
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "linkedftc", "simulate", name, "--out", f"{tmp}/run", "--force", "--quiet"]
+        subprocess.run(cmd, check=True)  # warms the cache
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True)
+            best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def baseline_steps_per_s(name: str) -> float:
+    sc = load_scenario(name)
+    loop = NumpyLoop(sc)
+    best = float("inf")
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        loop.run_steps(BASELINE_STEPS)
+        best = min(best, time.perf_counter() - t0)
+    return BASELINE_STEPS / best
+
+
+def main() -> int:
+    print(f"{'measure':<52} {'value':>14} {'target':>10}")
+    rows = []
+    for name in ("paper", "paper-noise-free"):
+        sps, wall = compiled_steps_per_s(name)
+        rows.append((f"compiled core, {name} (500 s, 5 laws) [M steps/s]", sps / 1e6, ">= 1.5" if name == "paper" else ""))
+    proc = process_seconds("paper")
+    rows.append(("`linkedftc simulate paper`, warm cache, figures [s]", proc, "<= 3"))
+    base = baseline_steps_per_s("paper")
+    rows.append((f"NumPy per-step baseline, paper [k steps/s] ({BASELINE_STEPS} steps)", base / 1e3, ""))
+    rows.append(("ratio compiled / NumPy baseline, paper", rows[0][1] * 1e6 / base, ">= 30"))
+    for label, value, target in rows:
+        print(f"{label:<52} {value:14.2f} {target:>10}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
