@@ -65,7 +65,8 @@ def main() -> int:
     rows = []
     for name in ("paper", "paper-noise-free"):
         sps, wall = compiled_steps_per_s(name)
-        rows.append((f"compiled core, {name} (500 s, 5 laws) [M steps/s]", sps / 1e6, ">= 1.5" if name == "paper" else ""))
+        target = ">= 1.5" if name == "paper" else ""
+        rows.append((f"compiled core, {name} (500 s, 5 laws) [M steps/s]", sps / 1e6, target))
     proc = process_seconds("paper")
     rows.append(("`linkedftc simulate paper`, warm cache, figures [s]", proc, "<= 3"))
     base = baseline_steps_per_s("paper")

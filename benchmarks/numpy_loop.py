@@ -77,7 +77,7 @@ class NumpyLoop:
             tau = sig_true * u
             rows[i] = (t, *q, *eta)
 
-            def rhs(Z):
+            def rhs(Z, nq=nq, ne=ne, u=u, tau=tau):
                 qq, ee = Z[0:4], Z[4:6]
                 hh = Z[6:6 + 2 * N].reshape(N, 2)
                 mm = Z[6 + 2 * N:].reshape(N, ns)

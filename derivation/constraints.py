@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .model import d, eta, omega1, points, qdot, theta1, theta2, time_derivative, v2
 from .symbolic import is_zero, simplify_relative
-from .model import d, eta, omega1, points, q, qdot, theta1, theta2, time_derivative, v2
 
 
 def lateral_velocity(point: str, theta: sp.Expr) -> sp.Expr:
@@ -37,7 +37,7 @@ def kinematic_matrix(A: sp.Matrix | None = None) -> sp.Matrix:
 
 def link_point_speed() -> sp.Expr:
     """v1 = speed of P1 along Robot 1's heading, in terms of q and eta (for (1)-(2))."""
-    v = time_derivative(points()["P1"]).subs(dict(zip(qdot, kinematic_matrix() * eta)))
+    v = time_derivative(points()["P1"]).subs(dict(zip(qdot, kinematic_matrix() * eta, strict=True)))
     return simplify_relative(v[0] * sp.cos(theta1) + v[1] * sp.sin(theta1))
 
 

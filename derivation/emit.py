@@ -12,9 +12,9 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import casadi as ca
 import sympy as sp
@@ -174,7 +174,9 @@ def model_folder(out: Path, model: str) -> Path:
     return out if model == "nominal" else out / model
 
 
-def write_generated(out: Path, models: tuple[str, ...] = tuple(mdl.MODELS), log: Callable[[str], None] = lambda s: None) -> list[Path]:
+def write_generated(
+    out: Path, models: tuple[str, ...] = tuple(mdl.MODELS), log: Callable[[str], None] = lambda s: None
+) -> list[Path]:
     """Derive, check and emit each model into ``out`` (nominal) or ``out/<model>``.
 
     Each model is first written into a temporary folder and then moved into place, so an

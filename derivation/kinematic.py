@@ -10,8 +10,24 @@ from __future__ import annotations
 import sympy as sp
 
 from .model import (
-    REF_RATES, d, eta, k1, k2, k3, omega1, omega_d, q, qdot, theta1, theta2, theta_d,
-    v2, v_d, x, x_d, y, y_d,
+    REF_RATES,
+    d,
+    eta,
+    k1,
+    k2,
+    k3,
+    omega_d,
+    q,
+    qdot,
+    theta1,
+    theta2,
+    theta_d,
+    v2,
+    v_d,
+    x,
+    x_d,
+    y,
+    y_d,
 )
 
 
@@ -20,7 +36,7 @@ def total_derivative(expr, S: sp.Matrix):
     if isinstance(expr, sp.MatrixBase):
         return expr.applyfunc(lambda e: total_derivative(e, S))
     qd = S * eta
-    out = sum((sp.diff(expr, c) * r for c, r in zip(q, qd)), sp.S.Zero)
+    out = sum((sp.diff(expr, c) * r for c, r in zip(q, qd, strict=True)), sp.S.Zero)
     out += sum((sp.diff(expr, s) * r for s, r in REF_RATES.items()), sp.S.Zero)
     return out
 

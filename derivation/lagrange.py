@@ -12,8 +12,19 @@ from __future__ import annotations
 import sympy as sp
 
 from .model import (
-    Im1, Im2, ModelVariant, MODELS, m1, m2, points, q, qdot, theta1dot, theta2dot,
-    time_derivative, wheel_rates,
+    MODELS,
+    Im1,
+    Im2,
+    ModelVariant,
+    m1,
+    m2,
+    points,
+    q,
+    qdot,
+    theta1dot,
+    theta2dot,
+    time_derivative,
+    wheel_rates,
 )
 
 

@@ -37,8 +37,8 @@ emits it into ``generated/NAME/``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import sympy as sp
 
@@ -130,7 +130,7 @@ def time_derivative(expr, coords=q, rates=qdot):
     """d/dt of a scalar or matrix expression in ``coords`` moving at ``rates`` (chain rule)."""
     if isinstance(expr, sp.MatrixBase):
         return expr.applyfunc(lambda e: time_derivative(e, coords, rates))
-    return sum((sp.diff(expr, c) * r for c, r in zip(coords, rates)), sp.S.Zero)
+    return sum((sp.diff(expr, c) * r for c, r in zip(coords, rates, strict=True)), sp.S.Zero)
 
 
 def wheel_rates() -> sp.Matrix:

@@ -21,7 +21,7 @@ from .symbolic import simplify_relative
 
 def along_kinematics(expr, S: sp.Matrix):
     """Substitute qdot = S(q) eta (7)."""
-    return expr.subs(dict(zip(qdot, S * eta)))
+    return expr.subs(dict(zip(qdot, S * eta, strict=True)))
 
 
 def reduced_dynamics(M: sp.Matrix, E: sp.Matrix, B: sp.Matrix, S: sp.Matrix) -> dict[str, sp.Matrix]:

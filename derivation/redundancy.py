@@ -31,7 +31,7 @@ class PatternRank:
 
     @property
     def failed(self) -> tuple[str, ...]:
-        return tuple(n for n, s in zip(WHEEL_NAMES, self.sigma) if s == 0)
+        return tuple(n for n, s in zip(WHEEL_NAMES, self.sigma, strict=True) if s == 0)
 
 
 def all_patterns() -> list[tuple[int, int, int, int]]:

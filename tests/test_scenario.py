@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from linkedftc.errors import UsageError
-from linkedftc.generated import model_folder, read_manifest
+from linkedftc.generated import load_model, model_folder, read_manifest
 from linkedftc.patterns import HEALTHY, WHEELS, Pattern, compensability, parse_pattern
 from linkedftc.scenario import (
     MONITOR_NAMES,
@@ -95,7 +95,7 @@ def test_shipped_loads_and_round_trips(name):
     assert s.name == name and s.description == shipped_scenarios()[name]
     assert load_scenario_dict(s.to_dict(), "round trip") == s
     assert all(k > 0 for k in bank_index_of_failures(s))  # every true pattern has its control law
-    assert len(s.parameters) == len(s.parameter_dict()) == 11
+    assert len(s.parameters) == len(s.parameter_dict()) == len(load_model(s.model).parameters)
 
 
 def test_paper_is_section_4_1(paper):

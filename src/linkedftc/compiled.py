@@ -23,7 +23,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .closed_loop import N_U, LoopStructure, build_step
+from .closed_loop import LoopStructure, build_step
 from .generated import load_model
 
 HERE = Path(__file__).resolve().parent

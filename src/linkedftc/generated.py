@@ -90,8 +90,8 @@ def load_function(path: Path, manifest: dict, rel: str) -> ca.Function:
 def _load(model: str, folder: Path) -> GeneratedModel:
     manifest = read_manifest(folder)
     if manifest["casadi"] != ca.__version__:
-        raise _fail(folder / "manifest.json",
-                    f"these files were written by CasADi {manifest['casadi']}, but CasADi {ca.__version__} is installed")
+        why = f"these files were written by CasADi {manifest['casadi']}, but CasADi {ca.__version__} is installed"
+        raise _fail(folder / "manifest.json", why)
     funcs = {}
     for spec in manifest["functions"]:
         rel = f"{spec['name']}.casadi"

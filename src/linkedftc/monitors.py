@@ -11,8 +11,8 @@ is ``rate(err_sq, mu, P)`` and the cost ``cost(err_sq, mu, P)``, with P = [c1, c
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import casadi as ca
 

@@ -84,7 +84,7 @@ def plot_all(res, folder: Path) -> list[Path]:
 
     # Fig. 5: tracking errors.
     fig, axes = subplots(3, (8, 6.5), sharex=True)
-    for ax, e, lab in zip(axes, res.errors.T, ("x - x_d [m]", "y - y_d [m]", "θ2 - θd [rad]")):
+    for ax, e, lab in zip(axes, res.errors.T, ("x - x_d [m]", "y - y_d [m]", "θ2 - θd [rad]"), strict=True):
         ax.plot(*envelope(res.t, e), lw=0.8)
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
@@ -94,7 +94,7 @@ def plot_all(res, folder: Path) -> list[Path]:
 
     # Fig. 6: velocities.
     fig, axes = subplots(2, (8, 5), sharex=True)
-    for ax, v, lab in zip(axes, res.eta.T, ("v2 [m/s]", "ω1 [rad/s]")):
+    for ax, v, lab in zip(axes, res.eta.T, ("v2 [m/s]", "ω1 [rad/s]"), strict=True):
         ax.plot(*envelope(res.t, v), lw=0.8)
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
@@ -104,7 +104,7 @@ def plot_all(res, folder: Path) -> list[Path]:
 
     # Fig. 7: torques, a panel per wheel.
     fig, axes = subplots(4, (8, 7.5), sharex=True)
-    for ax, tau, lab in zip(axes, res.tau.T, ("τ1r", "τ1l", "τ2r", "τ2l")):
+    for ax, tau, lab in zip(axes, res.tau.T, ("τ1r", "τ1l", "τ2r", "τ2l"), strict=True):
         ax.plot(*envelope(res.t, tau), lw=0.6)
         ax.set_ylabel(f"{lab} [N m]")
         ax.grid(alpha=0.3)

@@ -16,8 +16,8 @@ the compiled loop, so changing them needs no recompilation.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import casadi as ca
 import numpy as np
