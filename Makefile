@@ -19,7 +19,7 @@ help:  ## list the targets
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[derive,test]"
+	$(PY) -m pip install --quiet -e ".[derive,test,dask]"
 	@touch $@
 
 venv: $(STAMP)  ## create/update the virtual environment in .venv

@@ -16,6 +16,9 @@ _LAZY = {
     "load_scenario": ("linkedftc.scenario", "load_scenario"),
     "Scenario": ("linkedftc.scenario", "Scenario"),
     "shipped_scenarios": ("linkedftc.scenario", "shipped_scenarios"),
+    "sweep": ("linkedftc.sweep", "sweep"),
+    "SweepResult": ("linkedftc.sweep", "SweepResult"),
+    "load_sweep": ("linkedftc.sweep_spec", "load_sweep"),
 }
 
 __all__ = ["__version__", *_LAZY]

@@ -19,6 +19,7 @@ COMMANDS = {
     "verify": "verify",
     "scenarios": "scenarios",
     "simulate": "simulate",
+    "sweep": "sweep",
 }
 
 

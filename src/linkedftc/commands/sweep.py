@@ -1,0 +1,42 @@
+"""Run a gain sweep or a Monte Carlo study: every run of a spec, on all cores or a Dask cluster.
+
+Results go to DIR (default sweeps/<spec>-<timestamp>): runs.csv (a row per run, appended as
+runs finish), aggregate.csv (statistics per parameter point), sweep.json and the plots.
+An interrupted sweep continues with --resume DIR and runs only what is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..sweep import run_sweep
+from ..sweep_spec import shipped_sweeps
+
+HELP = "run a sweep spec (grid, random sampling, Monte Carlo) on all cores or a Dask cluster"
+
+
+def setup_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("spec", nargs="?", metavar="SPEC.toml",
+                   help=f"sweep spec file, or a shipped one: {', '.join(shipped_sweeps())}")
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default sweeps/<spec>-<timestamp>)")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--resume", type=Path, metavar="DIR", help="continue the sweep in DIR")
+    p.add_argument("--no-plots", action="store_true", help="do not draw the sweep figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+
+
+def run(args: argparse.Namespace) -> int:
+    res = run_sweep(args.spec, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                    progress=False if args.quiet else None, plots=not args.no_plots)
+    if not args.quiet:
+        c = res.counts
+        print(f"sweep {res.spec.source}: {c.get('done', 0)} runs ({c.get('ok', 0)} ok, {c.get('diverged', 0)} diverged,"
+              f" {c.get('failed', 0)} failed) in {res.wall_time:.1f} s; results in {res.folder}")
+    failed = res.counts.get("failed", 0)
+    if failed:
+        print(f"linkedftc sweep: {failed} runs failed; see the error column of {res.folder / 'runs.csv'}",
+              file=sys.stderr)
+    return 0

@@ -1,0 +1,95 @@
+"""One row of runs.csv per run, and the statistics per parameter point (aggregate.csv)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: Per-window metrics copied into runs.csv as w<i>_<name>.
+WINDOW_METRICS = ("max_abs_e_x", "max_abs_e_y", "max_abs_e_theta", "rms_e_x", "rms_e_y", "final_e_x", "final_e_y",
+                  "final_e_theta", "time_to_true_law", "time_to_hold_true_law", "share_on_true_law",
+                  "share_on_true_law_after_settle", "n_switches", "dominant_law")
+RUN_FIELDS = ("status", "status_text", "t_fail", "error", "dominant_sequence", "steps_per_s", "wall_time_s")
+PERCENTILES = (5, 50, 95)
+
+
+def failure_windows(windows: list[dict]) -> list[dict]:
+    """The windows that follow a change of the true pattern (and the first, if it is a failure)."""
+    return [w for w in windows if w["window"] > 1 or w["true_pattern"] != "1111"]
+
+
+def run_metrics(windows: list[dict], success_time: float, n_events: int) -> dict:
+    """Run-level figures over the failure windows (NaN when there is none)."""
+    fw = failure_windows(windows) or windows
+
+    def worst(key, f=max):
+        vals = [w[key] for w in fw if w[key] is not None]
+        return f(vals) if vals else math.nan
+
+    held = [w["time_to_hold_true_law"] for w in fw]
+    return {
+        "max_abs_error": max(max(w["max_abs_e_x"], w["max_abs_e_y"]) for w in fw) if fw else math.nan,
+        "max_abs_e_theta": worst("max_abs_e_theta"),
+        "max_final_error": max(max(abs(w["final_e_x"]), abs(w["final_e_y"])) for w in fw) if fw else math.nan,
+        "rms_error": float(np.mean([math.hypot(w["rms_e_x"], w["rms_e_y"]) for w in fw])) if fw else math.nan,
+        "n_switches": n_events,
+        "min_share_after_settle": worst("share_on_true_law_after_settle", min),
+        "worst_time_to_hold": max((h if h is not None else math.inf) for h in held) if held else math.nan,
+        "identification_rate": float(np.mean([h is not None and h <= success_time for h in held])) if held else math.nan,
+        "peak_torque": max(max(w[f"peak_tau_{j}"] for j in ("1r", "1l", "2r", "2l")) for w in fw) if fw else math.nan,
+    }
+
+
+def columns(varied: list[str], n_windows: int) -> list[str]:
+    from .sweep_spec import RUN_METRICS
+
+    per_window = [f"w{i}_{m}" for i in range(1, n_windows + 1) for m in WINDOW_METRICS]
+    return ["run_id", "point_id", "key", *varied, *RUN_FIELDS, *RUN_METRICS, *per_window]
+
+
+def run_row(task: dict, res) -> dict:
+    row = {"run_id": task["run_id"], "point_id": task["point_id"], "key": task["key"], **task["varied"]}
+    row.update(status=res.status, status_text=res.status_text, t_fail=res.t_fail, error="",
+               dominant_sequence=res.dominant_sequence, steps_per_s=res.steps_per_second,
+               wall_time_s=res.wall_time)
+    row.update(run_metrics(res.windows, task["success_time"], len(res.events)))
+    for w in res.windows:
+        for m in WINDOW_METRICS:
+            row[f"w{w['window']}_{m}"] = w[m]
+    return row
+
+
+def failed_row(task: dict, reason: str) -> dict:
+    return {"run_id": task["run_id"], "point_id": task["point_id"], "key": task["key"], **task["varied"],
+            "status": -1, "status_text": "failed", "error": reason}
+
+
+def _num(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def aggregate(rows: list[dict], varied: list[str], metrics: tuple[str, ...]) -> list[dict]:
+    """Per parameter point (all varied fields but noise.seed): n, then mean, std, p5/p50/p95."""
+    point_fields = [v for v in varied if v != "noise.seed"]
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get(f) for f in point_fields), []).append(r)
+    out = []
+    for key, rs in sorted(groups.items(), key=lambda kv: min(int(r["run_id"]) for r in kv[1])):
+        agg = dict(zip(point_fields, key, strict=True))
+        ok = [r for r in rs if _num(r.get("status")) >= 0]
+        agg.update(n_runs=len(rs), n_failed=len(rs) - len(ok),
+                   n_diverged=sum(1 for r in ok if _num(r.get("status")) > 0))
+        for m in metrics:
+            vals = np.array([_num(r.get(m)) for r in ok], dtype=float)
+            vals = vals[np.isfinite(vals)]
+            agg[f"{m}_mean"] = float(vals.mean()) if vals.size else math.nan
+            agg[f"{m}_std"] = float(vals.std(ddof=1)) if vals.size > 1 else math.nan
+            for p in PERCENTILES:
+                agg[f"{m}_p{p}"] = float(np.percentile(vals, p)) if vals.size else math.nan
+        out.append(agg)
+    return out
