@@ -417,7 +417,7 @@ def test_loader_other_casadi_version(gen_copy):
     (gen_copy / "manifest.json").write_text(json.dumps(man))
     msg = _raises(gen_copy)
     assert "3.0.0" in msg and ca.__version__ in msg
-    assert str(gen_copy) in msg and ".casadi" in msg
+    assert str(gen_copy / "manifest.json") in msg
 
 
 def test_loader_unknown_function_name(gen_copy):

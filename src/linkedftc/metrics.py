@@ -45,6 +45,10 @@ def window_metrics(res) -> list[dict]:
         t_held = max(inside[-1, 0], a) - a if len(inside) and inside[-1, 2] == true_law else None
         times = {int(law): _time_on(segs, law, a, b) for law in np.unique(inside[:, 2])}
         settle = min(a + SETTLE_TIME, b)
+        # A law is admissible when it drives only motors that work (sigma_k <= sigma_true): it
+        # then acts as designed even if it is not the true one (the proof of Theorem 1).
+        admissible = [k + 1 for k, p in enumerate(sc.bank)
+                      if all(s <= t for s, t in zip(p.sigma, f.pattern.sigma, strict=True))]
         w = {
             "window": i + 1,
             "start": a,
@@ -58,6 +62,7 @@ def window_metrics(res) -> list[dict]:
             "share_on_true_law": _time_on(segs, true_law, a, b) / (b - a),
             "share_on_true_law_after_settle": _time_on(segs, true_law, settle, b) / (b - settle)
             if b > settle else None,
+            "share_on_admissible_law": sum(_time_on(segs, k, a, b) for k in admissible) / (b - a),
             "dominant_law": max(times, key=times.get) if times else None,
         }
         for j, name in enumerate(("x", "y", "theta")):

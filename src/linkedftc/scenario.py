@@ -348,16 +348,16 @@ def _check_reference(top: Table, r: Reference, duration: float, dt: float) -> fl
     sig = np.array(_reference_map(r.kind, n)(times[None, :], P)).T
     shown = ", ".join(f"{k} = {v!r}" for k, v in r.named().items())
     where = f"[reference] kind = {r.kind!r} ({shown})"
+    speed = np.abs(sig[:, 3])
+    if np.isfinite(speed).any() and np.nanmin(speed) < V_D_MIN:
+        j = int(np.nanargmin(speed))
+        raise UsageError(f"scenario {top.source}: {where}: v_d = {speed[j]:.3g} m/s at t = {times[j]:g} s; "
+                         f"the kinematic law (46) divides by v_d, so |v_d| must stay >= {V_D_MIN:g} on "
+                         "[0, duration]: choose parameters that keep the reference moving")
     bad = ~np.isfinite(sig).all(axis=1)
     if bad.any():
         raise UsageError(f"scenario {top.source}: {where}: not finite at t = {times[bad.argmax()]:g} s; "
                          "choose other parameters")
-    speed = np.abs(sig[:, 3])
-    j = int(speed.argmin())
-    if speed[j] < V_D_MIN:
-        raise UsageError(f"scenario {top.source}: {where}: v_d = {speed[j]:.3g} m/s at t = {times[j]:g} s; "
-                         f"the kinematic law (46) divides by v_d, so |v_d| must stay >= {V_D_MIN:g} on "
-                         "[0, duration]: choose parameters that keep the reference moving")
     return float(sig[0, 2])
 
 
@@ -370,7 +370,7 @@ def _check_initial(t: Table, x0: Initial, theta_d0: float) -> None:
                          f"{gap:.4g} >= pi/2, but Theorem 1 needs < pi/2 ({radians}); e.g. theta1 = theta2")
     if (gap := abs(x0.theta2 - theta_d0)) >= math.pi / 2:
         raise UsageError(f"{where} theta2 = {x0.theta2!r}: |theta2(0) - theta_d(0)| = {gap:.4g} >= pi/2 with "
-                         f"theta_d(0) = {round(theta_d0, 9):.6g} from [reference]; Theorem 1 needs < pi/2 "
+                         f"theta_d(0) = {round(theta_d0, 9) + 0.0:.6g} from [reference]; Theorem 1 needs < pi/2 "
                          f"({radians})")
 
 

@@ -9,7 +9,7 @@ import numpy as np
 #: Per-window metrics copied into runs.csv as w<i>_<name>.
 WINDOW_METRICS = ("max_abs_e_x", "max_abs_e_y", "max_abs_e_theta", "rms_e_x", "rms_e_y", "final_e_x", "final_e_y",
                   "final_e_theta", "time_to_true_law", "time_to_hold_true_law", "share_on_true_law",
-                  "share_on_true_law_after_settle", "n_switches", "dominant_law")
+                  "share_on_true_law_after_settle", "share_on_admissible_law", "n_switches", "dominant_law")
 RUN_FIELDS = ("status", "status_text", "t_fail", "error", "dominant_sequence", "steps_per_s", "wall_time_s")
 PERCENTILES = (5, 50, 95)
 
