@@ -36,7 +36,8 @@ def run_metrics(windows: list[dict], success_time: float, n_events: int) -> dict
         "n_switches": n_events,
         "min_share_after_settle": worst("share_on_true_law_after_settle", min),
         "worst_time_to_hold": max((h if h is not None else math.inf) for h in held) if held else math.nan,
-        "identification_rate": float(np.mean([h is not None and h <= success_time for h in held])) if held else math.nan,
+        "identification_rate": (float(np.mean([h is not None and h <= success_time for h in held]))
+                                if held else math.nan),
         "peak_torque": max(max(w[f"peak_tau_{j}"] for j in ("1r", "1l", "2r", "2l")) for w in fw) if fw else math.nan,
     }
 

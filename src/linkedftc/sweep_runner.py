@@ -97,7 +97,7 @@ class LocalPool:
         return self
 
     def __exit__(self, *exc):
-        for p, conn, _ in self.procs.values():
+        for _, conn, _ in self.procs.values():
             try:
                 conn.send(None)
             except (BrokenPipeError, OSError):
@@ -182,7 +182,8 @@ class DaskPool:
         return len(self.futures)
 
     def submit(self, task: dict) -> None:
-        fut = self.client.submit(execute, task, self.blobs, pure=False, key=f"linkedftc-run-{task['run_id']}-{os.urandom(4).hex()}")
+        key = f"linkedftc-run-{task['run_id']}-{os.urandom(4).hex()}"
+        fut = self.client.submit(execute, task, self.blobs, pure=False, key=key)
         self.futures[fut] = task
 
     def wait_any(self):

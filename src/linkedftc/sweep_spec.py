@@ -212,11 +212,13 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path(".")) -> Sweep
     ranges = {}
     for k, r in rnd.items():
         where = f'[random] "{k}"'
-        if not isinstance(r, dict) or set(r) - {"low", "high", "log"} or not all(is_number(r.get(x)) for x in ("low", "high")):
+        shaped = isinstance(r, dict) and not set(r) - {"low", "high", "log"}
+        if not shaped or not all(is_number(r.get(x)) for x in ("low", "high")):
             raise _fail(source, where, "give a range { low = 1.0, high = 2.0 } (optionally log = true)")
         lo, hi, log = float(r["low"]), float(r["high"]), bool(r.get("log", False))
         if not lo < hi or (log and lo <= 0):
-            raise _fail(source, where, f"invalid range low = {lo}, high = {hi}" + (" (log needs low > 0)" if log else ""))
+            why = " (log needs low > 0)" if log else ""
+            raise _fail(source, where, f"invalid range low = {lo}, high = {hi}{why}")
         for v in (lo, hi):
             _check_field(source, where, k, v, base_dict)
         ranges[k] = (lo, hi, log)
@@ -242,7 +244,8 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path(".")) -> Sweep
         heatmap = {"x": list(grid)[0], "y": list(grid)[1], "metric": "max_abs_error"}
     if heatmap is not None:
         if not isinstance(heatmap, dict) or set(heatmap) != {"x", "y", "metric"}:
-            raise _fail(source, "[analysis] heatmap", 'give { x = "gains.k1", y = "gains.k4", metric = "max_abs_error" }')
+            raise _fail(source, "[analysis] heatmap",
+                        'give { x = "gains.k1", y = "gains.k4", metric = "max_abs_error" }')
         for axis in ("x", "y"):
             if heatmap[axis] not in grid:
                 raise _fail(source, f"[analysis] heatmap.{axis}", f"'{heatmap[axis]}' is not a [grid] field"
