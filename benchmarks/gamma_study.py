@@ -3,7 +3,7 @@
     python benchmarks/gamma_study.py [--seeds 3]
 
 For each gamma: the noise-free paper scenario with the paper's instantaneous cost (63), and
-the noisy one (std 0.025) with the memory monitor, over several noise seeds.  Prints a
+the noisy one (std 0.025) with the memory monitor and its defaults, over several noise seeds.  Prints a
 Markdown table of the measured identification and tracking figures.
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 from linkedftc.scenario import load_scenario
 from linkedftc.simulate import simulate
 
-GAMMAS = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)
+GAMMAS = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0)
 
 
 def figures(res) -> dict:
@@ -33,7 +33,7 @@ def figures(res) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seeds", type=int, default=5)
     args = ap.parse_args()
     print("| gamma | noise-free (63): sequence, switches, worst time to hold [s], max error [m] |"
           " noisy memory: sequences, min share after 2 s, max error [m] |")
@@ -42,7 +42,7 @@ def main() -> None:
         clean = figures(simulate(load_scenario("paper-noise-free").with_overrides({"switching.gamma": g}),
                                  progress=False))
         noisy = [figures(simulate(load_scenario("paper").with_overrides(
-            {"switching.gamma": g, "monitor.name": "memory", "monitor.c1": 0.0, "noise.seed": s}),
+            {"switching.gamma": g, "monitor.name": "memory", "noise.seed": s}),
             progress=False)) for s in range(1, args.seeds + 1)]
         print(f"| {g} | {clean['seq']}, {clean['switches']}, {clean['worst_hold']:.2f}, {clean['max_err']:.4f} |"
               f" {', '.join(sorted({n['seq'] for n in noisy}))}, {min(n['min_share'] for n in noisy):.3f},"

@@ -74,17 +74,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a1;
   a1=arg[0]? arg[0][3] : 0;
   a1=(a1-a0);
-  a1=tan(a1);
-  a0=arg[1]? arg[1][10] : 0;
-  a1=(a1/a0);
-  if (res[0]!=0) res[0][2]=a1;
-  a1=0.;
-  if (res[0]!=0) res[0][3]=a1;
-  if (res[0]!=0) res[0][4]=a1;
-  if (res[0]!=0) res[0][5]=a1;
-  if (res[0]!=0) res[0][6]=a1;
-  a1=1.;
-  if (res[0]!=0) res[0][7]=a1;
+  a0=sin(a1);
+  a1=cos(a1);
+  a0=(a0/a1);
+  a1=arg[1]? arg[1][10] : 0;
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][2]=a0;
+  a0=0.;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  a0=1.;
+  if (res[0]!=0) res[0][7]=a0;
   return 0;
 }
 

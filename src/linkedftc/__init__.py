@@ -6,29 +6,18 @@ derivation (``derivation/``) and never imports SymPy itself.
     >>> import linkedftc
     >>> res = linkedftc.simulate(linkedftc.load_scenario("paper-noise-free"))
     >>> res.dominant_sequence, res.windows[1]["final_e_x"], res.to_csv("trajectory.csv")
+    >>> study = linkedftc.sweep("paper-monte-carlo", workers=2)
 """
 
 __version__ = "0.1.0"
 
-_LAZY = {
-    "simulate": ("linkedftc.simulate", "simulate"),
-    "SimulationResult": ("linkedftc.result", "SimulationResult"),
-    "load_scenario": ("linkedftc.scenario", "load_scenario"),
-    "Scenario": ("linkedftc.scenario", "Scenario"),
-    "shipped_scenarios": ("linkedftc.scenario", "shipped_scenarios"),
-    "sweep": ("linkedftc.sweep", "sweep"),
-    "SweepResult": ("linkedftc.sweep", "SweepResult"),
-    "load_sweep": ("linkedftc.sweep_spec", "load_sweep"),
-}
+# Imported eagerly: a lazy alias would be shadowed by the submodule of the same name
+# (linkedftc.simulate, linkedftc.sweep) as soon as that submodule is imported.
+from .result import SimulationResult  # noqa: E402
+from .scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
+from .simulate import simulate  # noqa: E402
+from .sweep import SweepResult, sweep  # noqa: E402
+from .sweep_spec import load_sweep  # noqa: E402
 
-__all__ = ["__version__", *_LAZY]
-
-
-def __getattr__(name: str):
-    # Lazy, so that `linkedftc derive` and friends do not load the runtime they do not use.
-    if name in _LAZY:
-        import importlib
-
-        module, attr = _LAZY[name]
-        return getattr(importlib.import_module(module), attr)
-    raise AttributeError(f"module 'linkedftc' has no attribute '{name}'")
+__all__ = ["__version__", "Scenario", "SimulationResult", "SweepResult", "load_scenario", "load_sweep",
+           "shipped_scenarios", "simulate", "sweep"]

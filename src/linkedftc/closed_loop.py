@@ -34,7 +34,7 @@ import casadi as ca
 
 from .generated import load_model
 from .monitors import MONITORS
-from .reference import N_REF_PARAMS, reference_signals
+from .reference import N_REF_INPUTS, reference_signals
 
 N_NOISE = 6  # x, y, theta2, theta1, v2, omega1
 N_U = N_NOISE + 4  # per-step input: noise, then the true pattern's sigma diagonal
@@ -67,7 +67,7 @@ class LoopStructure:
     @property
     def p_layout(self) -> dict[str, slice]:
         names = [("p", self.n_p), ("k", 4), ("gamma", 1), ("T_min", 1), ("dt", 1), ("monitor", 3),
-                 ("hysteresis", 2), ("ref", N_REF_PARAMS)]
+                 ("hysteresis", 2), ("ref", N_REF_INPUTS)]
         out, i = {}, 0
         for name, n in names:
             out[name] = slice(i, i + n)

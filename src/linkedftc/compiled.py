@@ -27,7 +27,10 @@ from .closed_loop import LoopStructure, build_step
 from .generated import load_model
 
 HERE = Path(__file__).resolve().parent
-CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
+#: -fno-math-errno lets sin and cos of one angle fuse into sincos; -fno-semantic-interposition
+#: inlines CasADi's helpers instead of calling them through the PLT (7 % fewer instructions
+#: per step, counted with callgrind).  No -ffast-math: the divergence test relies on NaN.
+CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno", "-fno-semantic-interposition")
 #: Sources whose change must invalidate the cache of compiled loops.
 SOURCES = ("closed_loop.py", "monitors.py", "reference.py", "loop.c", "compiled.py")
 

@@ -36,13 +36,14 @@ def figure_eight(t: ca.SX, P: ca.SX):
     Paper: Ax = 9 m, Ay = 15 m, w = 0.075 rad/s gives v_d^2 = 1.8225 cos^2(0.15 t) +
     1.265625 cos^2(0.075 t) and the printed omega_d.  The velocity is never along +x' (where
     y'_dot = 0, x'_dot = -2 w Ax < 0), so theta = pi + atan2(-y'_dot, -x'_dot) is continuous.
+    P[3:6] = (rot, cos rot, sin rot), rot = atan2(Ay, 2 Ax) the heading at t = 0, are derived
+    once per run (:func:`reference_inputs`).
     """
     Ax, Ay, w = P[0], P[1], P[2]
+    rot, c, s = P[3], P[4], -P[5]  # rotation by -rot
     xs, ys = Ax * ca.sin(2 * w * t), Ay * ca.sin(w * t)
     xsd, ysd = 2 * w * Ax * ca.cos(2 * w * t), w * Ay * ca.cos(w * t)
     heading = ca.pi + ca.atan2(-ysd, -xsd)
-    rot = ca.atan2(w * Ay, 2 * w * Ax)  # heading at t = 0
-    c, s = ca.cos(-rot), ca.sin(-rot)
     return c * xs - s * ys, s * xs + c * ys, heading - rot
 
 
@@ -66,6 +67,8 @@ class ReferenceKind:
     parameters: tuple[str, ...]
     defaults: tuple[float, ...]
     doc: str
+    #: Constants derived from the parameters once per run, appended to them in the P input.
+    derived: Callable[[tuple[float, ...]], tuple[float, ...]] = lambda p: ()
 
 
 #: Registry of reference trajectories (name -> kind); at most 3 parameters each.
@@ -73,16 +76,29 @@ REFERENCES: dict[str, ReferenceKind] = {
     k.name: k
     for k in (
         ReferenceKind("figure_eight", figure_eight, ("Ax", "Ay", "w"), (9.0, 15.0, 0.075),
-                      "the paper's figure eight (Section 4.1)"),
+                      "the paper's figure eight (Section 4.1)",
+                      lambda p: (math.atan2(p[1], 2 * p[0]), math.cos(math.atan2(p[1], 2 * p[0])),
+                                 math.sin(math.atan2(p[1], 2 * p[0])))),
         ReferenceKind("circle", circle, ("radius", "speed"), (5.0, 1.0), "a circle at constant speed"),
         ReferenceKind("line", line, ("speed", "heading"), (1.0, 0.0), "a straight line at constant speed"),
     )
 }
-N_REF_PARAMS = 3
+N_REF_PARAMS = 3  # user parameters of a reference (padded with zeros)
+N_REF_INPUTS = 6  # what the compiled loop receives: the parameters, then derived constants
+
+
+def reference_inputs(kind: str, params) -> np.ndarray:
+    """The reference's slice of the loop's P input: parameters (3) then derived constants (3)."""
+    out = np.zeros(N_REF_INPUTS)
+    p = tuple(float(v) for v in params)
+    out[: len(p)] = p
+    extra = REFERENCES[kind].derived(p)
+    out[N_REF_PARAMS: N_REF_PARAMS + len(extra)] = extra
+    return out
 
 
 def reference_signals(kind: str, t: ca.SX, P: ca.SX) -> ca.SX:
-    """The 9 reference signals at time ``t`` (SX), for reference parameters ``P`` (SX, 3)."""
+    """The 9 reference signals at time ``t`` (SX), for reference inputs ``P`` (SX, N_REF_INPUTS)."""
     x, y, th = REFERENCES[kind].curve(t, P)
     dx, dy = [x], [y]
     for _ in range(4):
@@ -104,15 +120,14 @@ def reference_signals(kind: str, t: ca.SX, P: ca.SX) -> ca.SX:
 
 
 def reference_function(kind: str) -> ca.Function:
-    """CasADi Function ref(t, P) -> 9 signals."""
-    t, P = ca.SX.sym("t"), ca.SX.sym("P", N_REF_PARAMS)
+    """CasADi Function ref(t, P) -> 9 signals; P from :func:`reference_inputs`."""
+    t, P = ca.SX.sym("t"), ca.SX.sym("P", N_REF_INPUTS)
     return ca.Function(f"ref_{kind}", [t, P], [reference_signals(kind, t, P)], ["t", "P"], ["ref"])
 
 
 def evaluate(kind: str, params, times) -> np.ndarray:
     """Reference signals at the given times, shape (len(times), 9)."""
     times = np.atleast_1d(np.asarray(times, dtype=float))
-    P = np.zeros(N_REF_PARAMS)
-    P[: len(params)] = params
+    P = reference_inputs(kind, params)
     f = reference_function(kind).map(len(times))
     return np.array(f(times[None, :], np.tile(P[:, None], (1, len(times))))).T

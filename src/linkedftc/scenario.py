@@ -344,7 +344,7 @@ def _check_reference(top: Table, r: Reference, duration: float, dt: float) -> fl
     """
     n = max(min(math.ceil(duration / (10 * dt)) + 1, _MAX_REF_GRID), 2)
     times = np.linspace(0.0, duration, n)
-    P = np.tile(np.asarray(r.params, dtype=float)[:, None], (1, n))
+    P = np.tile(ref.reference_inputs(r.kind, r.params)[:, None], (1, n))
     sig = np.array(_reference_map(r.kind, n)(times[None, :], P)).T
     shown = ", ".join(f"{k} = {v!r}" for k, v in r.named().items())
     where = f"[reference] kind = {r.kind!r} ({shown})"

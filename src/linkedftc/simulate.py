@@ -15,6 +15,7 @@ import numpy as np
 from . import __version__
 from .closed_loop import N_NOISE, N_U, STATUS, LoopStructure
 from .compiled import get_loop
+from .reference import reference_inputs
 from .result import SimulationResult
 from .scenario import true_pattern_at
 
@@ -36,7 +37,7 @@ def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
     P[L["gamma"]], P[L["T_min"]], P[L["dt"]] = sc.switching.gamma, sc.switching.T_min, sc.dt
     P[L["monitor"]] = (m.c1, m.c2, m.lam)
     P[L["hysteresis"]] = (m.hysteresis_factor, m.hysteresis_margin)
-    P[L["ref"]] = sc.reference.params
+    P[L["ref"]] = reference_inputs(sc.reference.kind, sc.reference.params)
     return P
 
 

@@ -58,7 +58,14 @@ def _structured(rows: list[dict]) -> np.ndarray:
     names = list(rows[0])
     numeric = {n: all(_isnum(r.get(n)) for r in rows) for n in names}
     dtype = [(n, float if numeric[n] else object) for n in names]
-    return np.array([tuple(float(r[n]) if numeric[n] else r.get(n) for n in names) for r in rows], dtype=dtype)
+    return np.array([tuple(_cell(r.get(n), numeric[n]) for n in names) for r in rows], dtype=dtype)
+
+
+def _cell(v, numeric: bool):
+    """A value of the structured table: an empty cell of a numeric column is NaN."""
+    if not numeric:
+        return v
+    return math.nan if v in (None, "") else float(v)
 
 
 def _isnum(v) -> bool:

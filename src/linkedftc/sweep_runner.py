@@ -61,7 +61,35 @@ def execute(task: dict, blobs: dict | None = None) -> dict:
 
 
 # --------------------------------------------------------------------------- local pool
+def _test_crash_hook():
+    """Test hook (tests/test_sweep.py), read once when a local worker starts.
+
+    ``LINKEDFTC_TEST_CRASH_RUN=3`` (or ``3,5``) makes the worker that receives run 3 die with
+    ``os._exit(1)`` before running it, on every attempt; with ``LINKEDFTC_TEST_CRASH_ONCE_DIR=DIR``
+    as well, it dies only on the first attempt (the marker file ``DIR/crash-3`` records it).
+    Unset (always, outside the tests), the hook does nothing.
+    """
+    runs = os.environ.get("LINKEDFTC_TEST_CRASH_RUN", "")
+    ids = {int(r) for r in runs.split(",") if r.strip()}
+    once_dir = os.environ.get("LINKEDFTC_TEST_CRASH_ONCE_DIR")
+    if not ids:
+        return lambda run_id: None
+
+    def crash(run_id: int) -> None:
+        if run_id not in ids:
+            return
+        if once_dir:
+            try:
+                (Path(once_dir) / f"crash-{run_id}").open("x").close()
+            except FileExistsError:
+                return  # died on an earlier attempt: run it this time
+        os._exit(1)
+
+    return crash
+
+
 def _worker_main(conn) -> None:
+    crash = _test_crash_hook()
     while True:
         try:
             task = conn.recv()
@@ -69,6 +97,7 @@ def _worker_main(conn) -> None:
             return
         if task is None:
             return
+        crash(task["run_id"])
         try:
             conn.send(("ok", task["run_id"], execute(task)))
         except Exception as exc:  # noqa: BLE001 - reported as the run's failure

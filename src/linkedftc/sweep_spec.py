@@ -273,4 +273,5 @@ def _validate_points(spec: SweepSpec) -> None:
             spec.base.with_overrides({**spec.fixed, **point})
         except UsageError as exc:
             shown = ", ".join(f"{k} = {v!r}" for k, v in point.items())
-            raise UsageError(f"sweep {spec.source}: point {i} ({shown}): {exc}") from None
+            where = f"point {i} ({shown})" if point else "[set]"  # no grid/random: only [set] can be at fault
+            raise UsageError(f"sweep {spec.source}: {where}: {exc}") from None

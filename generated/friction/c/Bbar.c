@@ -66,7 +66,7 @@ static const casadi_int casadi_s2[3] = {2, 4, 1};
 
 /* Bbar:(q[4],p[13])->(Bbar[2x4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3;
+  casadi_real a0, a1, a2, a3, a4;
   a0=arg[1]? arg[1][4] : 0;
   a1=(1./a0);
   a2=arg[0]? arg[0][3] : 0;
@@ -75,26 +75,27 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a3=cos(a2);
   a1=(a1/a3);
   if (res[0]!=0) res[0][0]=a1;
-  a3=arg[1]? arg[1][2] : 0;
-  a3=(a3/a0);
-  if (res[0]!=0) res[0][1]=a3;
+  a4=arg[1]? arg[1][2] : 0;
+  a4=(a4/a0);
+  if (res[0]!=0) res[0][1]=a4;
   if (res[0]!=0) res[0][2]=a1;
-  a3=(-a3);
-  if (res[0]!=0) res[0][3]=a3;
-  a3=arg[1]? arg[1][10] : 0;
-  a1=(1./a3);
+  a4=(-a4);
+  if (res[0]!=0) res[0][3]=a4;
+  a4=arg[1]? arg[1][10] : 0;
+  a1=(1./a4);
   a0=arg[1]? arg[1][5] : 0;
   a1=(a1/a0);
   a0=arg[1]? arg[1][3] : 0;
-  a2=tan(a2);
+  a2=sin(a2);
+  a2=(a2/a3);
   a0=(a0*a2);
-  a2=(a0+a3);
+  a2=(a0+a4);
   a2=(a1*a2);
   if (res[0]!=0) res[0][4]=a2;
   a2=0.;
   if (res[0]!=0) res[0][5]=a2;
-  a3=(a3-a0);
-  a1=(a1*a3);
+  a4=(a4-a0);
+  a1=(a1*a4);
   if (res[0]!=0) res[0][6]=a1;
   if (res[0]!=0) res[0][7]=a2;
   return 0;

@@ -125,8 +125,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=(a5/a7);
   a7=arg[0]? arg[0][3] : 0;
   a7=(a7-a3);
-  a7=tan(a7);
-  a5=(a5*a7);
+  a3=sin(a7);
+  a7=cos(a7);
+  a3=(a3/a7);
+  a5=(a5*a3);
   a4=(a4+a5);
   if (res[0]!=0) res[0][1]=a4;
   return 0;

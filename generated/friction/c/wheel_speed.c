@@ -86,10 +86,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a6=(a6*a7);
   a3=(a3+a6);
   a5=(a5-a2);
-  a2=tan(a5);
-  a1=(a1*a2);
-  a5=sin(a5);
+  a2=sin(a5);
+  a5=cos(a5);
+  a5=(a2/a5);
   a1=(a1*a5);
+  a1=(a1*a2);
   a3=(a3+a1);
   a1=(a0+a3);
   if (res[0]!=0) res[0][0]=a1;
@@ -97,14 +98,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a3;
   a3=arg[2]? arg[2][5] : 0;
   a4=(a4/a3);
-  a2=(a2*a4);
+  a5=(a5*a4);
   a3=arg[2]? arg[2][3] : 0;
-  a2=(a2*a3);
+  a5=(a5*a3);
   a3=arg[2]? arg[2][10] : 0;
-  a2=(a2/a3);
-  a3=(a4+a2);
+  a5=(a5/a3);
+  a3=(a4+a5);
   if (res[0]!=0) res[0][2]=a3;
-  a4=(a4-a2);
+  a4=(a4-a5);
   if (res[0]!=0) res[0][3]=a4;
   return 0;
 }

@@ -90,9 +90,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a1;
   a1=arg[0]? arg[0][2] : 0;
   a0=(a1-a0);
-  a5=tan(a0);
-  if (res[0]!=0) res[0][2]=a5;
+  a5=sin(a0);
   a0=cos(a0);
+  a5=(a5/a0);
+  if (res[0]!=0) res[0][2]=a5;
   a5=casadi_sq(a0);
   a0=(a0*a5);
   a0=(1./a0);
@@ -100,8 +101,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=(a0/a4);
   a4=arg[0]? arg[0][3] : 0;
   a4=(a4-a1);
-  a4=tan(a4);
-  a0=(a0*a4);
+  a1=sin(a4);
+  a4=cos(a4);
+  a1=(a1/a4);
+  a0=(a0*a1);
   a0=(a0-a2);
   a2=arg[1]? arg[1][4] : 0;
   a2=(a2/a5);
