@@ -47,8 +47,9 @@ verify: $(STAMP)  ## the verification report of the paper's equations
 lint: $(STAMP)  ## ruff over the whole tree
 	$(PY) -m ruff check derivation src tests
 
-bench: $(STAMP)  ## speed of the compiled loop against the NumPy per-step baseline
+bench: $(STAMP)  ## speed: compiled loop vs the NumPy per-step baseline, then sweep throughput
 	$(PY) benchmarks/bench_simulate.py
+	$(PY) benchmarks/bench_sweep.py
 
 clean:  ## remove the environment and caches (not generated/)
 	rm -rf $(VENV) .pytest_cache build *.egg-info src/*.egg-info

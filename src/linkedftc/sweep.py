@@ -147,8 +147,8 @@ class RunProgress:
 def _compile_loops(spec: SweepSpec, log) -> tuple[dict, dict]:
     """Compile each distinct closed-loop structure once; names of the shared libraries."""
     names, blobs = {}, {}
-    for point in spec.points():
-        st = loop_structure(spec.base.with_overrides({**spec.fixed, **point}))
+    for sc in spec.point_scenarios:
+        st = loop_structure(sc)
         if repr(st) in names:
             continue
         loop = get_loop(st, log=log)
@@ -169,6 +169,9 @@ def _prepare(spec_path, out, resume) -> tuple[SweepSpec, Path]:
         spec = sweep_from_dict(saved["spec"], saved["source"], Path(saved["base_dir"]))
         if spec_path is not None and load_sweep(spec_path).fingerprint() != spec.fingerprint():
             raise UsageError(f"--resume {out}: {spec_path} is not the spec this sweep was started with")
+        if saved.get("fingerprint") != spec.fingerprint():
+            raise UsageError(f"--resume {out}: the spec or its base scenario changed since the sweep started "
+                             "(its rows would mix two settings); start a new sweep with another --out")
         return spec, out
     if spec_path is None:
         raise UsageError("give a sweep spec (SPEC.toml) or --resume DIR")
@@ -193,8 +196,19 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
     if workers is not None and workers < 1:
         raise UsageError(f"--workers {workers}: give at least 1")
     pool = DaskPool(scheduler, {}) if scheduler else None  # connect first: an absent scheduler fails fast
-    out.mkdir(parents=True, exist_ok=True)
-    loops, blobs = _compile_loops(spec, log)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        rf = RunsFile(out / "runs.csv", cols)
+        keys = {r.run_id: r.key for r in runs}
+        stale = [i for i, row in rf.done.items() if keys.get(i) != row.get("key")]
+        if stale:
+            rf.close()
+            raise UsageError(f"{out}/runs.csv: run {stale[0]} was made with other settings than this spec gives")
+        loops, blobs = _compile_loops(spec, log)
+    except BaseException:
+        if pool is not None:
+            pool.client.close()
+        raise
     if pool is not None:
         pool.blobs = pool.client.scatter(blobs, broadcast=True) if blobs else {}
     else:
@@ -203,12 +217,6 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
             "versions": _versions(), "backend": f"dask {scheduler}" if scheduler else f"local pool, {pool.n} workers",
             "total_runs": len(runs), "status": "running"}
     (out / "sweep.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
-    rf = RunsFile(out / "runs.csv", cols)
-    keys = {r.run_id: r.key for r in runs}
-    stale = [i for i, row in rf.done.items() if keys.get(i) != row.get("key")]
-    if stale:
-        rf.close()
-        raise UsageError(f"{out}/runs.csv: run {stale[0]} was made with other settings than this spec gives")
     todo = deque(r for r in runs if r.run_id not in rf.done)
     bar = RunProgress(len(runs), len(runs) - len(todo), sys.stderr.isatty() if progress is None else progress)
     attempts: Counter = Counter()

@@ -142,7 +142,13 @@ class LocalPool:
     def submit(self, task: dict) -> None:
         slot = next(s for s, (_, _, t) in self.procs.items() if t is None)
         p, conn, _ = self.procs[slot]
-        conn.send(task)
+        try:
+            conn.send(task)
+        except (BrokenPipeError, OSError):  # the worker died while idle: replace it
+            p.join(timeout=1)
+            self._spawn(slot)
+            p, conn, _ = self.procs[slot]
+            conn.send(task)
         self.procs[slot] = (p, conn, task)
 
     def busy(self) -> int:

@@ -78,6 +78,8 @@ class SweepSpec:
     curves: tuple[str, ...]
     raw: dict = field(repr=False)
     base_dir: Path = Path(".")  # where a relative base path is looked up (the spec's folder)
+    #: The validated scenario of each parameter point (filled while loading; seeds excluded).
+    point_scenarios: list = field(default_factory=list, repr=False, compare=False)
 
     @property
     def varied(self) -> list[str]:
@@ -110,7 +112,9 @@ class SweepSpec:
         return out
 
     def fingerprint(self) -> str:
-        return hashlib.sha256(json.dumps(self.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
+        """The spec and its base scenario (a base .toml edited between a run and its resume counts)."""
+        payload = {"spec": self.raw, "base": self.base.to_dict()}
+        return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 def _fail(source: str, where: str, msg: str) -> UsageError:
@@ -270,7 +274,7 @@ def _validate_points(spec: SweepSpec) -> None:
     """Build each distinct parameter point's scenario once (seeds never make one invalid)."""
     for i, point in enumerate(spec.points()):
         try:
-            spec.base.with_overrides({**spec.fixed, **point})
+            spec.point_scenarios.append(spec.base.with_overrides({**spec.fixed, **point}))
         except UsageError as exc:
             shown = ", ".join(f"{k} = {v!r}" for k, v in point.items())
             where = f"point {i} ({shown})" if point else "[set]"  # no grid/random: only [set] can be at fault

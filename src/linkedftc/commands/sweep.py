@@ -2,7 +2,9 @@
 
 Results go to DIR (default sweeps/<spec>-<timestamp>): runs.csv (a row per run, appended as
 runs finish), aggregate.csv (statistics per parameter point), sweep.json and the plots.
-An interrupted sweep continues with --resume DIR and runs only what is missing.
+An interrupted sweep continues with --resume DIR and runs only what is missing.  Exit 0 when
+every run finished (diverged runs included: they are results), 1 when some failed, 2 for a
+mistake in the spec or the options.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"sweep {res.spec.source}: {c.get('done', 0)} runs ({c.get('ok', 0)} ok, {c.get('diverged', 0)} diverged,"
               f" {c.get('failed', 0)} failed) in {res.wall_time:.1f} s; results in {res.folder}")
     failed = res.counts.get("failed", 0)
-    if failed:
+    if failed:  # a diverged run is a result; a failed one is not (exit 1, like a failing tool)
         print(f"linkedftc sweep: {failed} runs failed; see the error column of {res.folder / 'runs.csv'}",
               file=sys.stderr)
+        return 1
     return 0
