@@ -61,7 +61,7 @@ def baseline_steps_per_s(name: str) -> float:
 
 
 def main() -> int:
-    print(f"{'measure':<52} {'value':>14} {'target':>10}")
+    print(f"{'measure':<60} {'value':>10} {'target':>8}")
     rows = []
     for name in ("paper", "paper-noise-free"):
         sps, wall = compiled_steps_per_s(name)
@@ -73,7 +73,7 @@ def main() -> int:
     rows.append((f"NumPy per-step baseline, paper [k steps/s] ({BASELINE_STEPS} steps)", base / 1e3, ""))
     rows.append(("ratio compiled / NumPy baseline, paper", rows[0][1] * 1e6 / base, ">= 30"))
     for label, value, target in rows:
-        print(f"{label:<52} {value:14.2f} {target:>10}")
+        print(f"{label:<60} {value:10.2f} {target:>8}")
     return 0
 
 
