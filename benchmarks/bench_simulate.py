@@ -20,7 +20,7 @@ from pathlib import Path
 
 from linkedftc.compiled import get_loop
 from linkedftc.scenario import load_scenario
-from linkedftc.simulate import loop_structure, simulate
+from linkedftc.simulation import loop_structure, simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.numpy_loop import NumpyLoop  # noqa: E402

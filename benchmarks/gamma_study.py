@@ -14,7 +14,7 @@ import argparse
 import numpy as np
 
 from linkedftc.scenario import load_scenario
-from linkedftc.simulate import simulate
+from linkedftc.simulation import simulate
 
 GAMMAS = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0)
 

@@ -13,7 +13,7 @@ import numpy as np
 from linkedftc.generated import load_model
 from linkedftc.monitors import MONITORS
 from linkedftc.reference import reference_function
-from linkedftc.simulate import InputStream, initial_state, loop_structure, pack_parameters
+from linkedftc.simulation import InputStream, initial_state, loop_structure, pack_parameters
 
 
 class NumpyLoop:

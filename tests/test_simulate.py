@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 
 import linkedftc.compiled as compiled
-import linkedftc.simulate as simulate_module
+import linkedftc.simulation as simulate_module
 from linkedftc.compiled import CompiledLoop, VirtualMachineLoop, get_loop
 from linkedftc.monitors import MONITORS
 from linkedftc.result import CSV_COLUMNS
 from linkedftc.scenario import load_scenario, load_scenario_dict, shipped_scenarios, true_pattern_at
-from linkedftc.simulate import loop_structure, simulate
+from linkedftc.simulation import loop_structure, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 SEQUENCE = "1->2->3->4->5"

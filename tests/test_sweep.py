@@ -24,8 +24,8 @@ import pytest
 import linkedftc
 from linkedftc.cli import main as cli_main
 from linkedftc.errors import UsageError
-from linkedftc.sweep import SweepResult, run_sweep
-from linkedftc.sweep import sweep as sweep_api
+from linkedftc.sweep_engine import SweepResult, run_sweep
+from linkedftc.sweep_engine import sweep as sweep_api
 from linkedftc.sweep_spec import RUN_METRICS, load_sweep, sweep_from_dict
 
 TIMING = ("steps_per_s", "wall_time_s")  # the only columns that differ between identical runs
@@ -302,8 +302,8 @@ def small_local(small_spec, tmp_path_factory) -> SweepResult:
 
 
 def test_package_level_sweep_is_the_function():
-    import linkedftc.simulate  # noqa: F401 - what any use of the runtime does
-    import linkedftc.sweep  # noqa: F401
+    import linkedftc.simulation  # noqa: F401 - what any use of the runtime does
+    import linkedftc.sweep_engine  # noqa: F401
 
     assert callable(linkedftc.sweep) and callable(linkedftc.simulate)
 

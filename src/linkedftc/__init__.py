@@ -11,12 +11,12 @@ derivation (``derivation/``) and never imports SymPy itself.
 
 __version__ = "0.1.0"
 
-# Imported eagerly: a lazy alias would be shadowed by the submodule of the same name
-# (linkedftc.simulate, linkedftc.sweep) as soon as that submodule is imported.
+# The functions live in modules of other names (simulation, sweep_engine), so that no
+# submodule import can ever rebind linkedftc.simulate or linkedftc.sweep.
 from .result import SimulationResult  # noqa: E402
 from .scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
-from .simulate import simulate  # noqa: E402
-from .sweep import SweepResult, sweep  # noqa: E402
+from .simulation import simulate  # noqa: E402
+from .sweep_engine import SweepResult, sweep  # noqa: E402
 from .sweep_spec import load_sweep  # noqa: E402
 
 __all__ = ["__version__", "Scenario", "SimulationResult", "SweepResult", "load_scenario", "load_sweep",

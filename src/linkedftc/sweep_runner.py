@@ -1,7 +1,7 @@
 """Where sweep runs execute: a local pool of worker processes, or a Dask cluster.
 
 Both backends take the same tasks and report the same outcomes, so the sweep has one code
-path (:func:`linkedftc.sweep.run_sweep`):
+path (:func:`linkedftc.sweep_engine.run_sweep`):
 
 * ``("ok", row)`` — the run finished (it may have diverged: that is in the row);
 * ``("died", reason)`` — the process running it died (killed, out of memory, a lost
@@ -48,7 +48,7 @@ def _loop_for(structure, so_name: str | None, blob: bytes | None):
 
 def execute(task: dict, blobs: dict | None = None) -> dict:
     """Run one sweep task in this process and return its row (the worker's entry point)."""
-    from .simulate import loop_structure, simulate
+    from .simulation import loop_structure, simulate
     from .sweep_metrics import run_row
 
     base = task["base"]

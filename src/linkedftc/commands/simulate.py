@@ -17,7 +17,7 @@ from pathlib import Path
 from ..errors import UsageError
 from ..scenario import load_scenario
 from ..scenario_overrides import parse_override
-from ..simulate import simulate
+from ..simulation import simulate
 
 HELP = "simulate a scenario (a shipped name or a .toml file)"
 EXIT_DIVERGED = 3

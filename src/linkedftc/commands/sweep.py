@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..sweep import run_sweep
+from ..sweep_engine import run_sweep
 from ..sweep_spec import shipped_sweeps
 
 HELP = "run a sweep spec (grid, random sampling, Monte Carlo) on all cores or a Dask cluster"

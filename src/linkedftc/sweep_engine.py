@@ -24,7 +24,7 @@ import numpy as np
 from . import __version__
 from .compiled import get_loop
 from .errors import UsageError
-from .simulate import loop_structure
+from .simulation import loop_structure
 from .sweep_metrics import aggregate, columns, failed_row
 from .sweep_runner import DaskPool, LocalPool
 from .sweep_spec import RUN_METRICS, SweepSpec, load_sweep, sweep_from_dict
