@@ -13,6 +13,7 @@ import itertools
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import random_parameters
 
 from derivation.model import (
     PARAMETERS,
@@ -59,21 +60,6 @@ def _zero(expr) -> bool:
 def assert_zero_matrix(mat: sp.Matrix, what: str) -> None:
     bad = [(i, j, mat[i, j]) for i in range(mat.rows) for j in range(mat.cols) if not _zero(mat[i, j])]
     assert not bad, f"{what} is not identically zero; nonzero entries (row, col, expr): {bad[:3]}"
-
-
-def random_parameters(rng: np.random.Generator, n: int = 11) -> np.ndarray:
-    """Random positive parameters in the order of PARAMETERS (+ c1, c2 for n = 13)."""
-    p = np.concatenate(
-        [
-            rng.uniform(0.05, 0.6, 2),  # a1 a2
-            rng.uniform(0.2, 1.0, 2),  # b1 b2
-            rng.uniform(0.05, 0.3, 2),  # r1 r2
-            rng.uniform(5.0, 60.0, 2),  # m1 m2
-            rng.uniform(0.5, 25.0, 2),  # Im1 Im2
-            rng.uniform(0.5, 2.5, 1),  # d
-        ]
-    )
-    return np.concatenate([p, rng.uniform(0.05, 2.0, n - 11)]) if n > 11 else p
 
 
 def random_q(rng: np.random.Generator, max_phi: float = 1.4) -> np.ndarray:

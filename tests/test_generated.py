@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import random_parameters
 from scipy.integrate import solve_ivp
 
 from derivation import emit
@@ -81,21 +82,6 @@ def reuse_derivations(nominal, friction):
         yield
 
 
-def random_parameters(rng: np.random.Generator, model: str) -> np.ndarray:
-    """Random positive parameters in the order of PARAMETERS (+ c1, c2 for friction)."""
-    p = np.concatenate(
-        [
-            rng.uniform(0.05, 0.6, 2),  # a1 a2
-            rng.uniform(0.2, 1.0, 2),  # b1 b2
-            rng.uniform(0.05, 0.3, 2),  # r1 r2
-            rng.uniform(5.0, 60.0, 2),  # m1 m2
-            rng.uniform(0.5, 25.0, 2),  # Im1 Im2
-            rng.uniform(0.5, 2.5, 1),  # d
-        ]
-    )
-    return np.concatenate([p, rng.uniform(0.05, 2.0, N_PARAMETERS[model] - 11)])
-
-
 def random_inputs(rng: np.random.Generator, model: str) -> dict[str, np.ndarray]:
     """One random point: |theta1 - theta2| <= 1.2, |theta2 - theta_d| <= 1.0, |v_d| in [0.5, 2]."""
     th2 = rng.uniform(-np.pi, np.pi)
@@ -109,7 +95,7 @@ def random_inputs(rng: np.random.Generator, model: str) -> dict[str, np.ndarray]
     )
     return {
         "q": q, "qdot": rng.normal(0, 1, 4), "eta": rng.normal(0, 1, 2), "tau": rng.normal(0, 5, 4),
-        "ref": ref, "k": rng.uniform(0.5, 5.0, 3), "p": random_parameters(rng, model),
+        "ref": ref, "k": rng.uniform(0.5, 5.0, 3), "p": random_parameters(rng, N_PARAMETERS[model]),
     }
 
 

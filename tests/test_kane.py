@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 import sympy as sp
 import sympy.physics.mechanics as me
+from conftest import random_parameters
 
 from derivation.model import eta as ETA
 from derivation.model import q as Q
@@ -34,21 +35,6 @@ from linkedftc.generated import load_model
 N_STATES = 25
 RTOL = 1e-10
 WHEEL_NAMES = ("1r", "1l", "2r", "2l")
-
-
-def random_parameters(rng: np.random.Generator, friction: bool) -> np.ndarray:
-    """[a1 a2 b1 b2 r1 r2 m1 m2 Im1 Im2 d] (+ [c1 c2]), all positive."""
-    p = np.concatenate(
-        [
-            rng.uniform(0.05, 0.6, 2),
-            rng.uniform(0.2, 1.0, 2),
-            rng.uniform(0.05, 0.3, 2),
-            rng.uniform(5.0, 60.0, 2),
-            rng.uniform(0.5, 25.0, 2),
-            rng.uniform(0.5, 2.5, 1),
-        ]
-    )
-    return np.concatenate([p, rng.uniform(0.05, 2.0, 2)]) if friction else p
 
 
 def random_state(rng: np.random.Generator):
@@ -171,7 +157,7 @@ def _compare(kane, dv, model: str, rng) -> dict[str, float]:
     gen = load_model(model)["eta_dot"]
     worst = {"sympy": 0.0, "casadi": 0.0, "constraint": 0.0}
     for _ in range(N_STATES):
-        p = random_parameters(rng, friction)
+        p = random_parameters(rng, 13 if friction else 11)
         p13 = p if friction else np.concatenate([p, [0.0, 0.0]])
         qv, ev, tv = random_state(rng)
         ud = kane_accel(kane, qv, ev, tv, p13)
@@ -209,7 +195,7 @@ def test_kane_wheel_speeds_match(kane, nominal, rng):
     fws = sp.lambdify([list(Q), list(ETA), list(nominal.variant.parameters)], nominal["wheel_speed"], "numpy")
     gws = load_model("nominal")["wheel_speed"]
     for _ in range(N_STATES):
-        p = random_parameters(rng, False)
+        p = random_parameters(rng)
         p13 = np.concatenate([p, [0.0, 0.0]])
         qv, ev, tv = random_state(rng)
         k = np.asarray(kane["phi_dot"](qv, kane_speeds(qv, ev, p13), tv, p13), float).ravel()

@@ -18,25 +18,12 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from conftest import random_parameters
 from scipy.integrate import solve_ivp
 
 from linkedftc.generated import load_model
 
 TOL_ODE = dict(method="DOP853", rtol=1e-12, atol=1e-12)
-
-
-def random_parameters(rng: np.random.Generator, n: int = 11) -> np.ndarray:
-    p = np.concatenate(
-        [
-            rng.uniform(0.05, 0.6, 2),  # a1 a2
-            rng.uniform(0.2, 1.0, 2),  # b1 b2
-            rng.uniform(0.05, 0.3, 2),  # r1 r2
-            rng.uniform(5.0, 60.0, 2),  # m1 m2
-            rng.uniform(0.5, 25.0, 2),  # Im1 Im2
-            rng.uniform(0.5, 2.5, 1),  # d
-        ]
-    )
-    return np.concatenate([p, rng.uniform(0.05, 2.0, n - 11)]) if n > 11 else p
 
 
 def random_state(rng: np.random.Generator, max_phi: float = 1.2):

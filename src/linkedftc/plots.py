@@ -82,25 +82,18 @@ def plot_all(res, folder: Path) -> list[Path]:
     ax.grid(alpha=0.3)
     save(fig, "fig4_trajectories.png")
 
-    # Fig. 5: tracking errors.
-    fig, axes = subplots(3, (8, 6.5), sharex=True)
-    for ax, e, lab in zip(axes, res.errors.T, ("x - x_d [m]", "y - y_d [m]", "θ2 - θd [rad]"), strict=True):
-        ax.plot(*envelope(res.t, e), lw=0.8)
-        ax.set_ylabel(lab)
-        ax.grid(alpha=0.3)
-        _failure_lines(ax, res)
-    axes[-1].set_xlabel("t [s]")
-    save(fig, "fig5_tracking_errors.png")
+    def stacked(series, labels, size, fname):
+        fig, axes = subplots(len(labels), size, sharex=True)
+        for ax, y, lab in zip(axes, series, labels, strict=True):
+            ax.plot(*envelope(res.t, y), lw=0.8)
+            ax.set_ylabel(lab)
+            ax.grid(alpha=0.3)
+            _failure_lines(ax, res)
+        axes[-1].set_xlabel("t [s]")
+        save(fig, fname)
 
-    # Fig. 6: velocities.
-    fig, axes = subplots(2, (8, 5), sharex=True)
-    for ax, v, lab in zip(axes, res.eta.T, ("v2 [m/s]", "ω1 [rad/s]"), strict=True):
-        ax.plot(*envelope(res.t, v), lw=0.8)
-        ax.set_ylabel(lab)
-        ax.grid(alpha=0.3)
-        _failure_lines(ax, res)
-    axes[-1].set_xlabel("t [s]")
-    save(fig, "fig6_velocities.png")
+    stacked(res.errors.T, ("x - x_d [m]", "y - y_d [m]", "θ2 - θd [rad]"), (8, 6.5), "fig5_tracking_errors.png")
+    stacked(res.eta.T, ("v2 [m/s]", "ω1 [rad/s]"), (8, 5), "fig6_velocities.png")
 
     # Fig. 7: torques, a panel per wheel.
     fig, axes = subplots(4, (8, 7.5), sharex=True)

@@ -244,6 +244,8 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
                     bar.step()
     except KeyboardInterrupt:
         status = "interrupted"
+        log(f"\ninterrupted: what finished is in {out / 'runs.csv'}; continue with "
+            f"`linkedftc sweep --resume {out}`")
         raise
     finally:
         bar.close()
