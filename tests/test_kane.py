@@ -208,7 +208,7 @@ def test_kane_wheel_speeds_match(kane, nominal, rng):
 
 def test_kane_no_torque_no_motion_is_equilibrium(kane, rng):
     """Sanity of the Kane model itself: at rest with tau = 0 nothing accelerates."""
-    p13 = random_parameters(rng, True)
+    p13 = random_parameters(rng, 13)
     qv, _, _ = random_state(rng)
     ud = kane_accel(kane, qv, np.zeros(2), np.zeros(4), p13)
     assert np.max(np.abs(ud)) < 1e-14, f"accelerations at rest: {ud}"
