@@ -1,10 +1,12 @@
 """Compile the closed-loop step to C, cache the shared library, run the time loop in C.
 
 The step function's C code (CasADi codegen) and ``loop.c`` are compiled with the system
-C compiler into ``$LINKEDFTC_CACHE`` (default ``~/.cache/linkedftc``), keyed by a hash of
-the generated code, the loop, the compiler and its flags; a warm cache skips both code
-generation and compilation (the structure key below is checked first).  Without a C
-compiler, :class:`VirtualMachineLoop` runs the same step in CasADi's virtual machine.
+C compiler into ``$LINKEDFTC_CACHE`` (default ``~/.cache/linkedftc``).  The file name is a
+hash of everything the C code is made from — the loop structure, the SHA-256 of every file
+in generated/, the runtime sources that compose the step, ``loop.c`` — and of the compiler,
+its flags and the CasADi version, so a warm cache skips code generation as well as
+compilation.  Without a working C compiler, :class:`VirtualMachineLoop` runs the same step
+in CasADi's virtual machine, with a one-line notice.
 """
 
 from __future__ import annotations
@@ -140,5 +142,11 @@ def get_loop(st: LoopStructure, log=lambda s: print(s, file=sys.stderr)):
         return VirtualMachineLoop(st)
     so = cache_dir() / f"loop-{structure_key(st, cc)}.so"
     if not so.exists():
-        _codegen_and_compile(st, cc, so)
+        try:
+            _codegen_and_compile(st, cc, so)
+        except (RuntimeError, OSError) as exc:
+            first = str(exc).strip().splitlines()[0]
+            log(f"linkedftc: compiling the closed loop with {cc} failed ({first}); "
+                "running in CasADi's virtual machine (slower)")
+            return VirtualMachineLoop(st)
     return CompiledLoop(st, so)
