@@ -226,8 +226,8 @@ def test_memory_defaults_keep_an_admissible_law_after_a_recovery():
     assert sc.monitor.c1 == 0.0 and sc.monitor.hysteresis_factor == 1.0
     res = simulate(sc, progress=False)
     assert res.status == 0
-    for w in res.windows:  # inadmissible at most for the first 2 s after a change (identification)
-        assert w["share_on_admissible_law"] >= 1 - 2.0 / (w["end"] - w["start"]), w
+    for w in res.windows:  # inadmissible at most for the first 5 s after a change (identification)
+        assert w["share_on_admissible_law"] >= 1 - 5.0 / (w["end"] - w["start"]), w
     assert np.abs(res.errors[res.t >= 60][:, :2]).max() < 0.2
 
 

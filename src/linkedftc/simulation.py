@@ -71,6 +71,12 @@ def initial_state(sc, st: LoopStructure, noise0: np.ndarray) -> np.ndarray:
     X[XL["eta"]] = (i.v2, i.omega1)
     eta_m0 = X[XL["eta"]] + (noise0[4:6] if st.noisy else 0.0)
     X[XL["eta_hat"]] = np.tile(eta_m0, st.n_laws)  # eta_tilde_k(0) = 0
+    if st.n_mu:
+        # The memory starts at its noise floor, the stationary value of the integral for white
+        # noise on the measured eta, (std_v2^2 + std_omega1^2) / lambda, the same for every model:
+        # until the costs have gathered evidence, the ratio test of the switching stays near 1
+        # and the first law is kept (docs/choices.md).  Zero without noise.
+        X[XL["mu"]] = (sc.noise.std[4] ** 2 + sc.noise.std[5] ** 2) / sc.monitor.lam
     X[XL["active"]] = 0
     X[XL["since"]] = sc.switching.T_min  # a first switch is allowed at once
     return X
