@@ -76,14 +76,15 @@ def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
     )
 
 
-#: Derivation modules that do not feed the emitted files (the paper check).
-NOT_EMITTING = frozenset({"paper.py", "verify.py"})
+#: Derivation modules that do not feed the emitted files: the paper check (paper, verify*).
+def _emits(name: str) -> bool:
+    return name != "paper.py" and not name.startswith("verify")
 
 
 def derivation_hash() -> str:
     """SHA-256 of the derivation sources that produce generated/."""
     h = hashlib.sha256()
-    for f in sorted(p for p in HERE.glob("*.py") if p.name not in NOT_EMITTING):
+    for f in sorted(p for p in HERE.glob("*.py") if _emits(p.name)):
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 
