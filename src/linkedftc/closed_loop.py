@@ -66,13 +66,8 @@ class LoopStructure:
     # --- the P input ------------------------------------------------------------------
     @property
     def p_layout(self) -> dict[str, slice]:
-        names = [("p", self.n_p), ("k", 4), ("gamma", 1), ("T_min", 1), ("dt", 1), ("monitor", 3),
-                 ("hysteresis", 2), ("ref", N_REF_INPUTS)]
-        out, i = {}, 0
-        for name, n in names:
-            out[name] = slice(i, i + n)
-            i += n
-        return out
+        return _layout([("p", self.n_p), ("k", 4), ("gamma", 1), ("T_min", 1), ("dt", 1), ("monitor", 3),
+                        ("hysteresis", 2), ("ref", N_REF_INPUTS)])
 
     @property
     def n_P(self) -> int:
@@ -86,12 +81,8 @@ class LoopStructure:
     @property
     def x_layout(self) -> dict[str, slice]:
         N = self.n_laws
-        sizes = [("q", 4), ("eta", 2), ("eta_hat", 2 * N), ("mu", self.n_mu * N), ("active", 1), ("since", 1)]
-        out, i = {}, 0
-        for name, n in sizes:
-            out[name] = slice(i, i + n)
-            i += n
-        return out
+        return _layout([("q", 4), ("eta", 2), ("eta_hat", 2 * N), ("mu", self.n_mu * N), ("active", 1),
+                        ("since", 1)])
 
     @property
     def n_X(self) -> int:
@@ -102,6 +93,15 @@ class LoopStructure:
         return (["t", "x", "y", "theta2", "theta1", "v2", "omega1", "x_d", "y_d", "theta_d",
                  "tau_1r", "tau_1l", "tau_2r", "tau_2l", "active_law", "v2_c", "omega1_c"]
                 + [f"J_{k + 1}" for k in range(self.n_laws)])
+
+
+def _layout(sizes: list[tuple[str, int]]) -> dict[str, slice]:
+    """Consecutive named slices of a flat vector."""
+    out, i = {}, 0
+    for name, n in sizes:
+        out[name] = slice(i, i + n)
+        i += n
+    return out
 
 
 def inv2(A: ca.SX) -> ca.SX:
