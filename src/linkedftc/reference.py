@@ -25,9 +25,10 @@ import numpy as np
 REF_NAMES = ("x_d", "y_d", "theta_d", "v_d", "omega_d", "v_d_dot", "omega_d_dot", "v_d_ddot", "omega_d_ddot")
 
 
-def _rotate(x, y, angle):
-    c, s = math.cos(angle), math.sin(angle)
-    return c * x - s * y, s * x + c * y
+def _eight_rotation(p: tuple[float, ...]) -> tuple[float, float, float]:
+    """(rot, cos rot, sin rot) with rot = atan2(Ay, 2 Ax), the eight's heading at t = 0."""
+    rot = math.atan2(p[1], 2 * p[0])
+    return rot, math.cos(rot), math.sin(rot)
 
 
 def figure_eight(t: ca.SX, P: ca.SX):
@@ -76,9 +77,7 @@ REFERENCES: dict[str, ReferenceKind] = {
     k.name: k
     for k in (
         ReferenceKind("figure_eight", figure_eight, ("Ax", "Ay", "w"), (9.0, 15.0, 0.075),
-                      "the paper's figure eight (Section 4.1)",
-                      lambda p: (math.atan2(p[1], 2 * p[0]), math.cos(math.atan2(p[1], 2 * p[0])),
-                                 math.sin(math.atan2(p[1], 2 * p[0])))),
+                      "the paper's figure eight (Section 4.1)", _eight_rotation),
         ReferenceKind("circle", circle, ("radius", "speed"), (5.0, 1.0), "a circle at constant speed"),
         ReferenceKind("line", line, ("speed", "heading"), (1.0, 0.0), "a straight line at constant speed"),
     )

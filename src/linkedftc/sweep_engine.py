@@ -25,7 +25,7 @@ from . import __version__
 from .compiled import get_loop
 from .errors import UsageError
 from .simulation import loop_structure
-from .sweep_metrics import aggregate, columns, failed_row
+from .sweep_metrics import aggregate, columns, failed_row, is_number_text
 from .sweep_runner import DaskPool, LocalPool
 from .sweep_spec import RUN_METRICS, SweepSpec, load_sweep, sweep_from_dict
 
@@ -69,13 +69,7 @@ def _cell(v, numeric: bool):
 
 
 def _isnum(v) -> bool:
-    if v in (None, ""):
-        return True
-    try:
-        float(v)
-        return True
-    except (TypeError, ValueError):
-        return False
+    return v in (None, "") or is_number_text(v)
 
 
 def _fmt(v) -> str:

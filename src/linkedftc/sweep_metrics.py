@@ -66,6 +66,15 @@ def failed_row(task: dict, reason: str) -> dict:
             "status": -1, "status_text": "failed", "error": reason}
 
 
+def is_number_text(v) -> bool:
+    """True for numbers and for text that parses as one (a runs.csv cell)."""
+    try:
+        float(v)
+        return True
+    except (TypeError, ValueError):
+        return False
+
+
 def _num(v) -> float:
     try:
         return float(v)

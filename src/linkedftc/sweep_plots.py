@@ -8,19 +8,11 @@ from pathlib import Path
 import numpy as np
 
 from .plots import _figure
-from .sweep_metrics import _num
+from .sweep_metrics import _num, is_number_text
 
 
 def _numeric(values) -> bool:
-    return all(isinstance(v, (int, float)) or _isnum_str(v) for v in values)
-
-
-def _isnum_str(v) -> bool:
-    try:
-        float(v)
-        return True
-    except (TypeError, ValueError):
-        return False
+    return all(is_number_text(v) for v in values)
 
 
 def heatmap(spec, agg: list[dict], folder: Path) -> Path | None:
@@ -67,7 +59,7 @@ def curves(spec, rows: list[dict], folder: Path) -> list[Path]:
     out = []
     fields = [f for f in spec.varied if f != "noise.seed"]
     for f in fields:
-        values = sorted({r[f] for r in rows}, key=lambda v: float(v) if _isnum_str(v) else str(v))
+        values = sorted({r[f] for r in rows}, key=lambda v: float(v) if is_number_text(v) else str(v))
         if len(values) < 2:
             continue
         numeric = _numeric(values)

@@ -238,7 +238,3 @@ class DaskPool:
                 kind = "died" if name in ("KilledWorker", "CommClosedError") else "error"
                 out.append((task, kind, f"{name}: {exc}"))
         return out
-
-
-def cache_file(path: Path) -> bytes:
-    return Path(path).read_bytes()
