@@ -11,7 +11,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 export PYTHONHASHSEED ?= 0
 
-.PHONY: help venv demo test test-slow generate check-generated verify lint bench clean
+.PHONY: help venv demo test test-slow generate check-generated verify lint bench wheel clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 18
@@ -51,5 +51,10 @@ bench: $(STAMP)  ## speed: compiled loop vs the NumPy per-step baseline, then sw
 	$(PY) benchmarks/bench_simulate.py
 	$(PY) benchmarks/bench_sweep.py
 
+wheel:  ## build the wheel (runtime, linkedftc.derivation, generated/) into dist/
+	rm -rf build
+	$(PYTHON) -m pip wheel . --no-deps --wheel-dir dist
+	@ls dist/linkedftc-*.whl
+
 clean:  ## remove the environment and caches (not generated/)
-	rm -rf $(VENV) .pytest_cache build *.egg-info src/*.egg-info
+	rm -rf $(VENV) .pytest_cache build dist *.egg-info src/*.egg-info

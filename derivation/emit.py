@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
+import sys
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,7 +20,8 @@ import casadi as ca
 import sympy as sp
 
 from . import model as mdl
-from .derive import Derived, derive
+from . import output
+from .derive import Derived, derive  # noqa: F401 - output.write_models derives through emit.derive
 from .to_casadi import to_sx
 
 HERE = Path(__file__).resolve().parent
@@ -176,41 +177,17 @@ def model_folder(out: Path, model: str) -> Path:
 
 
 def write_generated(
-    out: Path, models: tuple[str, ...] = tuple(mdl.MODELS), log: Callable[[str], None] = lambda s: None
+    out: Path, models: tuple[str, ...] = tuple(mdl.MODELS), log: Callable[[str], None] = lambda s: None,
+    force: bool = False,
 ) -> list[Path]:
     """Derive, check and emit each model into ``out`` (nominal) or ``out/<model>``.
 
-    Each model is first written into a temporary folder and then moved into place, so an
-    interrupted run leaves the previous files intact.  Files a previous manifest listed and
-    this run no longer writes are removed.
+    Only files that linkedftc wrote are ever replaced or removed, and only inside ``out``; the
+    new tree is built beside ``out`` and swapped in, so an interrupted run leaves the previous
+    files intact; a folder that also holds other files is refused unless ``force`` (they are
+    kept).  See :mod:`.output`; a refusal raises :class:`.output.OutputError`.
     """
-    written = []
-    for name in models:
-        dv = derive(name)
-        log(f"derived and checked model '{name}'")
-        dest = model_folder(Path(out), name)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=dest.parent, prefix=".derive-") as tmp:
-            emit_model(dv, Path(tmp))
-            _replace_model_files(Path(tmp), dest)
-        log(f"wrote {dest}")
-        written.append(dest)
-    return written
-
-
-def _replace_model_files(src: Path, dest: Path) -> None:
-    old = dest / "manifest.json"
-    if old.exists():
-        try:
-            for rel in json.loads(old.read_text()).get("files", {}):
-                (dest / rel).unlink(missing_ok=True)
-        except (json.JSONDecodeError, AttributeError):
-            pass
-    for p in sorted(src.rglob("*")):
-        if p.is_file():
-            target = dest / p.relative_to(src)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.move(str(p), target)
+    return output.write_models(sys.modules[__name__], Path(out), tuple(models), force=force, log=log)
 
 
 def _model_files(folder: Path) -> set[str]:
@@ -241,22 +218,3 @@ def stale_files(out: Path, models: tuple[str, ...] = tuple(mdl.MODELS)) -> list[
                 elif (fresh / rel).read_bytes() != shown.read_bytes():
                     problems.append(f"differs: {shown}")
     return problems
-
-
-def foreign_files(out: Path) -> list[str]:
-    """Files under ``out`` that no generated manifest lists (empty for a fresh folder)."""
-    out = Path(out)
-    if not out.exists():
-        return []
-    if not out.is_dir():
-        return [str(out)]
-    ours: set[Path] = set()
-    for man in out.rglob("manifest.json"):
-        ours.add(man)
-        try:
-            ours.update(man.parent / rel for rel in json.loads(man.read_text()).get("files", {}))
-        except (json.JSONDecodeError, AttributeError):
-            pass
-    return sorted(
-        str(p) for p in out.rglob("*") if p.is_file() and p not in ours and ".derive-" not in str(p)
-    )

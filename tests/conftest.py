@@ -10,14 +10,14 @@ PAPER_P = np.array([0.3, 0.3, 0.75, 0.75, 0.15, 0.15, 30.0, 30.0, 15.625, 15.625
 
 @pytest.fixture(scope="session")
 def nominal():
-    from derivation.derive import derive
+    from linkedftc.derivation.derive import derive
 
     return derive("nominal")
 
 
 @pytest.fixture(scope="session")
 def friction():
-    from derivation.derive import derive
+    from linkedftc.derivation.derive import derive
 
     return derive("friction")
 

@@ -89,11 +89,19 @@ def test_out_that_is_a_file_is_refused(tmp_path):
 
 
 # --- writing, refusing and checking -------------------------------------------------------
+#: A hostile manifest in the output folder: it lists a file outside the folder and the user's notes.
+HOSTILE = {"_generated": "by linkedftc derivation; do not edit", "files": {"../elsewhere.txt": "0" * 64,
+                                                                           "notes.txt": "0" * 64}}
+
+
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
-    """A folder with an unrelated file: first refused, then written with --force (friction only)."""
+    """A folder with an unrelated file and a hostile manifest: first refused, then written with
+    --force (friction only)."""
     out = tmp_path_factory.mktemp("derive-out").resolve()  # the CLI names resolved paths
     (out / "notes.txt").write_text("my notes\n")
+    (out / "manifest.json").write_text(json.dumps(HOSTILE))
+    (out.parent / "elsewhere.txt").write_text("precious\n")
     refused = linkedftc("derive", "--model", "friction", "--out", str(out))
     after_refusal = files_under(out)
     forced = linkedftc("derive", "--model", "friction", "--out", str(out), "--force", seed="1")
@@ -105,7 +113,7 @@ def test_foreign_folder_is_refused_and_untouched(written):
     line = assert_clean_error(res, 2, "linkedftc derive")
     assert res.stderr.strip() == line, "exactly one line"
     assert "--force" in line and "notes.txt" in line
-    assert written["after_refusal"] == {"notes.txt": b"my notes\n"}, "nothing written"
+    assert written["after_refusal"] == {"notes.txt": b"my notes\n", "manifest.json": json.dumps(HOSTILE).encode()}
 
 
 def test_force_writes_friction_only(written):
@@ -113,11 +121,13 @@ def test_force_writes_friction_only(written):
     assert res.returncode == 0, res.stderr
     assert "Traceback" not in res.stderr
     assert (out / "notes.txt").read_text() == "my notes\n"
+    assert (out.parent / "elsewhere.txt").read_text() == "precious\n", "a manifest never sends derive outside"
     manifest = json.loads((out / "friction" / "manifest.json").read_text())
     assert manifest["model"] == "friction"
     assert len(manifest["parameters"]) == 13 and manifest["parameters"][-2:] == ["c1", "c2"]
-    # nothing for nominal: only notes.txt and friction/ at the top, no temporary leftovers
-    assert sorted(p.name for p in out.iterdir()) == ["friction", "notes.txt"]
+    # nothing for nominal: only the user's files and friction/ at the top, no temporary leftovers
+    assert sorted(p.name for p in out.iterdir()) == ["friction", "manifest.json", "notes.txt"]
+    assert not [p for p in out.parent.iterdir() if ".derive-" in p.name]
     listed = set(manifest["files"]) | {"manifest.json"}
     assert set(files_under(out / "friction")) == listed
 
@@ -150,5 +160,5 @@ def test_check_fails_naming_the_edited_file(checks):
     assert "Traceback" not in res.stderr
     problems = [line.strip() for line in res.stderr.splitlines() if line.startswith("  ")]
     assert problems == [f"differs: {checks['edited']}"], res.stderr
-    assert "make generate" in res.stderr
+    assert f"linkedftc derive --out {checks['edited_out']}" in res.stderr, "the fix for that folder"
     assert files_under(checks["edited_out"]) == checks["before"], "--check writes nothing"

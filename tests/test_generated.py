@@ -3,7 +3,7 @@ its freshness and determinism, its C code, and the loader's error messages.
 
 Regeneration is costly (deriving both models takes ~12 s), so the derivation is reused from
 the session fixtures ``nominal`` and ``friction`` of conftest.py: ``write_generated`` and
-``stale_files`` run unchanged, with ``derivation.emit.derive`` answering from those fixtures
+``stale_files`` run unchanged, with ``linkedftc.derivation.emit.derive`` answering from those fixtures
 (``derive(name)`` with the default ``check=True`` is exactly what they hold).
 """
 
@@ -12,8 +12,10 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import casadi as ca
@@ -23,10 +25,10 @@ import sympy as sp
 from conftest import random_parameters
 from scipy.integrate import solve_ivp
 
-from derivation import emit
-from derivation.model import MODELS as VARIANTS
+from linkedftc.derivation import emit, output
+from linkedftc.derivation.model import MODELS as VARIANTS
 from linkedftc.errors import GeneratedFilesError
-from linkedftc.generated import load_model
+from linkedftc.generated import available_models, generated_root, is_installed_copy, load_model, regenerate_hint
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
@@ -266,7 +268,7 @@ def test_committed_generated_is_fresh(nominal, friction):
     with reuse_derivations(nominal, friction):
         problems = emit.stale_files(GENERATED)
     assert problems == [], "generated/ is stale; run `make generate`:\n" + "\n".join(problems)
-    assert emit.foreign_files(GENERATED) == []
+    assert output.scan(GENERATED)[1] == []
 
 
 def test_generation_is_deterministic(regenerated):
@@ -289,7 +291,7 @@ def test_manifest_hashes_match_files(regenerated):
 def test_stale_files_names_each_difference(nominal, friction, regenerated, tmp_path):
     gen_copy = tmp_path / "generated"
     shutil.copytree(regenerated, gen_copy)  # fresh, whatever the state of the committed folder
-    assert emit.foreign_files(gen_copy) == []
+    assert output.scan(gen_copy)[1] == []
     (gen_copy / "friction" / "c" / "eta_dot.c").write_text("// edited\n", encoding="utf-8")
     (gen_copy / "M.casadi").unlink()
     (gen_copy / "c" / "extra.c").write_text("int x;\n")
@@ -350,7 +352,9 @@ def _raises(root: Path, model: str = "nominal") -> str:
     with pytest.raises(GeneratedFilesError) as info:
         load_model(model, root=root)
     msg = str(info.value)
-    assert "make generate" in msg
+    shown = generated_root() if root is None else root
+    assert f"linkedftc derive --out {shown}" in msg, "the fix for a folder outside the checkout"
+    assert "make generate" not in msg
     assert "\n" not in msg, "one line"
     return msg
 
@@ -361,13 +365,101 @@ def test_loader_missing_manifest(gen_copy):
     assert str(gen_copy / "manifest.json") in msg and "missing" in msg
 
 
-@pytest.mark.parametrize(
-    "text", ["{not json", "{}", "[1, 2]", ""], ids=["syntax", "empty-object", "list", "empty"]
-)
-def test_loader_corrupt_manifest(gen_copy, text):
-    (gen_copy / "manifest.json").write_text(text)
+#: Manifests of the wrong shape: each must be one GeneratedFilesError line, never a traceback.
+BAD_MANIFESTS = {
+    "syntax": "{not json",
+    "empty": "",
+    "empty-object": "{}",
+    "list": "[1, 2]",
+    "string": '"manifest"',
+    "number": "3",
+    "not-utf8": b"\xff\xfe{}",
+    "functions-not-list": {"functions": {"M": 1}},
+    "function-entry-string": {"functions": ["M"]},
+    "function-name-a-path": {"functions": [{"name": "../../outside"}]},
+    "function-name-number": {"functions": [{"name": 7}]},
+    "files-a-list": {"files": ["M.casadi"]},
+    "file-outside": {"files": {"../elsewhere.casadi": "0" * 64}},
+    "file-absolute": {"files": {"/etc/passwd": "0" * 64}},
+    "sha-not-string": {"files": {"M.casadi": 1}},
+    "casadi-not-string": {"casadi": 3.8},
+    "parameters-string": {"parameters": "a1 a2"},
+    "parameters-numbers": {"parameters": [1, 2]},
+    "no-files": {"files": None},
+    "redundancy-rows-strings": {"redundancy": ["1111"]},
+    "redundancy-rank-string": {"redundancy": [{"sigma": "1111", "rank": "2", "compensable": "always",
+                                                "singular_set": ""}]},
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_MANIFESTS))
+def test_loader_manifest_of_the_wrong_shape(gen_copy, name):
+    bad = BAD_MANIFESTS[name]
+    path = gen_copy / "manifest.json"
+    if isinstance(bad, dict):
+        man = json.loads(path.read_text())
+        for key, value in bad.items():
+            if value is None:
+                del man[key]
+            else:
+                man[key] = value
+        path.write_text(json.dumps(man))
+    elif isinstance(bad, bytes):
+        path.write_bytes(bad)
+    else:
+        path.write_text(bad)
     msg = _raises(gen_copy)
-    assert str(gen_copy / "manifest.json") in msg and "corrupt" in msg
+    assert str(path) in msg and "corrupt manifest" in msg
+
+
+def test_manifest_shape_error_through_the_cli(gen_copy):
+    """The same from the command line: exit 2, one line, no traceback."""
+    (gen_copy / "manifest.json").write_text('{"files": "x"}')
+    env = {**os.environ, "LINKEDFTC_GENERATED": str(gen_copy)}
+    res = subprocess.run([sys.executable, "-m", "linkedftc", "simulate", "paper", "--duration", "1", "--out",
+                          str(gen_copy.parent / "run")], capture_output=True, text=True, env=env, timeout=120)
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "corrupt manifest" in lines[0] and "LINKEDFTC_GENERATED" in lines[0]
+    assert not (gen_copy.parent / "run").exists()
+
+
+def test_root_without_any_model_is_one_line(tmp_path, monkeypatch):
+    monkeypatch.setenv("LINKEDFTC_GENERATED", str(tmp_path / "nothing-here"))
+    with pytest.raises(GeneratedFilesError, match=r"nothing-here \(\$LINKEDFTC_GENERATED\): no generated models"):
+        available_models()
+
+
+def test_hint_follows_the_layout(tmp_path, monkeypatch):
+    """make generate in a checkout, reinstall for the wheel's copy, derive --out elsewhere."""
+    from linkedftc import generated
+
+    assert "make generate" in regenerate_hint(GENERATED) and "make generate" in regenerate_hint(GENERATED / "friction")
+    packaged = tmp_path / "site-packages" / "linkedftc" / "_generated"
+    (packaged / "friction").mkdir(parents=True)
+    monkeypatch.setattr(generated, "PACKAGED_FOLDER", packaged)
+    assert "pip install --force-reinstall linkedftc" in regenerate_hint(packaged / "friction")
+    assert is_installed_copy(packaged / "friction") and not is_installed_copy(tmp_path)
+    (tmp_path / "mine" / "friction").mkdir(parents=True)
+    (tmp_path / "mine" / "manifest.json").write_text("{}")
+    assert f"linkedftc derive --out {tmp_path / 'mine'}`" in regenerate_hint(tmp_path / "mine" / "friction")
+
+
+def test_runtime_reads_the_checkout_from_a_checkout():
+    """An editable install reads the repository's generated/, so `make generate` takes effect."""
+    from linkedftc import generated
+
+    assert generated.running_from_checkout()
+    assert generated.DEFAULT_FOLDER == GENERATED
+
+
+def test_derivation_is_imported_under_one_name_only():
+    """Only linkedftc.derivation: a top-level `derivation` would duplicate every module."""
+    import linkedftc.derivation.emit as installed
+
+    assert Path(installed.__file__).parent == ROOT / "derivation"
+    assert not [m for m in sys.modules if m == "derivation" or m.startswith("derivation.")]
 
 
 def test_loader_corrupt_casadi_file(gen_copy):
@@ -408,7 +500,7 @@ def test_loader_other_casadi_version(gen_copy):
 
 def test_loader_unknown_function_name(gen_copy):
     gm = load_model("nominal", root=gen_copy)
-    with pytest.raises(GeneratedFilesError, match="no generated function 'nope'.*make generate"):
+    with pytest.raises(GeneratedFilesError, match="no generated function 'nope'.*linkedftc derive --out"):
         gm["nope"]
 
 
@@ -417,3 +509,34 @@ def test_loader_honours_environment_variable(gen_copy, monkeypatch):
     monkeypatch.setenv("LINKEDFTC_GENERATED", str(gen_copy))
     msg = _raises(None, "friction")
     assert str(gen_copy / "friction" / "manifest.json") in msg
+
+
+# --- `linkedftc models` ------------------------------------------------------------------------
+def test_models_lists_each_model_with_its_parameters(capsys):
+    from linkedftc.cli import main
+
+    assert main(["models", "--json"]) == 0
+    items = {it["model"]: it for it in json.loads(capsys.readouterr().out)}
+    assert sorted(items) == sorted(MODELS)
+    for model, it in items.items():
+        assert [p["name"] for p in it["parameters"]] == [str(s) for s in VARIANTS[model].parameters]
+        assert it["functions"] == [s.name for s in emit.SPECS]
+        assert Path(it["folder"]) == (GENERATED if model == "nominal" else GENERATED / model)
+    assert {p["name"]: p["default"] for p in items["friction"]["parameters"]}["m1"] == 30.0
+    assert main(["models"]) == 0
+    text = capsys.readouterr().out
+    assert f"models in {GENERATED} (the checkout's generated/)" in text
+    assert "friction  (17 functions" in text and "c1=0 c2=0" in text and "Im1=15.625" in text
+
+
+def test_models_names_a_damaged_model_and_lists_the_rest(gen_copy, monkeypatch, capsys):
+    from linkedftc.cli import main
+
+    (gen_copy / "friction" / "manifest.json").write_text('{"functions": 3}')
+    monkeypatch.setenv("LINKEDFTC_GENERATED", str(gen_copy))
+    assert main(["models"]) == 2
+    res = capsys.readouterr()
+    assert "nominal  (17 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
+    errors = res.err.strip().splitlines()
+    assert len(errors) == 1 and str(gen_copy / "friction" / "manifest.json") in errors[0]
+    assert errors[0].startswith("linkedftc models: error: ") and "corrupt manifest" in errors[0]

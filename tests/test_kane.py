@@ -27,9 +27,9 @@ import sympy as sp
 import sympy.physics.mechanics as me
 from conftest import random_parameters
 
-from derivation.model import eta as ETA
-from derivation.model import q as Q
-from derivation.model import tau as TAU
+from linkedftc.derivation.model import eta as ETA
+from linkedftc.derivation.model import q as Q
+from linkedftc.derivation.model import tau as TAU
 from linkedftc.generated import load_model
 
 N_STATES = 25

@@ -26,7 +26,7 @@ EXPECTED_ERRATA = {
 
 @pytest.fixture(scope="module")
 def verify_module():
-    from derivation import verify
+    from linkedftc.derivation import verify
 
     return verify
 
@@ -86,7 +86,7 @@ def test_errata_name_the_consistent_form(by_id):
 def test_status_comes_from_the_comparison(nominal, verify_module):
     import sympy as sp
 
-    from derivation.model import theta1, theta2, v2
+    from linkedftc.derivation.model import theta1, theta2, v2
 
     c = verify_module._Checker(nominal)
     assert c.agree(v2 * sp.cos(theta1 - theta2) ** 2 + v2 * sp.sin(theta1 - theta2) ** 2, v2)[0]

@@ -1,5 +1,9 @@
 """Loading the CasADi functions that the derivation emitted into ``generated/``.
 
+The files are found in ``$LINKEDFTC_GENERATED`` if set, else in the checkout's
+``generated/`` when the runtime runs from a checkout (so ``make generate`` takes effect at
+once), else in the copy the wheel installs as package data (``linkedftc/_generated``).
+
 ``load_model("nominal")`` returns a :class:`GeneratedModel` whose ``functions`` map the
 contract names (``M``, ``eta_dot``, ``eta_c``, ...) to ``casadi.Function`` objects.  Every
 file is checked against ``manifest.json`` (its SHA-256 and the CasADi version that wrote
@@ -14,21 +18,54 @@ import json
 import os
 from dataclasses import dataclass, field
 from functools import cache
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import casadi as ca
 
 from .errors import GeneratedFilesError
 
-REGENERATE = "make generate"
-#: The repository's generated/ (the runtime is used from a checkout: `make` installs it editable).
-DEFAULT_FOLDER = Path(__file__).resolve().parents[2] / "generated"
+HERE = Path(__file__).resolve().parent
+#: generated/ as the wheel ships it: package data of linkedftc (pyproject maps generated/ there).
+PACKAGED_FOLDER = HERE / "_generated"
+#: The checkout (src/linkedftc/ lives two levels below it) and its generated/, which
+#: `make generate` rewrites; an editable install keeps reading it.
+CHECKOUT = HERE.parents[1]
+CHECKOUT_FOLDER = CHECKOUT / "generated"
+
+
+def running_from_checkout() -> bool:
+    """True when this runtime is the checkout's src/linkedftc (editable install or PYTHONPATH)."""
+    return HERE.parent.name == "src" and (CHECKOUT / "pyproject.toml").is_file() and (
+        CHECKOUT / "derivation" / "emit.py").is_file()
+
+
+#: Where the generated functions are read from when $LINKEDFTC_GENERATED is not set.
+DEFAULT_FOLDER = CHECKOUT_FOLDER if running_from_checkout() else PACKAGED_FOLDER
 
 
 def generated_root() -> Path:
-    """``$LINKEDFTC_GENERATED`` if set, else the checkout's ``generated/``."""
+    """``$LINKEDFTC_GENERATED`` if set, else the checkout's ``generated/`` or the installed copy."""
     env = os.environ.get("LINKEDFTC_GENERATED")
     return Path(env) if env else DEFAULT_FOLDER
+
+
+def is_installed_copy(folder: Path) -> bool:
+    """True for the generated files inside the installed package (never to be rewritten)."""
+    folder = Path(folder).resolve()
+    return folder == PACKAGED_FOLDER or PACKAGED_FOLDER in folder.parents
+
+
+def regenerate_hint(folder: Path) -> str:
+    """The fix for a damaged ``folder`` of generated files, for the layout it belongs to."""
+    folder = Path(folder).resolve()
+    if folder == CHECKOUT_FOLDER.resolve() or CHECKOUT_FOLDER.resolve() in folder.parents:
+        return "run `make generate` in the checkout to regenerate generated/"
+    if is_installed_copy(folder):
+        return "the installed linkedftc is damaged; reinstall it (pip install --force-reinstall linkedftc)"
+    root = folder.parent if (folder.parent / "manifest.json").is_file() else folder
+    hint = f"regenerate it with `linkedftc derive --out {root}` (needs pip install 'linkedftc[derive]')"
+    return hint + (", or unset LINKEDFTC_GENERATED to use the installed files"
+                   if os.environ.get("LINKEDFTC_GENERATED") else "")
 
 
 def model_folder(model: str, root: Path | None = None) -> Path:
@@ -53,23 +90,61 @@ class GeneratedModel:
         except KeyError:
             raise GeneratedFilesError(
                 f"{self.folder}: no generated function '{name}' (have: {', '.join(self.functions)}); "
-                f"run `{REGENERATE}`"
+                f"{regenerate_hint(self.folder)}"
             ) from None
 
 
 def _fail(path: Path, why: str) -> GeneratedFilesError:
-    return GeneratedFilesError(f"{path}: {why}; run `{REGENERATE}` to regenerate generated/")
+    return GeneratedFilesError(f"{path}: {why}; {regenerate_hint(path.parent)}")
+
+
+def _safe_relative(rel: object) -> bool:
+    """A manifest-listed file: a relative path with no ``..``, so it stays inside its folder."""
+    if not isinstance(rel, str) or not rel or "\\" in rel:
+        return False
+    path = PurePosixPath(rel)
+    return not path.is_absolute() and ".." not in path.parts and ":" not in path.parts[0]
+
+
+def _shape_problem(m: object) -> str | None:
+    """What is wrong with the structure of a parsed manifest (None when it is usable)."""
+    if not isinstance(m, dict):
+        return f"a JSON {type(m).__name__}, not an object"
+    want = {"casadi": str, "parameters": list, "functions": list, "files": dict}
+    for key, kind in want.items():
+        if key not in m:
+            return f"no '{key}' entry"
+        if not isinstance(m[key], kind):
+            return f"'{key}' is a {type(m[key]).__name__}, not a {kind.__name__}"
+    if not all(isinstance(n, str) and n for n in m["parameters"]):
+        return "'parameters' must list parameter names"
+    for spec in m["functions"]:
+        if not (isinstance(spec, dict) and isinstance(spec.get("name"), str) and spec["name"].isidentifier()):
+            return f"'functions' entry {str(spec)[:40]!r} has no valid 'name'"
+    for rel, sha in m["files"].items():
+        if not _safe_relative(rel):
+            return f"'files' lists {rel!r}, which is not a path inside the folder"
+        if not isinstance(sha, str):
+            return f"'files' entry {rel!r} has no SHA-256 string"
+    rows = m.get("redundancy", [])
+    row_types = {"sigma": str, "rank": int, "compensable": str, "singular_set": str}
+    if not isinstance(rows, list) or not all(
+            isinstance(r, dict) and all(isinstance(r.get(k), t) for k, t in row_types.items()) for r in rows):
+        return "'redundancy' must list {sigma, rank, compensable, singular_set} entries"
+    return None
 
 
 def read_manifest(folder: Path) -> dict:
-    path = folder / "manifest.json"
+    """``folder/manifest.json``, checked for its structure (one GeneratedFilesError line if not)."""
+    path = Path(folder) / "manifest.json"
     if not path.is_file():
         raise _fail(path, "missing (generated/ was never generated or is incomplete)")
     try:
-        manifest = json.loads(path.read_text())
-        manifest["functions"], manifest["files"], manifest["casadi"]  # noqa: B018 - shape check
-    except (json.JSONDecodeError, KeyError, TypeError) as exc:
-        raise _fail(path, f"corrupt manifest ({exc})") from None
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise _fail(path, f"corrupt manifest ({type(exc).__name__}: {' '.join(str(exc).split())})") from None
+    if (why := _shape_problem(manifest)) is not None:
+        raise _fail(path, f"corrupt manifest ({why})")
     return manifest
 
 
@@ -77,7 +152,11 @@ def load_function(path: Path, manifest: dict, rel: str) -> ca.Function:
     if not path.is_file():
         raise _fail(path, "missing")
     expected = manifest["files"].get(rel)
-    if expected is None or hashlib.sha256(path.read_bytes()).hexdigest() != expected:
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise _fail(path, f"cannot read it ({exc.strerror or type(exc).__name__})") from None
+    if expected is None or hashlib.sha256(data).hexdigest() != expected:
         raise _fail(path, "corrupt or edited by hand (its SHA-256 does not match manifest.json)")
     try:
         return ca.Function.load(str(path))
@@ -90,7 +169,8 @@ def load_function(path: Path, manifest: dict, rel: str) -> ca.Function:
 def _load(model: str, folder: Path) -> GeneratedModel:
     manifest = read_manifest(folder)
     if manifest["casadi"] != ca.__version__:
-        why = f"these files were written by CasADi {manifest['casadi']}, but CasADi {ca.__version__} is installed"
+        why = (f"these files were written by CasADi {manifest['casadi']}, but CasADi {ca.__version__} is installed "
+               f"(pip install 'casadi=={manifest['casadi']}', or regenerate them)")
         raise _fail(folder / "manifest.json", why)
     funcs = {}
     for spec in manifest["functions"]:
@@ -105,7 +185,12 @@ def load_model(model: str = "nominal", root: Path | None = None) -> GeneratedMod
 
 
 def available_models(root: Path | None = None) -> list[str]:
+    """The models in ``root`` (``nominal`` first); an error when it holds none at all."""
     root = generated_root() if root is None else Path(root)
     names = ["nominal"] if (root / "manifest.json").is_file() else []
     names += sorted(p.parent.name for p in root.glob("*/manifest.json"))
+    if not names:
+        where = "$LINKEDFTC_GENERATED" if os.environ.get("LINKEDFTC_GENERATED") and root == generated_root() else ""
+        raise GeneratedFilesError(f"{root}{' (' + where + ')' if where else ''}: no generated models here "
+                                  f"(no manifest.json); {regenerate_hint(root)}")
     return names

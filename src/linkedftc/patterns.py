@@ -118,10 +118,12 @@ def compensability(pattern: Pattern, manifest: dict) -> tuple[int, str, str]:
     for row in manifest.get("redundancy", ()):
         if row["sigma"] == pattern.label:
             return int(row["rank"]), str(row["compensable"]), str(row["singular_set"])
+    from .generated import model_folder, regenerate_hint
+
     model = manifest.get("model", "?")
     raise GeneratedFilesError(
         f"generated manifest of model '{model}' has no redundancy entry for sigma = {pattern.label}; "
-        "run `make generate` to regenerate generated/"
+        f"{regenerate_hint(model_folder(model))}"
     )
 
 

@@ -1,7 +1,10 @@
 """Derive the model symbolically, check it and write generated/ (CasADi functions, C, manifest).
 
 With --check, regenerate into a temporary folder and compare with generated/ instead of
-writing: exit 1, naming the stale files, when they differ.
+writing: exit 1, naming the stale files, when they differ.  The default folder is the one
+the runtime reads: $LINKEDFTC_GENERATED, else the checkout's generated/; an installed
+linkedftc's own copy is never rewritten (pass --out DIR, then LINKEDFTC_GENERATED=DIR).
+Only files linkedftc wrote are ever replaced or removed, and only inside the folder.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import time
 from pathlib import Path
 
 from ..errors import UsageError
-from ..generated import generated_root
+from ..generated import CHECKOUT_FOLDER, generated_root, is_installed_copy
 from ._derivation import import_derivation
 
 HELP = "derive the equations and (re)write generated/"
@@ -22,9 +25,9 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", action="append", metavar="NAME",
                    help="model variant to derive (repeatable; default: all)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="folder to write (default: the checkout's generated/)")
+                   help="folder to write (default: $LINKEDFTC_GENERATED, else the checkout's generated/)")
     p.add_argument("--force", action="store_true",
-                   help="write into --out even if it holds files that are not generated ones")
+                   help="write into --out even if it holds other files (they are kept)")
     p.add_argument("--check", action="store_true",
                    help="do not write: fail if --out is stale with respect to the derivation")
 
@@ -39,24 +42,28 @@ def run(args: argparse.Namespace) -> int:
     out = (args.out or generated_root()).resolve()
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a folder; choose a folder")
+    if not args.check and is_installed_copy(out):
+        raise UsageError(
+            f"{out} is the generated folder inside the installed linkedftc and is not rewritten; "
+            "pass --out DIR, then run with LINKEDFTC_GENERATED=DIR to use the files written there"
+        )
     t0 = time.perf_counter()
     if args.check:
         problems = emit.stale_files(out, tuple(models))
         if problems:
-            print(f"{out} is stale with respect to derivation/:", file=sys.stderr)
+            print(f"{out} is stale with respect to the derivation:", file=sys.stderr)
             for line in problems:
                 print(f"  {line}", file=sys.stderr)
-            print(f"run `make generate` (or `linkedftc derive --out {out}`) and commit the result",
-                  file=sys.stderr)
+            in_checkout = out == CHECKOUT_FOLDER.resolve()
+            fix = "run `make generate` and commit the result" if in_checkout else f"run `linkedftc derive --out {out}`"
+            print(fix, file=sys.stderr)
             return 1
         print(f"{out} is up to date ({', '.join(models)}; {time.perf_counter() - t0:.1f} s)")
         return 0
-    foreign = emit.foreign_files(out)
-    if foreign and not args.force:
-        raise UsageError(
-            f"--out {out} holds files that linkedftc did not generate (e.g. {foreign[0]}); "
-            "choose an empty folder or pass --force"
-        )
-    emit.write_generated(out, tuple(models), log=print)
+    output = import_derivation("output")
+    try:
+        emit.write_generated(out, tuple(models), log=print, force=args.force)
+    except output.OutputError as exc:
+        raise UsageError(str(exc)) from None
     print(f"done in {time.perf_counter() - t0:.1f} s")
     return 0
