@@ -7,6 +7,7 @@ Measures, on this machine and in this process, best of REPEATS:
   5 laws, noise on; targets >= 1.5 M steps/s;
 * the whole `linkedftc simulate paper` process with a warm cache (figures included), target <= 3 s;
 * the NumPy per-step baseline (benchmarks/numpy_loop.py) on the first BASELINE_STEPS steps;
+* the size and write time of trajectory.csv and trajectory.npz of the paper run (docs/choices.md);
 and prints the ratio (target >= 30x).
 """
 
@@ -29,12 +30,27 @@ REPEATS = 3
 BASELINE_STEPS = 2000
 
 
-def compiled_steps_per_s(name: str) -> tuple[float, float]:
+def compiled_steps_per_s(name: str):
     sc = load_scenario(name)
     loop = get_loop(loop_structure(sc))
     runs = [simulate(sc, progress=False, loop=loop) for _ in range(REPEATS)]
-    best = max(runs, key=lambda r: r.steps_per_second)
-    return best.steps_per_second, best.wall_time
+    return max(runs, key=lambda r: r.steps_per_second)
+
+
+def trajectory_formats(res) -> list[tuple[str, float, str]]:
+    """Size [MB] and best write time [ms] of the CSV and the .npz of one run."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, write in (("trajectory.csv", res.to_csv), ("trajectory.npz", res.to_npz)):
+            path = Path(tmp) / name
+            best = float("inf")
+            for _ in range(REPEATS):
+                t0 = time.perf_counter()
+                write(path)
+                best = min(best, time.perf_counter() - t0)
+            rows.append((f"{name} of paper: size [MB]", path.stat().st_size / 1e6, ""))
+            rows.append((f"{name} of paper: write [ms]", best * 1e3, ""))
+    return rows
 
 
 def process_seconds(name: str) -> float:
@@ -63,15 +79,17 @@ def baseline_steps_per_s(name: str) -> float:
 def main() -> int:
     print(f"{'measure':<60} {'value':>10} {'target':>8}")
     rows = []
+    results = {}
     for name in ("paper", "paper-noise-free"):
-        sps, wall = compiled_steps_per_s(name)
+        results[name] = res = compiled_steps_per_s(name)
         target = ">= 1.5" if name == "paper" else ""
-        rows.append((f"compiled core, {name} (500 s, 5 laws) [M steps/s]", sps / 1e6, target))
+        rows.append((f"compiled core, {name} (500 s, 5 laws) [M steps/s]", res.steps_per_second / 1e6, target))
     proc = process_seconds("paper")
     rows.append(("`linkedftc simulate paper`, warm cache, figures [s]", proc, "<= 3"))
     base = baseline_steps_per_s("paper")
     rows.append((f"NumPy per-step baseline, paper [k steps/s] ({BASELINE_STEPS} steps)", base / 1e3, ""))
     rows.append(("ratio compiled / NumPy baseline, paper", rows[0][1] * 1e6 / base, ">= 30"))
+    rows += trajectory_formats(results["paper"])
     for label, value, target in rows:
         print(f"{label:<60} {value:10.2f} {target:>8}")
     return 0

@@ -20,6 +20,8 @@ from linkedftc.result import CSV_COLUMNS
 from linkedftc.scenario import SCENARIO_DIR
 
 FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8")
+#: What every run folder holds besides the figures and trajectory.mat.
+BASE_FILES = {".linkedftc-run", "trajectory.csv", "trajectory.npz", "summary.json"}
 
 
 @pytest.fixture(scope="session")
@@ -79,7 +81,8 @@ def test_simulate_writes_results_and_figures(plain_run):
     assert "Traceback" not in proc.stderr
     pngs = _pngs(out)
     assert len(pngs) == 5 and [p[:4] for p in pngs] == list(FIGURES), pngs
-    assert _files(out) == {"trajectory.csv", "summary.json", *pngs}
+    assert _files(out) == {*BASE_FILES, *pngs}
+    assert json.loads((out / ".linkedftc-run").read_text())["tool"] == "linkedftc"
     for p in pngs:
         assert (out / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (out / p).stat().st_size > 10_000
     _no_leftovers(out.parent)
@@ -97,15 +100,26 @@ def test_simulate_mat_and_no_plots(cli, tmp_path):
     out = tmp_path / "run"
     proc = cli("simulate", "paper-noise-free", "--duration", "2", "--out", out, "--quiet", "--mat", "--no-plots")
     assert proc.returncode == 0, proc.stderr
-    assert _files(out) == {"trajectory.csv", "summary.json", "trajectory.mat"}
+    assert _files(out) == {*BASE_FILES, "trajectory.mat"}
     from scipy.io import loadmat
 
-    mat = loadmat(out / "trajectory.mat", squeeze_me=True)
+    mat = loadmat(out / "trajectory.mat", simplify_cells=True)
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     csv = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert set(header) == {k for k in mat if not k.startswith("__")}
+    assert list(mat["columns"]) == header
     for i, name in enumerate(header):
         np.testing.assert_allclose(mat[name], csv[:, i], rtol=1e-11, atol=1e-12, err_msg=name)
+    # What a MATLAB user needs beside the numbers: units, the patterns, the scenario.
+    assert mat["units"]["x"] == "m" and mat["units"]["tau_2l"] == "N m" and mat["units"]["t"] == "s"
+    assert set(mat["units"]) == set(header)
+    assert list(mat["bank"]) == ["1111", "0111", "0101", "0110", "1100"]
+    np.testing.assert_array_equal(mat["bank_sigma"][1], [0, 1, 1, 1])
+    assert list(mat["true_patterns"]) == ["1111", "0111", "0101", "0110", "1100"]
+    np.testing.assert_array_equal(mat["failure_times"], [0, 100, 200, 300, 400])
+    assert mat["status"]["code"] == 0 and mat["status"]["text"] == "ok" and np.isnan(mat["status"]["time"])
+    assert mat["scenario"]["name"] == "paper-noise-free" and mat["scenario"]["duration"] == 2.0
+    assert mat["scenario"]["gains"]["k4"] == 3.0 and list(mat["scenario"]["failures"]["pattern"])[1] == "0111"
+    assert json.loads(mat["scenario_json"]) == json.loads((out / "summary.json").read_text())["scenario"]
     _no_leftovers(tmp_path)
 
 
@@ -120,7 +134,7 @@ def test_existing_folder_needs_force(cli, plain_run, tmp_path):
     assert _snapshot(out) == before  # untouched
     proc = cli("simulate", "paper-noise-free", "--duration", "3", "--out", out, "--quiet", "--no-plots", "--force")
     assert proc.returncode == 0, proc.stderr
-    assert _files(out) == {"trajectory.csv", "summary.json"}  # replaced, not merged
+    assert _files(out) == BASE_FILES  # replaced, not merged
     assert json.loads((out / "summary.json").read_text())["scenario"]["duration"] == 3.0
     _no_leftovers(tmp_path)
 
@@ -132,7 +146,7 @@ def test_diverging_run_exits_3_and_keeps_results(cli, tmp_path):
                "--set", "failures[1].time=1")
     assert proc.returncode == 3, proc.stderr
     assert "Traceback" not in proc.stderr and "diverged" in proc.stderr
-    assert _files(out) == {"trajectory.csv", "summary.json"}
+    assert _files(out) == BASE_FILES
     status = json.loads((out / "summary.json").read_text())["status"]
     assert status["code"] not in (0, None) and status["text"] and status["text"] != "ok"
     assert 1.0 < status["time"] < 40.0

@@ -302,6 +302,17 @@ CASES = [
     ("type-allow", 'name = "t"', 'name = "t"\nallow_noncompensable = 1',
      ["allow_noncompensable = 1: must be true"]),
     ("type-name", 'name = "t"', "name = 3", ["name = 3: must be a string"]),
+    # the name names the run folder: nothing that leaves runs/ or troubles a file system
+    ("name-empty", 'name = "t"', 'name = ""', ["name = '': may hold only letters, digits"]),
+    ("name-slash", 'name = "t"', 'name = "../up"', ["name = '../up'", 'e.g. name = "my-run"']),
+    ("name-dots", 'name = "t"', 'name = "a..b"', ["name = 'a..b'", "no '..'"]),
+    ("name-space", 'name = "t"', 'name = "my run"', ["name = 'my run'", "letters, digits and . _ - +"]),
+    ("name-control", 'name = "t"', 'name = "a\\tb"', ["name = 'a\\tb'"]),
+    ("name-too-long", 'name = "t"', f'name = "{"a" * 101}"', ["at most 100 characters"]),
+    # a whole number of steps
+    ("duration-below-dt", "duration = 10.0", "duration = 0.0005", ["duration = 0.0005: shorter than one step"]),
+    ("duration-not-whole", "duration = 10.0", "duration = 10.0004",
+     ["duration = 10.0004: not a whole number of steps dt = 0.001 s", "10 s or 10.001 s"]),
     ("type-table", "[gains]\nk1 = 1.0\nk2 = 2.0\nk3 = 0.5\nk4 = 3.0\n", "", ["[gains] missing"]),
     ("type-bank", 'bank = ["1111", "0111"]', 'bank = "1111"', ["bank = '1111': must be an array"]),
     ("nan", "k1 = 1.0", "k1 = nan", ["[gains] k1 = nan: must be finite"]),

@@ -38,7 +38,9 @@ from .reference import N_REF_INPUTS, reference_signals
 
 N_NOISE = 6  # x, y, theta2, theta1, v2, omega1
 N_U = N_NOISE + 4  # per-step input: noise, then the true pattern's sigma diagonal
-STATUS = {0: "ok", 1: "non-finite state", 2: "|theta1 - theta2| reached pi/2", 3: "cos(e_theta) reached 0"}
+STATUS_NON_FINITE, STATUS_JACKKNIFE, STATUS_HEADING = 1, 2, 3
+STATUS = {0: "ok", STATUS_NON_FINITE: "non-finite state", STATUS_JACKKNIFE: "|theta1 - theta2| reached pi/2",
+          STATUS_HEADING: "cos(e_theta) reached 0"}
 
 
 @dataclass(frozen=True)
@@ -196,11 +198,11 @@ def build_step(st: LoopStructure) -> ca.Function:
     Z_next = Z + dt / 6 * (k1_ + 2 * k2_ + 2 * k3_ + k4_)
     X_next = ca.vertcat(Z_next, new_active, ca.if_else(switch, dt, since + dt))
 
-    # Divergence (on the state at the start of the step) and the log row.
-    s = ca.sum1(X)
-    status = ca.if_else(s - s != 0, 1,
-                        ca.if_else(ca.fabs(q[3] - q[2]) >= ca.pi / 2, 2,
-                                   ca.if_else(ca.cos(q[2] - ref[2]) <= 0, 3, 0)))
+    # The geometric stops, on the state at the start of the step.  Status 1 (a non-finite new
+    # state or log row) is tested by the loops themselves (loop.c, VirtualMachineLoop): CasADi
+    # simplifies every symbolic test of it, such as s - s != 0, to a constant.
+    status = ca.if_else(ca.fabs(q[3] - q[2]) >= ca.pi / 2, STATUS_JACKKNIFE,
+                        ca.if_else(ca.cos(q[2] - ref[2]) <= 0, STATUS_HEADING, 0))
     log = ca.vertcat(t, q, eta, ref[0:3], tau, new_active + 1, eta_c, *J)
     return ca.Function("lf_step", [X, P, t, U], [X_next, log, ca.vertcat(status, switch)],
                        ["X", "P", "t", "U"], ["X_next", "log", "flags"], {"cse": True})

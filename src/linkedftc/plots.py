@@ -52,6 +52,9 @@ def _failure_lines(ax, res):
 
 
 def plot_all(res, folder: Path) -> list[Path]:
+    """Figs. 4-8 into ``folder``; none for a run that logged no row (it diverged at t = 0)."""
+    if not len(res.t):
+        return []
     folder.mkdir(parents=True, exist_ok=True)
     name = res.scenario.name
     out = []

@@ -1,4 +1,12 @@
-"""The result of one closed-loop run: named arrays, metrics and writers."""
+"""The result of one closed-loop run: named arrays, metrics, writers and the run folder.
+
+:meth:`SimulationResult.save` writes what ``linkedftc simulate`` writes, into a folder that
+appears only when complete (:mod:`linkedftc.run_folder`): ``trajectory.csv`` (text, the
+public contract), ``trajectory.npz`` (the same table in NumPy's binary format, with column
+names, units, the switching events and the scenario; 35x faster to write than the CSV and
+two thirds of its size, see docs/choices.md), ``summary.json``, the figures and, on request,
+``trajectory.mat``.  :meth:`SimulationResult.load` reads a folder back.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +16,27 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import LinkedFTCError, UsageError
 from .metrics import dominant_sequence, window_metrics
 from .scenario import bank_index_of_failures, true_pattern_at
 
 #: The first columns of trajectory.csv (public contract; more columns may follow).
 CSV_COLUMNS = ("t", "x", "y", "theta2", "theta1", "v2", "omega1", "x_d", "y_d", "theta_d",
                "tau_1r", "tau_1l", "tau_2r", "tau_2l", "true_pattern", "active_law")
+#: The unit of each column (J_k: the monitor's cost (63), in the units of |eta_tilde|^2).
+UNITS = {"t": "s", "x": "m", "y": "m", "theta2": "rad", "theta1": "rad", "v2": "m/s", "omega1": "rad/s",
+         "x_d": "m", "y_d": "m", "theta_d": "rad", "tau_1r": "N m", "tau_1l": "N m", "tau_2r": "N m",
+         "tau_2l": "N m", "true_pattern": "index in the bank (1-based, 0: not in the bank)",
+         "active_law": "index in the bank (1-based)", "v2_c": "m/s", "omega1_c": "rad/s"}
+COST_UNIT = "cost (63): (m/s)^2 + (rad/s)^2"
+#: Integer columns (written as %d in the CSV, int16 in the .npz).
+INTEGER_COLUMNS = ("true_pattern", "active_law")
+#: Version of the layout of trajectory.npz, stored in it.
+NPZ_FORMAT = 1
+
+
+def unit_of(name: str) -> str:
+    return UNITS.get(name, COST_UNIT if name.startswith("J_") else "")
 
 
 @dataclass
@@ -100,15 +123,57 @@ class SimulationResult:
     def to_csv(self, path) -> Path:
         """trajectory.csv: the CSV_COLUMNS first, then v2_c, omega1_c and the costs J_k."""
         names, data = self.table()
-        fmt = ["%d" if n in ("true_pattern", "active_law") else "%.12g" for n in names]
+        fmt = ["%d" if n in INTEGER_COLUMNS else "%.12g" for n in names]
         np.savetxt(path, data, fmt=fmt, delimiter=",", header=",".join(names), comments="")
         return Path(path)
 
+    def _run_record(self) -> dict:
+        return {"steps": self.steps, "status": self.status, "status_text": self.status_text, "t_fail": self.t_fail,
+                "wall_time": self.wall_time, "loop_time": self.loop_time, "backend": self.backend,
+                "version": self.version}
+
+    def to_npz(self, path) -> Path:
+        """trajectory.npz (uncompressed, read with ``np.load`` and no pickle): one array per
+        column of the CSV (exact float64; the integer columns int16), and ``_columns``,
+        ``_units``, ``_switch_step``, ``_switch_law`` (1-based), ``_scenario`` (JSON text of
+        the scenario, as in summary.json) and ``_run`` (JSON: steps, status, backend...)."""
+        names, data = self.table()
+        arrays = {n: data[:, i].astype(np.int16) if n in INTEGER_COLUMNS else data[:, i]
+                  for i, n in enumerate(names)}
+        arrays.update(_format=np.array(NPZ_FORMAT), _columns=np.array(names),
+                      _units=np.array([unit_of(n) for n in names]),
+                      _switch_step=self.events[:, 0].astype(np.int64),
+                      _switch_law=self.events[:, 1].astype(np.int64) + 1,
+                      _scenario=np.array(json.dumps(self.scenario.to_dict())),
+                      _run=np.array(json.dumps(self._run_record())))
+        path = Path(path)
+        with open(path, "wb") as fh:  # a file object: np.savez would append .npz to another name
+            np.savez(fh, **arrays)
+        return path
+
     def to_mat(self, path) -> Path:
+        """trajectory.mat: every column as a variable (as in the CSV) and, for a MATLAB user,
+        ``columns`` (cell), ``units`` (struct: column -> unit), ``bank`` (cell of '1011'-like
+        patterns) with ``bank_sigma`` (N x 4), the true schedule ``failure_times`` and
+        ``true_patterns`` with ``true_sigma``, ``switch_time`` and ``switch_law``, ``status``
+        (struct), ``scenario`` (struct) and ``scenario_json`` (the same as text)."""
         from scipy.io import savemat
 
         names, data = self.table()
-        savemat(path, {n: data[:, i] for i, n in enumerate(names)}, do_compression=True)
+        sc = self.scenario
+        out: dict[str, object] = {n: data[:, i] for i, n in enumerate(names)}
+        out.update(
+            columns=_cell(names), units={n: unit_of(n) for n in names},
+            bank=_cell(p.label for p in sc.bank), bank_sigma=np.array([p.sigma for p in sc.bank], dtype=float),
+            failure_times=np.array([f.time for f in sc.failures]),
+            true_patterns=_cell(f.pattern.label for f in sc.failures),
+            true_sigma=np.array([f.pattern.sigma for f in sc.failures], dtype=float),
+            switch_time=self.events[:, 0] * sc.dt, switch_law=self.events[:, 1].astype(float) + 1,
+            status={"code": float(self.status), "text": self.status_text,
+                    "time": float("nan") if self.t_fail is None else self.t_fail},
+            scenario=_mat_struct(sc.to_dict()), scenario_json=json.dumps(sc.to_dict()),
+        )
+        savemat(path, out, do_compression=True, long_field_names=True)
         return Path(path)
 
     def summary(self) -> dict:
@@ -136,12 +201,84 @@ class SimulationResult:
 
         return plot_all(self, Path(folder))
 
+    # --- the run folder -----------------------------------------------------------------
+    def write_into(self, folder, *, plots: bool = True, mat: bool = False) -> list[Path]:
+        """Write the run's files into the existing ``folder`` (no swap; see :meth:`save`)."""
+        folder = Path(folder)
+        try:
+            files = [self.to_csv(folder / "trajectory.csv"), self.to_npz(folder / "trajectory.npz"),
+                     self.write_summary(folder / "summary.json")]
+            if mat:
+                files.append(self.to_mat(folder / "trajectory.mat"))
+            if plots:
+                files += self.plot(folder)
+        except OSError as exc:
+            raise LinkedFTCError(f"cannot write the results ({exc.strerror or exc}: {exc.filename}); "
+                                 "the output folder was left as it was") from None
+        return files
+
+    def save(self, folder, *, plots: bool = True, mat: bool = False, force: bool = False) -> list[Path]:
+        """Write what ``linkedftc simulate`` writes into ``folder``, whole or not at all.
+
+        ``force`` replaces a folder that an earlier linkedftc run wrote (it carries the marker
+        ``.linkedftc-run``); any other existing, non-empty folder is refused.  Returns the
+        paths of the files written.
+        """
+        from .run_folder import RunFolder
+
+        with RunFolder(folder, force=force) as staging:
+            files = self.write_into(staging.path, plots=plots, mat=mat)
+        return [staging.out / f.name for f in files]
+
+    @classmethod
+    def load(cls, folder) -> SimulationResult:
+        """The result saved in ``folder`` (or a ``trajectory.npz`` path), metrics recomputed."""
+        from .scenario import load_scenario_dict
+        from .simulation import loop_structure
+
+        path = Path(folder)
+        path = path / "trajectory.npz" if path.is_dir() else path
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+            record = json.loads(str(arrays["_run"]))
+            data = json.loads(str(arrays["_scenario"]))
+        except (OSError, ValueError, KeyError) as exc:
+            raise UsageError(f"{path}: not a trajectory.npz written by linkedftc ({exc}); "
+                             "give a folder that `linkedftc simulate` wrote") from None
+        sc = load_scenario_dict(data, str(path))
+        st = loop_structure(sc)
+        logs = np.column_stack([arrays[n].astype(float) for n in st.log_names])
+        events = np.column_stack([arrays["_switch_step"], arrays["_switch_law"] - 1]).astype(np.int_)
+        return cls.from_run(scenario=sc, structure=st, logs=logs, events=events, **record)
+
 
 def _versions() -> dict:
     import casadi
     import numpy
 
     return {"casadi": casadi.__version__, "numpy": numpy.__version__}
+
+
+def _cell(items) -> np.ndarray:
+    """A MATLAB cell array (of strings) for savemat."""
+    return np.array(list(items), dtype=object)
+
+
+def _mat_struct(value):
+    """A TOML-shaped value for savemat: tables -> structs, arrays of strings -> cells, arrays of
+    tables with the same keys -> a struct of arrays (``failures.time``, ``failures.pattern``)."""
+    if isinstance(value, dict):
+        return {k: _mat_struct(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        if value and all(isinstance(v, dict) for v in value) and len({tuple(v) for v in value}) == 1:
+            return {k: _mat_struct([v[k] for v in value]) for k in value[0]}
+        if all(isinstance(v, str) for v in value):
+            return np.array(list(value), dtype=object)
+        return np.array(value, dtype=float)
+    if isinstance(value, bool):
+        return value
+    return value
 
 
 def _json_default(o):

@@ -14,6 +14,7 @@ values with dotted keys in the TOML vocabulary (``"gains.k1"``, ``"failures[1].t
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -48,6 +49,9 @@ TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensa
             "parameters", "reference", "gains", "switching", "monitor", "initial", "noise", "logging",
             "failures")
 V_D_MIN = 1e-6  # the kinematic law (46) divides by v_d
+#: A scenario name: it names the run folder, so only characters safe in any file name.
+NAME_PUNCTUATION = ". _ - +"
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,99}")
 _MAX_REF_GRID = 10001
 
 
@@ -241,8 +245,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     """Validate a TOML-shaped dict (as :func:`tomllib.loads` returns) into a :class:`Scenario`."""
     top = Table(data, "", source, TOP_KEYS)
     name = top.string("name", example='"my-run"')
-    if not name.strip():
-        raise top.fail("name", 'must not be empty; e.g. name = "my-run"', name)
+    _check_name(top, name)
     description = top.string("description", "")
     model = top.string("model", "nominal", example='"nominal"')
     if model not in (models := available_models()):
@@ -250,6 +253,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     manifest = _manifest(model)
     duration = top.number("duration", gt=0, example=500.0, unit="s")
     dt = top.number("dt", gt=0, example=0.001, unit="s")
+    _check_whole_steps(top, duration, dt)
     allow = top.boolean("allow_noncompensable", False)
 
     parameters = _read_parameters(top.table("parameters", manifest["parameters"]), manifest["parameters"])
@@ -283,6 +287,26 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
                     parameters=parameters, reference=reference, gains=gains, switching=switching,
                     monitor=monitor, initial=initial, bank=bank, failures=failures,
                     allow_noncompensable=allow, noise=noise, logging=logging)
+
+
+def _check_name(top: Table, name: str) -> None:
+    """The name becomes a folder name (runs/<name>-<time>): refuse what could leave runs/ or
+    trouble a shell or another file system (``/``, ``..``, spaces, control characters)."""
+    if not NAME_PATTERN.fullmatch(name) or ".." in name:
+        raise top.fail("name", f"may hold only letters, digits and {NAME_PUNCTUATION} (it names the run folder), "
+                               "start with a letter or digit, hold no '..' and be at most 100 characters; "
+                               'e.g. name = "my-run"', name)
+
+
+def _check_whole_steps(top: Table, duration: float, dt: float) -> None:
+    """A run is a whole number of steps: refuse a duration that would be rounded (or be no step)."""
+    steps = duration / dt
+    if steps < 1 - 1e-9:
+        raise top.fail("duration", f"shorter than one step dt = {dt!r} s; e.g. duration = {dt:g} or more", duration)
+    if abs(steps - round(steps)) > 1e-9 * steps:
+        lo, hi = math.floor(steps), math.ceil(steps)
+        raise top.fail("duration", f"not a whole number of steps dt = {dt!r} s ({steps:.6g} steps); nearest valid "
+                                   f"durations: {lo * dt:.12g} s or {hi * dt:.12g} s", duration)
 
 
 def _read_parameters(t: Table, names: list[str]) -> tuple[float, ...]:

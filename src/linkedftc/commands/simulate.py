@@ -1,23 +1,27 @@
 """Simulate a scenario with the compiled closed loop and write its results.
 
-Writes, into DIR (default runs/<scenario>-<timestamp>): trajectory.csv, summary.json, the
-paper's figures (Figs. 4-8) as PNG and, with --mat, trajectory.mat.  The folder appears only
-when complete.  Exit 0 when the run completed, 3 when it diverged (what was computed is kept
-and summary.json says when and why), 2 for a mistake in the scenario or the options.
+Writes, into DIR (default runs/<scenario>-<timestamp>): trajectory.csv, trajectory.npz (the
+same table, binary, with units and the scenario), summary.json, the paper's figures (Figs.
+4-8) as PNG and, with --mat, trajectory.mat.  The folder appears only when complete, and
+--force replaces only a folder that linkedftc wrote (it holds a .linkedftc-run marker).  The
+output folder, the scenario and the run's size (at most 2 GiB of logged rows; set
+LINKEDFTC_MAX_RUN_GB to change it) are checked before any work.  Exit 0 when the run
+completed, 3 when it diverged (what was computed is kept and summary.json says when and
+why), 2 for a mistake in the scenario or the options, 130 on Ctrl-C (nothing is left
+half-written, and a folder being replaced stays as it was).
 """
 
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 import time
 from pathlib import Path
 
-from ..errors import UsageError
+from ..run_folder import RunFolder, new_run_folder
 from ..scenario import load_scenario
 from ..scenario_overrides import parse_override
-from ..simulation import simulate
+from ..simulation import check_run_size, simulate
 
 HELP = "simulate a scenario (a shipped name or a .toml file)"
 EXIT_DIVERGED = 3
@@ -52,39 +56,11 @@ def _overrides(args) -> dict:
     return out
 
 
-def _output_folder(args, name: str) -> Path:
-    out = args.out or Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    if out.exists() and not args.force:
-        raise UsageError(f"output folder {out} exists; choose another --out or pass --force to replace it")
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} is a file; choose a folder")
-    return out
-
-
-def write_outputs(res, out: Path, plots: bool, mat: bool) -> list[Path]:
-    """Write everything into a temporary sibling of ``out``, then move it into place."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.partial"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    try:
-        files = [res.to_csv(tmp / "trajectory.csv"), res.write_summary(tmp / "summary.json")]
-        if mat:
-            files.append(res.to_mat(tmp / "trajectory.mat"))
-        if plots:
-            files += res.plot(tmp)
-        if out.exists():
-            old = out.parent / f".{out.name}.replaced"
-            shutil.rmtree(old, ignore_errors=True)
-            out.rename(old)
-            tmp.rename(out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return [out / f.name for f in files]
+def _output_folder(args, name: str) -> RunFolder:
+    """--out, else runs/<scenario>-<timestamp> (-2, -3, ... for runs started in the same second)."""
+    if args.out:
+        return RunFolder(args.out, force=args.force)
+    return new_run_folder(Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
 
 
 def print_summary(res, out: Path, files: list[Path]) -> None:
@@ -107,9 +83,11 @@ def run(args: argparse.Namespace) -> int:
     ov = _overrides(args)
     if ov:
         sc = sc.with_overrides(ov)
-    out = _output_folder(args, sc.name)
-    res = simulate(sc, progress=None if not args.quiet else False)
-    files = write_outputs(res, out, plots=not args.no_plots, mat=args.mat)
+    check_run_size(sc)
+    with _output_folder(args, sc.name) as folder:  # refuses a bad --out now, before the run
+        out = folder.out
+        res = simulate(sc, progress=None if not args.quiet else False)
+        files = [out / f.name for f in res.write_into(folder.path, plots=not args.no_plots, mat=args.mat)]
     if not args.quiet:
         print_summary(res, out, files)
     if res.status:
