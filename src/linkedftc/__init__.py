@@ -7,17 +7,41 @@ derivation (``derivation/``) and never imports SymPy itself.
     >>> res = linkedftc.simulate(linkedftc.load_scenario("paper-noise-free"))
     >>> res.dominant_sequence, res.windows[1]["final_e_x"], res.to_csv("trajectory.csv")
     >>> study = linkedftc.sweep("paper-monte-carlo", workers=2)
+
+``import linkedftc`` itself is light: the names below load their modules (NumPy, CasADi) on
+first use, so the command line starts fast and a Ctrl-C while it loads them is caught by
+:func:`linkedftc.cli.main` (one line, exit 130) instead of printing a traceback.
 """
 
 __version__ = "0.1.0"
 
-# The functions live in modules of other names (simulation, sweep_engine), so that no
-# submodule import can ever rebind linkedftc.simulate or linkedftc.sweep.
-from .result import SimulationResult  # noqa: E402
-from .scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
-from .simulation import simulate  # noqa: E402
-from .sweep_engine import SweepResult, sweep  # noqa: E402
-from .sweep_spec import load_sweep  # noqa: E402
+#: public name -> the module that defines it.  The functions live in modules of other names
+#: (simulation, sweep_engine), so that no submodule import can ever rebind linkedftc.simulate
+#: or linkedftc.sweep.
+_LAZY = {
+    "SimulationResult": "result",
+    "Scenario": "scenario",
+    "load_scenario": "scenario",
+    "shipped_scenarios": "scenario",
+    "simulate": "simulation",
+    "SweepResult": "sweep_engine",
+    "sweep": "sweep_engine",
+    "load_sweep": "sweep_spec",
+}
 
-__all__ = ["__version__", "Scenario", "SimulationResult", "SweepResult", "load_scenario", "load_sweep",
-           "shipped_scenarios", "simulate", "sweep"]
+__all__ = ["__version__", *sorted(_LAZY)]
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'linkedftc' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value  # later look-ups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})

@@ -1,5 +1,11 @@
+"""``python -m linkedftc``: the command line, with a Ctrl-C caught from the first import on."""
+
 import sys
 
-from .cli import main
+try:
+    from .cli import console_main
+except KeyboardInterrupt:  # Ctrl-C while Python loads the command line itself
+    print("linkedftc: interrupted", file=sys.stderr)
+    sys.exit(130)
 
-sys.exit(main())
+sys.exit(console_main())

@@ -1,18 +1,28 @@
 """The ``linkedftc`` command line: each subcommand is a thin adapter in ``commands/``.
 
 Errors meant for the user (:class:`~linkedftc.errors.LinkedFTCError`) print one line and
-exit with their code (2 for usage errors); argparse usage errors also exit 2.
+exit with their code (2 for usage errors); argparse usage errors also exit 2.  A Ctrl-C at
+any moment — while NumPy and CasADi load, while the loop compiles, while results are
+written — prints ``linkedftc <command>: interrupted`` and exits 130; so this module imports
+nothing heavy at its top and :func:`main` loads the commands inside its guard.  An OS error
+that a command meets on the user's disk (no space, read-only, no permission, a file where a
+folder should be) prints the path and the fix; any other exception is a bug and keeps its
+traceback.  A reader of stderr that goes away (``linkedftc ... 2>&1 | head -1``) does not
+stop the run: the rest of the messages are dropped, the results are still written.
 """
 
 from __future__ import annotations
 
-import argparse
-import importlib
+import errno
 import os
 import sys
+from typing import TYPE_CHECKING
 
 from . import __version__
 from .errors import LinkedFTCError
+
+if TYPE_CHECKING:
+    import argparse
 
 #: subcommand -> module in linkedftc.commands (each has ``HELP``, ``setup_arguments``, ``run``).
 COMMANDS = {
@@ -21,10 +31,28 @@ COMMANDS = {
     "scenarios": "scenarios",
     "simulate": "simulate",
     "sweep": "sweep",
+    "models": "models",
+}
+
+#: errno -> (exit code, the fix) of the OS errors a command may meet on the user's disk.
+#: 2: the path the user chose cannot be written; 1: the machine ran out of something.
+OS_ERROR_FIXES = {
+    errno.ENOSPC: (1, "free some space or write to another disk"),
+    errno.EDQUOT: (1, "free some space or write to another disk"),
+    errno.EROFS: (2, "write to a folder on a writable disk"),
+    errno.EACCES: (2, "write to a folder you own or fix its permissions"),
+    errno.EPERM: (2, "write to a folder you own or fix its permissions"),
+    errno.ENOTDIR: (2, "a part of that path is a file, not a folder; choose another path"),
+    errno.EEXIST: (2, "a file of that name is in the way; choose another path"),
+    errno.EISDIR: (2, "that is a folder, not a file; choose another path"),
+    errno.ENAMETOOLONG: (2, "choose a shorter path"),
 }
 
 
 def build_parser() -> argparse.ArgumentParser:
+    import argparse
+    import importlib
+
     parser = argparse.ArgumentParser(
         prog="linkedftc",
         description="Fault-tolerant control of two linked 2WD robots (Ma et al., AMCS 2017).",
@@ -39,21 +67,109 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _ForgivingStderr:
+    """``sys.stderr`` while a command runs: once its reader has gone (BrokenPipeError), the
+    remaining messages are dropped instead of aborting the run before its results are written."""
+
+    def __init__(self, stream):
+        self._stream, self.broken = stream, False
+
+    def _gone(self) -> None:
+        self.broken = True
+        try:  # the interpreter's final flush of the real stderr then goes nowhere, silently
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self._stream.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def write(self, text: str) -> int:
+        if not self.broken:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._gone()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.broken:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._gone()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _command_of(argv: list[str]) -> str:
+    """``linkedftc <command>`` for messages, read from argv before (or without) argparse."""
+    words = [a for a in argv if not a.startswith("-")]
+    return f"linkedftc {words[0]}" if words and words[0] in COMMANDS else "linkedftc"
+
+
+def _interrupt_inside(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is in the chain of ``exc`` (CasADi's SWIG layer, hit by a
+    Ctrl-C, raises SystemError "returned a result with an exception set" on top of it)."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def os_error_line(exc: OSError, who: str, args) -> tuple[int, str] | None:
+    """(exit code, one line) for an OS error on the user's disk; None for any other (a bug)."""
+    if exc.errno not in OS_ERROR_FIXES:
+        return None
+    code, fix = OS_ERROR_FIXES[exc.errno]
+    if args is not None and hasattr(args, "out"):
+        fix += " (--out DIR)"
+    where = f"{exc.filename}: " if exc.filename else ""
+    return code, f"{who}: error: {where}{exc.strerror or os.strerror(exc.errno)}; {fix}"
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    who, args = _command_of(argv), None
+    real_stderr = sys.stderr
+    sys.stderr = _ForgivingStderr(real_stderr)
     try:
+        parser = build_parser()  # imports the commands, and with them NumPy and CasADi
+        args = parser.parse_args(argv)
+        who = f"linkedftc {args.command}"
         return int(args._run(args) or 0)
     except LinkedFTCError as exc:
-        print(f"linkedftc {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{who}: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print(f"linkedftc {args.command}: interrupted", file=sys.stderr)
+        print(f"{who}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. `linkedftc verify | head`: the reader left; nothing to report
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception as exc:
+        if _interrupt_inside(exc):  # Ctrl-C inside a C extension surfaces as, e.g., SystemError
+            print(f"{who}: interrupted", file=sys.stderr)
+            return 130
+        known = os_error_line(exc, who, args) if isinstance(exc, OSError) else None
+        if known is None:
+            raise
+        print(known[1], file=sys.stderr)
+        return known[0]
+    finally:
+        sys.stderr = real_stderr
+
+
+def console_main() -> int:
+    """The program (``linkedftc``, ``python -m linkedftc``): :func:`main`, after which a Ctrl-C
+    is ignored, so that one arriving while the interpreter shuts down prints no traceback."""
+    code = main()
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(console_main())
