@@ -27,6 +27,9 @@ def test_paper_monte_carlo_memory_monitor_identifies_every_seed(tmp_path):
     assert collections.Counter(r["dominant_sequence"] for r in memory) == {"1->2->3->4->5": 100}
     assert min(float(r["min_share_after_settle"]) for r in memory) >= 0.9
     assert max(float(r["max_abs_error"]) for r in memory) < 0.1
+    # aggregate.csv has the time to hold the true law (empty columns before plain-number cells)
+    agg = {a["monitor.name"]: a for a in res.aggregate}
+    assert 0 < agg["memory"]["worst_time_to_hold_p50"] <= agg["memory"]["worst_time_to_hold_p95"] < 5.0
     inst = _rows(res, **{"monitor.name": "instantaneous"})
     assert max(float(r["max_abs_error"]) for r in inst) < 0.1
     assert np.median([float(r["n_switches"]) for r in inst]) > 1000  # it chatters at every T_min

@@ -1,10 +1,18 @@
-"""One row of runs.csv per run, and the statistics per parameter point (aggregate.csv)."""
+"""One row of runs.csv per run, and the statistics per parameter point (aggregate.csv).
+
+A row holds plain Python values (NumPy scalars converted), so it pickles small and every
+cell of runs.csv is a plain number or text.  ``worst_time_to_hold`` is ``inf`` for a run
+whose true law was never held: the aggregate keeps such values (a point where some seeds
+never hold has an infinite mean and upper percentiles, no std), and drops only missing ones (NaN).
+"""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from .sweep_files import plain
 
 #: Per-window metrics copied into runs.csv as w<i>_<name>.
 WINDOW_METRICS = ("max_abs_e_x", "max_abs_e_y", "max_abs_e_theta", "rms_e_x", "rms_e_y", "final_e_x", "final_e_y",
@@ -58,7 +66,7 @@ def run_row(task: dict, res) -> dict:
     for w in res.windows:
         for m in WINDOW_METRICS:
             row[f"w{w['window']}_{m}"] = w[m]
-    return row
+    return {k: plain(v) for k, v in row.items()}
 
 
 def failed_row(task: dict, reason: str) -> dict:
@@ -96,10 +104,27 @@ def aggregate(rows: list[dict], varied: list[str], metrics: tuple[str, ...]) -> 
                    n_diverged=sum(1 for r in ok if _num(r.get("status")) > 0))
         for m in metrics:
             vals = np.array([_num(r.get(m)) for r in ok], dtype=float)
-            vals = vals[np.isfinite(vals)]
+            vals = np.sort(vals[~np.isnan(vals)])
+            finite = np.isfinite(vals).all()
             agg[f"{m}_mean"] = float(vals.mean()) if vals.size else math.nan
-            agg[f"{m}_std"] = float(vals.std(ddof=1)) if vals.size > 1 else math.nan
+            agg[f"{m}_std"] = float(vals.std(ddof=1)) if vals.size > 1 and finite else math.nan
             for p in PERCENTILES:
-                agg[f"{m}_p{p}"] = float(np.percentile(vals, p)) if vals.size else math.nan
+                agg[f"{m}_p{p}"] = _percentile(vals, p)
         out.append(agg)
     return out
+
+
+def _percentile(sorted_vals: np.ndarray, p: float) -> float:
+    """NumPy's linear percentile; next to an infinite value (inf - inf has no interpolation)
+    the nearest of the two order statistics."""
+    n = sorted_vals.size
+    if not n:
+        return math.nan
+    if np.isfinite(sorted_vals).all():
+        return float(np.percentile(sorted_vals, p))
+    pos = (n - 1) * p / 100.0
+    lo = int(math.floor(pos))
+    a, b = float(sorted_vals[lo]), float(sorted_vals[min(lo + 1, n - 1)])
+    if math.isinf(a) or math.isinf(b):
+        return a if pos - lo <= 0.5 else b
+    return a + (pos - lo) * (b - a)

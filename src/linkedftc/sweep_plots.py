@@ -1,8 +1,10 @@
 """Sweep figures: a heat map of a metric over two grid fields, and metric-vs-field curves
-with the 5-95 % percentile band over the Monte Carlo seeds."""
+with the 5-95 % percentile band over the Monte Carlo seeds.  Each figure is written to a
+temporary file and renamed, so an interrupted sweep never leaves half a PNG."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +46,7 @@ def heatmap(spec, agg: list[dict], folder: Path) -> Path | None:
     fig.colorbar(im, ax=ax, label=f"mean {hm['metric']}")
     fig.suptitle(f"{hm['metric']} over {hm['x']} and {hm['y']} — {spec.source}", fontsize=10)
     path = folder / f"heatmap_{hm['metric']}.png"
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return path
 
 
@@ -83,9 +85,15 @@ def curves(spec, rows: list[dict], folder: Path) -> list[Path]:
         axes[-1].set_xlabel(f)
         fig.suptitle(f"metrics against {f} — {spec.source}", fontsize=10)
         path = folder / f"curves_{f.replace('.', '_').replace('[', '').replace(']', '')}.png"
-        fig.savefig(path, dpi=110)
+        _save(fig, path)
         out.append(path)
     return out
+
+
+def _save(fig, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    fig.savefig(tmp, dpi=110, format="png")
+    os.replace(tmp, path)
 
 
 def plot_sweep(spec, rows: list[dict], agg: list[dict], folder: Path) -> list[Path]:

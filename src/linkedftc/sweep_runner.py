@@ -6,7 +6,12 @@ path (:func:`linkedftc.sweep_engine.run_sweep`):
 * ``("ok", row)`` — the run finished (it may have diverged: that is in the row);
 * ``("died", reason)`` — the process running it died (killed, out of memory, a lost
   machine); the sweep retries such a run once, then records it as failed;
-* ``("error", reason)`` — Python raised in the run: recorded as failed, not retried.
+* ``("error", reason)`` — Python raised in the run: recorded as failed, not retried;
+* ``("requeue", None)`` — Dask only: the cluster dropped the task without running it (the
+  workers that held the loop's bytes died); it is sent again and counts as no attempt.
+
+A lost cluster (every Dask worker, or the scheduler) raises :class:`ClusterLost` instead:
+the runs in flight get no row, so ``--resume`` redoes exactly them.
 
 The closed loop is compiled once per structure in the parent; workers load the shared
 library by name from their cache, and a Dask worker that lacks it receives its bytes once
@@ -15,34 +20,33 @@ library by name from their cache, and a Dask worker that lacks it receives its b
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import os
+import signal
+import sys
+import time
 import traceback
 from multiprocessing.connection import wait
 from pathlib import Path
 
-from .compiled import CompiledLoop, VirtualMachineLoop, cache_dir
-from .errors import UsageError
+from .compiled import VirtualMachineLoop, worker_loop
+from .errors import LinkedFTCError, UsageError
 
 _LOOPS: dict = {}
 _BASES: dict = {}
 
 
-def _loop_for(structure, so_name: str | None, blob: bytes | None):
+def _loop_for(structure, so_name: str | None, blob):
+    """This worker's loop for ``structure``, made once per process.
+
+    ``so_name`` is the cache entry the parent compiled (None: the parent runs the virtual
+    machine); :func:`~linkedftc.compiled.worker_loop` verifies it, installs it from ``blob``
+    (bytes, or ``(bytes, sha256)``) where it is missing or damaged, or builds it here.
+    """
     key = (structure, so_name)
     if key not in _LOOPS:
-        if so_name is None:
-            _LOOPS[key] = VirtualMachineLoop(structure)
-        else:
-            path = cache_dir() / so_name
-            if not path.exists():
-                if blob is None:
-                    raise RuntimeError(f"compiled loop {path} is missing on this worker")
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                tmp.write_bytes(blob)
-                os.replace(tmp, path)
-            _LOOPS[key] = CompiledLoop(structure, path)
+        _LOOPS[key] = VirtualMachineLoop(structure) if so_name is None else worker_loop(structure, so_name, blob)
     return _LOOPS[key]
 
 
@@ -88,7 +92,34 @@ def _test_crash_hook():
     return crash
 
 
-def _worker_main(conn) -> None:
+def _die_with_parent(parent_pid: int) -> None:
+    """Linux: the kernel sends SIGTERM to this worker when its parent dies (even by SIGKILL)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass  # no prctl: the closed pipe below still ends the worker when it is idle
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(0)
+
+
+def _worker_main(conn, parent_pid: int, inherited: list) -> None:
+    """A local worker: one task at a time from ``conn`` until ``None`` or the parent is gone.
+
+    Forked, it holds copies of the parent's ends of every pipe (its own included) and of the
+    sweep's lock; they are closed first, so the parent's death closes the pipe (recv ends
+    with EOFError) and releases the lock.  Ctrl-C is the parent's to handle: a worker ignores
+    SIGINT and is stopped by its parent, so an interrupt prints no worker traceback.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for obj in inherited:
+        try:
+            obj.close()
+        except OSError:
+            pass
+    _die_with_parent(parent_pid)
     crash = _test_crash_hook()
     while True:
         try:
@@ -108,14 +139,17 @@ def _worker_main(conn) -> None:
 class LocalPool:
     """``workers`` processes; each runs one task at a time, so a death is pinned to its run."""
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, inherited: tuple = ()):
         self.n = max(1, workers)
         self.ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
         self.procs: dict[int, tuple] = {}  # slot -> (process, connection, task or None)
+        self.inherited = list(inherited)  # the parent's objects a forked worker closes (the lock)
 
     def _spawn(self, slot: int) -> None:
         parent, child = self.ctx.Pipe()
-        p = self.ctx.Process(target=_worker_main, args=(child,), daemon=True)
+        forked = self.ctx.get_start_method() == "fork"
+        inherited = [parent, *(c for _, c, _ in self.procs.values()), *self.inherited] if forked else []
+        p = self.ctx.Process(target=_worker_main, args=(child, os.getpid(), inherited), daemon=True)
         p.start()
         child.close()
         self.procs[slot] = (p, parent, None)
@@ -125,16 +159,27 @@ class LocalPool:
             self._spawn(slot)
         return self
 
-    def __exit__(self, *exc):
-        for _, conn, _ in self.procs.values():
+    def __exit__(self, exc_type, *exc):
+        """Idle workers are told to stop; busy ones are stopped at once after an exception
+        (Ctrl-C: their runs are redone on resume)."""
+        for p, conn, task in self.procs.values():
+            if task is not None and exc_type is not None:
+                p.terminate()
+                continue
             try:
                 conn.send(None)
             except (BrokenPipeError, OSError):
                 pass
-        for p, _, _ in self.procs.values():
-            p.join(timeout=2)
+        deadline = time.monotonic() + 2
+        for p, conn, _ in self.procs.values():
+            p.join(timeout=max(deadline - time.monotonic(), 0.01))
             if p.is_alive():
                 p.terminate()
+                p.join(timeout=1)
+            if p.is_alive():
+                p.kill()
+                p.join(timeout=1)
+            conn.close()
 
     def capacity(self) -> int:
         return sum(1 for _, _, t in self.procs.values() if t is None)
@@ -184,31 +229,66 @@ class LocalPool:
 
 
 # ------------------------------------------------------------------------------- Dask
+class ClusterLost(LinkedFTCError):
+    """Every Dask worker, or the scheduler, is gone: the sweep stops and can be resumed (exit 1)."""
+
+    exit_code = 1
+
+
+def _lost_after() -> float:
+    """Seconds without a worker or a scheduler before a sweep gives up (LINKEDFTC_DASK_LOST_AFTER)."""
+    try:
+        return float(os.environ.get("LINKEDFTC_DASK_LOST_AFTER", "30"))
+    except ValueError:
+        return 30.0
+
+
 class DaskPool:
-    """The same tasks on a ``dask.distributed`` cluster at ``address``."""
+    """The same tasks on a ``dask.distributed`` cluster at ``address``.
+
+    Losing a worker is the scheduler's to handle: it gives the worker's tasks to the others
+    (a task whose workers keep dying ends as ``KilledWorker``, retried once like a local
+    death).  Losing every worker leaves tasks waiting forever, and losing the scheduler
+    cancels them: :meth:`wait_any` watches for both and raises :class:`ClusterLost` after
+    ``lost_after`` seconds without a worker (or at once without a scheduler), recording
+    nothing for the runs in flight, so a resume redoes exactly those.
+    """
 
     CONNECT_TIMEOUT = "5s"
+    POLL_S = 0.5
 
-    def __init__(self, address: str, blobs: dict[str, bytes]):
+    def __init__(self, address: str):
         try:
             from distributed import Client
         except ImportError:
-            raise UsageError("--scheduler needs Dask: pip install -e '.[dask]'") from None
+            raise UsageError("--scheduler needs Dask: pip install 'linkedftc[dask]'") from None
+        self.address, self.lost_after = address, _lost_after()
+        self._quiet = _QuietDistributed()
         try:
             self.client = Client(address, timeout=self.CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as exc:
+            self._quiet.restore()
             raise UsageError(f"no Dask scheduler answers at {address} within {self.CONNECT_TIMEOUT} "
                              f"({type(exc).__name__}); check the address or start one with `dask scheduler`") from None
-        self.blobs = self.client.scatter(blobs, broadcast=True) if blobs else {}
+        self.blobs, self.raw_blobs, self.rescatter = {}, {}, False
         self.futures: dict = {}
+        self.lost: str | None = None
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
-        for f in self.futures:
-            f.cancel()
-        self.client.close()
+        self.close()
+
+    def close(self) -> None:
+        try:
+            if self.lost is None and self.futures:
+                self.client.cancel(list(self.futures))
+            self.client.close(timeout=2)
+        except Exception:  # noqa: BLE001 - a lost cluster cannot be closed cleanly; nothing to keep
+            pass
+        if self.lost is None:
+            self._quiet.restore()
 
     def capacity(self) -> int:
         return 1 << 30  # the scheduler queues
@@ -217,24 +297,92 @@ class DaskPool:
         return len(self.futures)
 
     def submit(self, task: dict) -> None:
+        if self.rescatter:
+            self.install(self.raw_blobs)
         key = f"linkedftc-run-{task['run_id']}-{os.urandom(4).hex()}"
         fut = self.client.submit(execute, task, self.blobs, pure=False, key=key)
         self.futures[fut] = task
 
-    def wait_any(self):
-        from distributed import wait as dwait
-        from distributed.client import FutureCancelledError
+    def _what_is_lost(self) -> str | None:
+        """'the scheduler at ...', 'every worker', or None while the cluster can run tasks."""
+        if self.client.status != "running":  # "connecting" (lost, reconnecting), "closed"
+            return f"the Dask scheduler at {self.address}"
+        try:
+            n = len(self.client.nthreads())
+        except Exception:  # noqa: BLE001 - CommClosedError, OSError, TimeoutError: no scheduler
+            return f"the Dask scheduler at {self.address}"
+        return None if n else f"every Dask worker of {self.address}"
 
-        done, _ = dwait(list(self.futures), return_when="FIRST_COMPLETED")
-        out = []
-        for fut in done:
-            task = self.futures.pop(fut)
+    def _give_up(self, what: str):
+        self.lost = what
+        raise ClusterLost(what)
+
+    def install(self, blobs: dict) -> None:
+        """Send the compiled loops to every worker (again after the workers holding them died)."""
+        self.raw_blobs, self.rescatter = blobs, False
+        self._wait_for_workers()
+        self.blobs = self.client.scatter(blobs, broadcast=True) if blobs else {}
+
+    def _wait_for_workers(self) -> None:
+        since = time.monotonic()
+        while (what := self._what_is_lost()) is not None:
+            if "scheduler" in what or time.monotonic() - since > self.lost_after:
+                self._give_up(what)
+            time.sleep(self.POLL_S)
+
+    def wait_any(self):
+        """Outcomes of the tasks that ended; ``("requeue", None)`` for a task the cluster
+        dropped without running it (its worker and the loop's bytes were lost): it is sent
+        again, once workers are back, and counts as no attempt."""
+        from distributed import wait as dwait
+
+        since = None
+        while True:
             try:
-                out.append((task, "ok", fut.result()))
-            except FutureCancelledError:
-                out.append((task, "died", "cancelled by the scheduler"))
-            except Exception as exc:  # noqa: BLE001
-                name = type(exc).__name__
-                kind = "died" if name in ("KilledWorker", "CommClosedError") else "error"
-                out.append((task, kind, f"{name}: {exc}"))
-        return out
+                done, _ = dwait(list(self.futures), timeout=self.POLL_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                done = set()
+            except Exception:  # noqa: BLE001 - FuturesCancelledError, or the comm to the scheduler broke
+                done = {f for f in self.futures if f.done()}
+            if done:
+                break
+            what = self._what_is_lost()
+            if what is None:
+                since = None
+                continue
+            since = since if since is not None else time.monotonic()
+            if "scheduler" in what or time.monotonic() - since > self.lost_after:
+                self._give_up(what)
+        return [self._outcome(fut) for fut in done]
+
+    def _outcome(self, fut) -> tuple:
+        task = self.futures.pop(fut)
+        if fut.status == "cancelled":
+            if (what := self._what_is_lost()) is not None and "scheduler" in what:
+                self._give_up(what)  # cancelled because the scheduler went away: not a result
+            self.rescatter = True
+            return task, "requeue", None
+        try:
+            return task, "ok", fut.result()
+        except Exception as exc:  # noqa: BLE001
+            name = type(exc).__name__
+            if name == "CommClosedError" and (what := self._what_is_lost()) is not None:
+                self._give_up(what)
+            kind = "died" if name in ("KilledWorker", "CommClosedError") else "error"
+            return task, kind, f"{name}: {exc}"
+
+
+class _QuietDistributed:
+    """While a sweep runs on Dask, the client's loggers (``distributed.*``) log nothing below
+    CRITICAL: the sweep reports a lost cluster in one line of its own.  After a loss they stay
+    quiet, since the client's thread goes on reporting its failed reconnection."""
+
+    def __init__(self):
+        names = ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]
+        self.levels = {n: logging.getLogger(n).level for n in names}
+        for n in names:
+            logging.getLogger(n).setLevel(logging.CRITICAL)
+
+    def restore(self) -> None:
+        for n, level in self.levels.items():
+            logging.getLogger(n).setLevel(level)

@@ -24,6 +24,15 @@ A spec is a TOML file, read strictly::
 Field names are the scenario's own dotted keys (``gains.k1``, ``noise.seed``,
 ``failures[1].time``): one vocabulary for scenarios and sweeps.  Every mistake is refused
 before any run starts, with the key and the fix.
+
+Size: the number of runs (grid sizes x random draws x Monte Carlo seeds) is computed from
+the spec's sizes before any point is built, and a spec of more than :data:`MAX_RUNS` runs is
+refused with the number it asks for (``--max-runs N`` raises the limit).
+
+Duplicate points run once: a value listed twice in one grid field (``[1.0, 2.0, 1.0]``, or
+``1`` and ``1.0``) is kept at its first place, and a random draw equal to an earlier one is
+dropped; each drop is reported in :attr:`SweepSpec.notices` (the sweep prints them).  So two
+runs of a sweep never do the same thing, and every run id has one row.
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ import hashlib
 import itertools
 import json
 import math
+import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +53,9 @@ from .scenario import Scenario, load_scenario
 from .scenario_checks import is_integer, is_number, suggest
 from .scenario_overrides import apply_override, valid_keys
 
+#: Largest number of runs a spec may ask for without ``--max-runs`` (about 3 h of 500-s runs on
+#: 2 cores at 10 runs/s; a larger study is usually a mistake in a range's step or num).
+MAX_RUNS = 100_000
 TOP_KEYS = ("base", "description", "set", "grid", "random", "monte_carlo", "analysis")
 #: Run-level metrics of runs.csv that the aggregation and the plots know (see sweep.run_metrics).
 RUN_METRICS = ("max_abs_error", "max_abs_e_theta", "max_final_error", "rms_error", "n_switches",
@@ -80,6 +93,8 @@ class SweepSpec:
     base_dir: Path = Path(".")  # where a relative base path is looked up (the spec's folder)
     #: The validated scenario of each parameter point (filled while loading; seeds excluded).
     point_scenarios: list = field(default_factory=list, repr=False, compare=False)
+    #: One line per duplicate point dropped while loading (see the module docstring).
+    notices: list = field(default_factory=list, repr=False, compare=False)
 
     @property
     def varied(self) -> list[str]:
@@ -94,14 +109,20 @@ class SweepSpec:
         grid_points = [dict(zip(self.grid, combo, strict=True)) for combo in itertools.product(*self.grid.values())]
         if not self.random:
             return grid_points
+        return [{**g, **r} for g in grid_points for r in self.draws()]
+
+    def draws(self) -> list[dict]:
+        """The random points, each once (a draw equal to an earlier one is dropped)."""
         rng = np.random.default_rng(self.random_seed)
-        draws = []
+        draws, seen = [], set()
         for _ in range(self.n_random):
             d = {}
             for k, (lo, hi, log) in self.random.items():
                 d[k] = float(math.exp(rng.uniform(math.log(lo), math.log(hi)))) if log else float(rng.uniform(lo, hi))
-            draws.append(d)
-        return [{**g, **r} for g in grid_points for r in draws]
+            if tuple(d.values()) not in seen:
+                seen.add(tuple(d.values()))
+                draws.append(d)
+        return draws
 
     def runs(self) -> list[RunSpec]:
         out = []
@@ -119,6 +140,51 @@ class SweepSpec:
 
 def _fail(source: str, where: str, msg: str) -> UsageError:
     return UsageError(f"sweep {source}: {where}: {msg}")
+
+
+def _same(v) -> tuple:
+    """What makes two grid values the same point: 1 and 1.0 are, True and 1 are not."""
+    return ("n", float(v)) if is_number(v) else (type(v).__name__, json.dumps(v, sort_keys=True, default=str))
+
+
+def _unique(source: str, key: str, values: list, notices: list) -> list:
+    out, seen = [], set()
+    for v in values:
+        if _same(v) in seen:
+            notices.append(f"sweep {source}: [grid] \"{key}\" lists {v!r} more than once; it runs once")
+            continue
+        seen.add(_same(v))
+        out.append(v)
+    return out
+
+
+def _count(source: str, key: str, spec) -> int:
+    """How many values a [grid] entry gives, without building them (a range may ask for 10^12)."""
+    where = f'[grid] "{key}"'
+    if isinstance(spec, list):
+        return len(spec)
+    if not isinstance(spec, dict):
+        return 1
+    for k in ("start", "stop"):
+        if not is_number(spec.get(k)) or not math.isfinite(spec[k]):
+            raise _fail(source, where, f"range needs a finite number '{k}', e.g. "
+                                       "{ start = 1.0, stop = 5.0, num = 5 }")
+    if is_integer(spec.get("num")) and "step" not in spec:
+        return max(int(spec["num"]), 0)
+    step, a, b = spec.get("step"), float(spec["start"]), float(spec["stop"])
+    if "num" not in spec and is_number(step) and step != 0 and (b - a) / step >= 0:
+        n = (b - a) / step
+        return int(math.floor(n + 1e-9)) + 1 if math.isfinite(n) else 1 << 62
+    return 1  # a malformed range: _values says what is wrong with it
+
+
+def _check_size(source: str, sizes: dict, n_random: int, n_seeds: int, max_runs: int) -> None:
+    parts = [f"{n} {k}" for k, n in sizes.items()] + [f"{n_random} random draws"] * bool(n_random)
+    parts += [f"{n_seeds} seeds"] * bool(n_seeds)
+    total = math.prod(sizes.values()) * max(n_random, 1) * max(n_seeds, 1)
+    if total > max_runs:
+        raise _fail(source, "size", f"{' x '.join(parts)} = {total:,} runs, more than the limit of {max_runs:,}; "
+                                    f"make the grid coarser or split the study, or allow it with --max-runs {total}")
 
 
 def _values(source: str, key: str, spec) -> list:
@@ -143,7 +209,7 @@ def _values(source: str, key: str, spec) -> list:
                 raise _fail(source, where, f"num = {spec['num']!r} must be a whole number >= 1")
             return [float(v) for v in np.linspace(a, b, int(spec["num"]))]
         step = spec["step"]
-        if not is_number(step) or step == 0 or (b - a) / step < 0:
+        if not is_number(step) or not math.isfinite(step) or step == 0 or (b - a) / step < 0:
             raise _fail(source, where, f"step = {step!r} does not lead from start = {a} to stop = {b}")
         n = int(math.floor((b - a) / step + 1e-9)) + 1
         return [a + i * step for i in range(n)]
@@ -171,7 +237,7 @@ def shipped_sweeps() -> dict[str, str]:
     return out
 
 
-def load_sweep(path: str | Path) -> SweepSpec:
+def load_sweep(path: str | Path, max_runs: int = MAX_RUNS, log=None) -> SweepSpec:
     """A sweep spec from a .toml path, or a shipped one by name (``paper-gains``)."""
     path = Path(path)
     if not path.is_file() and (SWEEP_DIR / f"{path}.toml").is_file() and path.suffix != ".toml":
@@ -182,10 +248,14 @@ def load_sweep(path: str | Path) -> SweepSpec:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"sweep spec {path}: not valid TOML ({exc})") from None
-    return sweep_from_dict(raw, path.name, base_dir=path.parent)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"sweep spec {path}: cannot read it ({exc})") from None
+    return sweep_from_dict(raw, path.name, base_dir=path.parent, max_runs=max_runs, log=log)
 
 
-def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path(".")) -> SweepSpec:
+def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path("."), max_runs: int = MAX_RUNS,
+                    log=None) -> SweepSpec:
+    """Validate a TOML-shaped spec; ``log(line)``, if given, hears how long checking many points takes."""
     for k in raw:
         if k not in TOP_KEYS:
             raise _fail(source, "top level", f"unknown key '{k}'{suggest(k, TOP_KEYS)}")
@@ -202,10 +272,6 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path(".")) -> Sweep
     fixed = dict(tables["set"])
     for k, v in fixed.items():
         _check_field(source, f'[set] "{k}"', k, v, base_dict)
-    grid = {k: _values(source, k, v) for k, v in tables["grid"].items()}
-    for k, vals in grid.items():
-        for v in vals:
-            _check_field(source, f'[grid] "{k}"', k, v, base_dict)
     rnd = dict(tables["random"])
     n_random = rnd.pop("n", 0 if not rnd else None)
     random_seed = rnd.pop("seed", 0)
@@ -213,6 +279,18 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path(".")) -> Sweep
         raise _fail(source, "[random] n", f"{n_random!r}: give the number of random draws, e.g. n = 20")
     if not is_integer(random_seed):
         raise _fail(source, "[random] seed", f"{random_seed!r} must be a whole number")
+    both = [k for k in rnd if k in tables["grid"]]
+    if both:
+        raise _fail(source, f'[random] "{both[0]}"', "is also a [grid] field; vary it in one place")
+    mc = dict(tables["monte_carlo"])
+    n_seeds = mc.get("seeds", 0)
+    _check_size(source, {k: _count(source, k, v) for k, v in tables["grid"].items()}, int(n_random or 0) if rnd else 0,
+                n_seeds if is_integer(n_seeds) and n_seeds > 0 else 0, max_runs)
+    notices: list[str] = []
+    grid = {k: _unique(source, k, _values(source, k, v), notices) for k, v in tables["grid"].items()}
+    for k, vals in grid.items():
+        for v in vals:
+            _check_field(source, f'[grid] "{k}"', k, v, base_dict)
     ranges = {}
     for k, r in rnd.items():
         where = f'[random] "{k}"'
@@ -226,7 +304,6 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path(".")) -> Sweep
         for v in (lo, hi):
             _check_field(source, where, k, v, base_dict)
         ranges[k] = (lo, hi, log)
-    mc = dict(tables["monte_carlo"])
     unknown = set(mc) - {"seeds", "seed_start"}
     if unknown:
         raise _fail(source, "[monte_carlo]", f"unknown key '{sorted(unknown)[0]}'; keys: seeds, seed_start")
@@ -266,15 +343,38 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path(".")) -> Sweep
                      float(success_time), heatmap, tuple(curves), raw, Path(base_dir).resolve())
     if not varied and not spec.seeds:
         raise _fail(source, "[grid]", "nothing varies: give a [grid], [random] or [monte_carlo] table")
-    _validate_points(spec)
+    spec.notices.extend(notices)
+    if spec.random and (dropped := spec.n_random - len(spec.draws())):
+        spec.notices.append(f"sweep {source}: [random] drew {dropped} point(s) twice; each runs once")
+    _validate_points(spec, log)
     return spec
 
 
-def _validate_points(spec: SweepSpec) -> None:
-    """Build each distinct parameter point's scenario once (seeds never make one invalid)."""
-    for i, point in enumerate(spec.points()):
+#: Points checked before the time of checking them all is estimated and told (see _validate_points).
+ESTIMATE_AFTER = 50
+
+
+def _validate_points(spec: SweepSpec, log=None) -> None:
+    """Build each distinct parameter point's scenario once (seeds never make one invalid), and
+    refuse a point whose single run would not fit a run's memory limit (a worker holds its log).
+
+    Checking takes milliseconds per point (the reference is sampled over the duration); when
+    all points would take more than a few seconds, ``log`` hears the estimate once.
+    """
+    from .simulation import check_run_size
+
+    points = spec.points()
+    t0 = time.perf_counter()
+    for i, point in enumerate(points):
+        if i == ESTIMATE_AFTER and log is not None:
+            eta = (time.perf_counter() - t0) / i * (len(points) - i)
+            if eta > 5:
+                log(f"sweep {spec.source}: checking {len(points):,} parameter points before the first run "
+                    f"(about {eta:.0f} s more)")
         try:
-            spec.point_scenarios.append(spec.base.with_overrides({**spec.fixed, **point}))
+            sc = spec.base.with_overrides({**spec.fixed, **point})
+            check_run_size(sc)
+            spec.point_scenarios.append(sc)
         except UsageError as exc:
             shown = ", ".join(f"{k} = {v!r}" for k, v in point.items())
             where = f"point {i} ({shown})" if point else "[set]"  # no grid/random: only [set] can be at fault

@@ -2,9 +2,10 @@
 
 Results go to DIR (default sweeps/<spec>-<timestamp>): runs.csv (a row per run, appended as
 runs finish), aggregate.csv (statistics per parameter point), sweep.json and the plots.
-An interrupted sweep continues with --resume DIR and runs only what is missing.  Exit 0 when
-every run finished (diverged runs included: they are results), 1 when some failed, 2 for a
-mistake in the spec or the options.
+An interrupted sweep continues with --resume DIR and runs only what is missing; one process
+at a time works in a folder.  Exit 0 when every run finished (diverged runs included: they
+are results), 1 when some failed or the Dask cluster was lost (resume it), 2 for a mistake in
+the spec or the options, 130 on Ctrl-C (resume it).
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..sweep_engine import run_sweep
-from ..sweep_spec import shipped_sweeps
+from ..sweep_engine import SweepInterrupted, run_sweep
+from ..sweep_spec import MAX_RUNS, shipped_sweeps
 
 HELP = "run a sweep spec (grid, random sampling, Monte Carlo) on all cores or a Dask cluster"
 
@@ -26,13 +27,18 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the sweep in DIR")
+    p.add_argument("--max-runs", type=int, default=MAX_RUNS, metavar="N",
+                   help=f"refuse a spec of more than N runs (default {MAX_RUNS})")
     p.add_argument("--no-plots", action="store_true", help="do not draw the sweep figures")
-    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    p.add_argument("--quiet", action="store_true", help="no progress and no summary")
 
 
 def run(args: argparse.Namespace) -> int:
-    res = run_sweep(args.spec, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                    progress=False if args.quiet else None, plots=not args.no_plots)
+    try:
+        res = run_sweep(args.spec, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                        progress=False if args.quiet else None, plots=not args.no_plots, max_runs=args.max_runs)
+    except SweepInterrupted:  # the sweep has said where its results are and how to resume
+        return 130
     if not args.quiet:
         c = res.counts
         print(f"sweep {res.spec.source}: {c.get('done', 0)} runs ({c.get('ok', 0)} ok, {c.get('diverged', 0)} diverged,"
