@@ -11,7 +11,6 @@ compiled loop reaches it through the scheduler.
 
 from __future__ import annotations
 
-import csv
 import os
 import signal
 import socket
@@ -20,11 +19,11 @@ import time
 from pathlib import Path
 
 import pytest
+from sweep_rows import comparable
 from wheel_env import installed_wheel
 
 pytestmark = pytest.mark.slow
 
-TIMING = ("steps_per_s", "wall_time_s")  # the only columns that differ between identical runs
 START_TIMEOUT = 60  # s for a scheduler or a worker to come up
 SWEEP_TIMEOUT = 300  # s for a whole sweep
 LOSS_TIMEOUT = 240  # s for a sweep to notice that its cluster is gone
@@ -129,8 +128,7 @@ def spec_in(folder: Path) -> Path:
 
 def rows_of(folder: Path) -> dict[str, dict]:
     """runs.csv by run id, without the timing columns."""
-    with open(folder / "runs.csv", newline="") as fh:
-        return {r["run_id"]: {k: v for k, v in r.items() if k not in TIMING} for r in csv.DictReader(fh)}
+    return {r["run_id"]: r for r in comparable(folder)}
 
 
 def data_lines(path: Path) -> int:

@@ -25,6 +25,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from sweep_rows import TIMING, comparable, read_runs, write_file
 
 from linkedftc.cli import main as cli_main
 from linkedftc.compiled import get_loop
@@ -38,7 +39,6 @@ from linkedftc.sweep_spec import RUN_METRICS, load_sweep, sweep_from_dict
 
 #: The tests that find worker processes read /proc.
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-TIMING = ("steps_per_s", "wall_time_s")  # the only columns that differ between identical runs
 TEXT_COLUMNS = {"key", "status_text", "error", "dominant_sequence"}
 
 # 2 points x 2 seeds, 5 s each, a failure at 2 s: some runs hold the true law by the end and
@@ -83,20 +83,10 @@ def env(loop_cache) -> dict:
     return {**base, "LINKEDFTC_CACHE": str(loop_cache)}
 
 
-def _write(folder: Path, name: str, text: str) -> Path:
-    path = folder / name
-    path.write_text(text)
-    return path
 
 
-def _rows(folder: Path) -> list[dict]:
-    with (folder / "runs.csv").open(newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
-def _comparable(folder: Path) -> list[dict]:
-    rows = sorted(_rows(folder), key=lambda r: int(r["run_id"]))
-    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
 
 
 def _cli(args, env, timeout=120):
@@ -172,7 +162,8 @@ def test_fmt_writes_plain_numbers():
 @pytest.fixture(scope="module")
 def exact(tmp_path_factory):
     folder = tmp_path_factory.mktemp("exact")
-    return run_sweep(_write(folder, "exact.toml", EXACT), out=folder / "out", workers=2, progress=False, plots=False)
+    spec = write_file(folder, "exact.toml", EXACT)
+    return run_sweep(spec, out=folder / "out", workers=2, progress=False, plots=False)
 
 
 def _check_cells(path: Path) -> list[dict]:
@@ -218,7 +209,7 @@ def test_every_cell_is_a_plain_number_that_reads_back_exactly(exact):
 
 def test_aggregate_cells_are_exact_and_time_to_hold_is_filled(exact):
     agg = _check_cells(exact.folder / "aggregate.csv")
-    mem = aggregate(_rows(exact.folder), exact.spec.varied, RUN_METRICS)
+    mem = aggregate(read_runs(exact.folder), exact.spec.varied, RUN_METRICS)
     assert len(agg) == len(mem) == 2
     for a, m in zip(agg, mem, strict=True):
         for col, v in m.items():
@@ -257,7 +248,8 @@ def test_a_second_process_on_the_same_folder_is_refused(exact, tmp_path, env):
 
 def test_two_sweeps_at_once_write_each_run_once(tmp_path, env):
     out = tmp_path / "out"
-    first = _popen([_write(tmp_path, "long.toml", LONG), "--out", out, "--workers", "1", "--no-plots", "--quiet"], env)
+    spec = write_file(tmp_path, "long.toml", LONG)
+    first = _popen([spec, "--out", out, "--workers", "1", "--no-plots", "--quiet"], env)
     try:
         _wait_for(lambda: (out / "runs.csv").exists(), 60, "runs.csv", first)
         t0 = time.monotonic()
@@ -266,7 +258,7 @@ def test_two_sweeps_at_once_write_each_run_once(tmp_path, env):
         assert "is in use by another sweep" in _one_line(second.stderr)
     finally:
         _stop(first)
-    ids = [int(r["run_id"]) for r in _rows(out)]
+    ids = [int(r["run_id"]) for r in read_runs(out)]
     assert len(ids) == len(set(ids))
 
 
@@ -274,7 +266,7 @@ def test_two_sweeps_at_once_write_each_run_once(tmp_path, env):
 @linux_only
 def test_workers_die_with_a_killed_parent(tmp_path, env):
     out = tmp_path / "out"
-    proc = _popen([_write(tmp_path, "long.toml", LONG), "--out", out, "--workers", "2", "--no-plots"], env)
+    proc = _popen([write_file(tmp_path, "long.toml", LONG), "--out", out, "--workers", "2", "--no-plots"], env)
     workers = []
     try:
         _wait_for(lambda: len(_children(proc.pid)) == 2 and (out / "runs.csv").exists(), 60, "two workers", proc)
@@ -298,7 +290,7 @@ def test_workers_die_with_a_killed_parent(tmp_path, env):
 @linux_only
 def test_ctrl_c_prints_one_line_and_stops_every_worker(tmp_path, env):
     out = tmp_path / "out"
-    proc = _popen([_write(tmp_path, "long.toml", LONG), "--out", out, "--workers", "2", "--no-plots"], env)
+    proc = _popen([write_file(tmp_path, "long.toml", LONG), "--out", out, "--workers", "2", "--no-plots"], env)
     try:
         _wait_for(lambda: len(_children(proc.pid)) == 2 and (out / "runs.csv").exists(), 60, "two workers", proc)
         workers = _children(proc.pid)
@@ -317,10 +309,10 @@ def test_ctrl_c_prints_one_line_and_stops_every_worker(tmp_path, env):
 @pytest.fixture(scope="module")
 def short_reference(tmp_path_factory):
     folder = tmp_path_factory.mktemp("short")
-    spec = _write(folder, "short.toml", SHORT)
+    spec = write_file(folder, "short.toml", SHORT)
     res = run_sweep(spec, out=folder / "out", workers=2, progress=False, plots=False)
     assert res.counts == {"done": 8, "ok": 8}
-    return spec, _comparable(res.folder)
+    return spec, comparable(res.folder)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -352,15 +344,15 @@ def test_killed_or_interrupted_at_random_moments_then_resumed(seed, short_refere
     started = (out / "sweep.json").is_file()
     final = _cli([*(["--resume", out] if started else [spec, "--out", out]), "--no-plots", "--quiet"], env)
     assert final.returncode == 0, final.stderr
-    ids = [int(r["run_id"]) for r in _rows(out)]
+    ids = [int(r["run_id"]) for r in read_runs(out)]
     assert len(ids) == len(set(ids)) == 8
-    assert _comparable(out) == reference
+    assert comparable(out) == reference
     assert json.loads((out / "sweep.json").read_text())["status"] == "complete"
     assert not list(out.glob(".*.tmp"))
 
 
 def test_folders_left_by_a_crash_before_sweep_json_can_be_started_again(exact, tmp_path, env):
-    spec, reference = exact.folder.parent / "exact.toml", _comparable(exact.folder)
+    spec, reference = exact.folder.parent / "exact.toml", comparable(exact.folder)
     # Only the lock file: stopped right after the folder was made.
     out = tmp_path / "lock-only"
     out.mkdir()
@@ -369,7 +361,7 @@ def test_folders_left_by_a_crash_before_sweep_json_can_be_started_again(exact, t
     assert proc.returncode == 2
     assert "no sweep.json there" in _one_line(proc.stderr) and f"--out {out}" in proc.stderr
     assert _cli([spec, "--out", out, "--quiet", "--no-plots"], env).returncode == 0
-    assert _comparable(out) == reference
+    assert comparable(out) == reference
     # runs.csv without sweep.json (what an older version left after a Ctrl-C): its rows are kept.
     (out / "sweep.json").unlink()
     kept = (out / "runs.csv").read_bytes()
@@ -380,24 +372,24 @@ def test_folders_left_by_a_crash_before_sweep_json_can_be_started_again(exact, t
     other.mkdir()
     (other / "runs.csv").write_text("run_id,point_id,ke")
     assert _cli([spec, "--out", other, "--quiet", "--no-plots"], env).returncode == 0
-    assert _comparable(other) == reference
+    assert comparable(other) == reference
 
 
 def test_repeated_rows_of_an_old_folder_are_kept_once(exact, tmp_path):
-    reference = _comparable(exact.folder)
+    reference = comparable(exact.folder)
     out = tmp_path / "out"
     run_sweep(exact.folder.parent / "exact.toml", out=out, workers=2, progress=False, plots=False)
     lines = (out / "runs.csv").read_text().splitlines(keepends=True)
     (out / "runs.csv").write_text("".join(lines + lines[1:3]))  # two writers without a lock
     res = run_sweep(resume=out, progress=False, plots=False)
-    ids = [int(r["run_id"]) for r in _rows(out)]
+    ids = [int(r["run_id"]) for r in read_runs(out)]
     assert sorted(ids) == list(range(4)) and res.counts["done"] == 4
-    assert _comparable(out) == reference
+    assert comparable(out) == reference
 
 
 def test_ctrl_c_during_the_first_compile_leaves_a_resumable_folder(exact, tmp_path, env):
-    spec, reference = exact.folder.parent / "exact.toml", _comparable(exact.folder)
-    slow_cc = _write(tmp_path, "slow-cc", "#!/bin/sh\nsleep 30\nexec cc \"$@\"\n")
+    spec, reference = exact.folder.parent / "exact.toml", comparable(exact.folder)
+    slow_cc = write_file(tmp_path, "slow-cc", "#!/bin/sh\nsleep 30\nexec cc \"$@\"\n")
     slow_cc.chmod(0o755)
     empty = {**env, "LINKEDFTC_CACHE": str(tmp_path / "empty-cache")}
     out = tmp_path / "out"
@@ -415,7 +407,7 @@ def test_ctrl_c_during_the_first_compile_leaves_a_resumable_folder(exact, tmp_pa
     assert json.loads((out / "sweep.json").read_text())["status"] == "interrupted"
     final = _cli(["--resume", out, "--no-plots", "--quiet"], empty)
     assert final.returncode == 0, final.stderr
-    assert _comparable(out) == reference
+    assert comparable(out) == reference
 
 
 # ---------------------------------------------------------------------------- duplicates, huge requests
@@ -446,11 +438,11 @@ def test_a_field_in_grid_and_random_is_refused():
 
 
 def test_cli_prints_the_duplicate_notice(tmp_path, capsys):
-    spec = _write(tmp_path, "dup.toml", 'base = "paper"\n[set]\nduration = 2.0\n[grid]\n"gains.k1" = [1.0, 1.0]\n')
+    spec = write_file(tmp_path, "dup.toml", 'base = "paper"\n[set]\nduration = 2.0\n[grid]\n"gains.k1" = [1.0, 1.0]\n')
     assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet",
                      "--no-plots"]) == 0
     assert 'lists 1.0 more than once; it runs once' in capsys.readouterr().err
-    assert len(_rows(tmp_path / "out")) == 1
+    assert len(read_runs(tmp_path / "out")) == 1
 
 
 HUGE = {
@@ -467,7 +459,7 @@ HUGE = {
 @pytest.mark.parametrize("case", list(HUGE))
 def test_huge_requests_are_refused_at_once(case, tmp_path, capsys):
     body, needle = HUGE[case]
-    spec = _write(tmp_path, "huge.toml", 'base = "paper"\n' + body)
+    spec = write_file(tmp_path, "huge.toml", 'base = "paper"\n' + body)
     t0 = time.monotonic()
     assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
     assert time.monotonic() - t0 < 5
@@ -477,7 +469,7 @@ def test_huge_requests_are_refused_at_once(case, tmp_path, capsys):
 
 
 def test_a_run_too_long_for_memory_is_refused_at_once(tmp_path, capsys):
-    spec = _write(tmp_path, "long.toml", 'base = "paper"\n[set]\nduration = 1e9\n[monte_carlo]\nseeds = 2\n')
+    spec = write_file(tmp_path, "long.toml", 'base = "paper"\n[set]\nduration = 1e9\n[monte_carlo]\nseeds = 2\n')
     t0 = time.monotonic()
     assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
     assert time.monotonic() - t0 < 5
@@ -503,7 +495,7 @@ def test_checking_many_points_says_how_long_it_takes(monkeypatch):
 
 
 def test_max_runs_moves_the_limit(tmp_path, capsys):
-    spec = _write(tmp_path, "mc.toml", 'base = "paper"\n[set]\nduration = 2.0\n[monte_carlo]\nseeds = 3\n')
+    spec = write_file(tmp_path, "mc.toml", 'base = "paper"\n[set]\nduration = 2.0\n[monte_carlo]\nseeds = 3\n')
     assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "a"), "--max-runs", "2"]) == 2
     assert "3 seeds = 3 runs, more than the limit of 2; " in capsys.readouterr().err
     assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "b"), "--max-runs", "3", "--quiet",
@@ -561,7 +553,7 @@ BAD_VALUES = {
 @pytest.mark.parametrize("case", list(MISTAKES))
 def test_bad_options_are_one_line(case, tmp_path, capsys):
     extra, needle = MISTAKES[case]
-    spec = _write(tmp_path, "ok.toml", 'base = "paper"\n[monte_carlo]\nseeds = 2\n')
+    spec = write_file(tmp_path, "ok.toml", 'base = "paper"\n[monte_carlo]\nseeds = 2\n')
     assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "out"), *extra]) == 2
     assert needle in _one_line(capsys.readouterr().err)
     assert not (tmp_path / "out").exists()
@@ -570,7 +562,7 @@ def test_bad_options_are_one_line(case, tmp_path, capsys):
 @pytest.mark.parametrize("case", list(BAD_VALUES))
 def test_bad_values_in_a_spec_are_one_line(case, tmp_path, capsys):
     entry, needle = BAD_VALUES[case]
-    spec = _write(tmp_path, "bad.toml", f'base = "paper"\n[grid]\n{entry}\n')
+    spec = write_file(tmp_path, "bad.toml", f'base = "paper"\n[grid]\n{entry}\n')
     assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
     line = _one_line(capsys.readouterr().err)
     assert line.startswith("linkedftc sweep: error: ") and needle in line, line
@@ -578,8 +570,8 @@ def test_bad_values_in_a_spec_are_one_line(case, tmp_path, capsys):
 
 
 def test_out_below_a_file_is_refused_before_any_work(tmp_path, capsys):
-    spec = _write(tmp_path, "ok.toml", 'base = "paper"\n[monte_carlo]\nseeds = 2\n')
-    afile = _write(tmp_path, "thesis.pdf", "mine")
+    spec = write_file(tmp_path, "ok.toml", 'base = "paper"\n[monte_carlo]\nseeds = 2\n')
+    afile = write_file(tmp_path, "thesis.pdf", "mine")
     for out in (afile, afile / "out", afile / "a" / "b"):
         assert cli_main(["sweep", str(spec), "--out", str(out)]) == 2
         line = _one_line(capsys.readouterr().err)
@@ -592,7 +584,7 @@ def test_a_full_disk_mid_sweep_is_one_line_and_loses_nothing(exact, tmp_path, ca
 
     import linkedftc.sweep_files as files
 
-    spec, reference = exact.folder.parent / "exact.toml", _comparable(exact.folder)
+    spec, reference = exact.folder.parent / "exact.toml", comparable(exact.folder)
     out = tmp_path / "out"
     real_write, calls = files.RunsFile._write, []
 
@@ -606,10 +598,10 @@ def test_a_full_disk_mid_sweep_is_one_line_and_loses_nothing(exact, tmp_path, ca
     assert cli_main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--no-plots", "--quiet"]) == 1
     line = _one_line(capsys.readouterr().err)
     assert f"cannot write in {out} (No space left on device)" in line and f"--resume {out}" in line
-    assert len(_rows(out)) == 1 and json.loads((out / "sweep.json").read_text())["status"] == "interrupted"
+    assert len(read_runs(out)) == 1 and json.loads((out / "sweep.json").read_text())["status"] == "interrupted"
     monkeypatch.setattr(files.RunsFile, "_write", real_write)
     assert cli_main(["sweep", "--resume", str(out), "--no-plots", "--quiet"]) == 0
-    assert _comparable(out) == reference
+    assert comparable(out) == reference
 
 
 def test_resume_with_another_out_is_refused(exact, capsys, tmp_path):
@@ -701,7 +693,7 @@ def cluster(tmp_path, env):
 
 
 def _dask_sweep(tmp_path, cluster, env, out, *extra):
-    spec = _write(tmp_path, "dask.toml", DASK)
+    spec = write_file(tmp_path, "dask.toml", DASK)
     return _popen([spec, "--out", out, "--scheduler", cluster.address, "--no-plots", "--quiet", *extra],
                   {**env, "LINKEDFTC_DASK_LOST_AFTER": "3"})
 
@@ -718,7 +710,7 @@ def test_dask_losing_one_of_two_workers_is_survived(tmp_path, cluster, env):
         assert proc.wait(timeout=120) == 0, proc.stderr.read()
     finally:
         _stop(proc)
-    rows = _rows(out)
+    rows = read_runs(out)
     assert sorted(int(r["run_id"]) for r in rows) == list(range(6)) and all(r["status"] == "0" for r in rows)
 
 
@@ -742,7 +734,7 @@ def test_dask_losing_the_cluster_is_one_line_and_resumes(lose, tmp_path, cluster
         f"the Dask scheduler at {cluster.address}"
     assert line.startswith(f"linkedftc sweep: error: lost {what}; ") and f"--resume {out}" in line
     assert (out / "runs.csv").read_bytes().startswith(kept)  # nothing lost
-    done = _rows(out)
+    done = read_runs(out)
     assert all(r["status"] == "0" for r in done)  # no run of the lost cluster recorded as failed
     assert json.loads((out / "sweep.json").read_text())["status"] == "interrupted"
     # The rest, on the local pool.

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sweep_rows import TIMING, comparable, read_runs, write_file
 
 import linkedftc
 from linkedftc.cli import main as cli_main
@@ -27,8 +28,6 @@ from linkedftc.errors import UsageError
 from linkedftc.sweep_engine import SweepResult, run_sweep
 from linkedftc.sweep_engine import sweep as sweep_api
 from linkedftc.sweep_spec import RUN_METRICS, load_sweep, sweep_from_dict
-
-TIMING = ("steps_per_s", "wall_time_s")  # the only columns that differ between identical runs
 
 # 2 x 2 grid points x 2 noise seeds on the noisy paper scenario, 5 s each, a failure at 2 s.
 SMALL = """
@@ -75,21 +74,10 @@ def _cli(args, env, timeout=120, **kw):
                           capture_output=True, text=True, timeout=timeout, **kw)
 
 
-def _write(folder: Path, name: str, text: str) -> Path:
-    path = folder / name
-    path.write_text(text)
-    return path
 
 
-def _rows(folder: Path) -> list[dict]:
-    with (folder / "runs.csv").open(newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
-def _comparable(folder: Path) -> list[dict]:
-    """runs.csv by run id, without the timing columns."""
-    rows = sorted(_rows(folder), key=lambda r: int(r["run_id"]))
-    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
 
 
 def _data_lines(path: Path) -> int:
@@ -215,8 +203,8 @@ def test_shipped_specs_load():
 def test_base_path_is_relative_to_the_spec(tmp_path):
     (tmp_path / "sub").mkdir()
     data = (Path(linkedftc.__file__).parent / "scenarios" / "paper-noise-free.toml").read_text()
-    _write(tmp_path / "sub", "mine.toml", data.replace('name = "paper-noise-free"', 'name = "mine"'))
-    spec = load_sweep(_write(tmp_path / "sub", "s.toml", 'base = "mine.toml"\n[grid]\n"gains.k1" = [1.0, 2.0]\n'))
+    write_file(tmp_path / "sub", "mine.toml", data.replace('name = "paper-noise-free"', 'name = "mine"'))
+    spec = load_sweep(write_file(tmp_path / "sub", "s.toml", 'base = "mine.toml"\n[grid]\n"gains.k1" = [1.0, 2.0]\n'))
     assert spec.base.name == "mine" and len(spec.runs()) == 2
 
 
@@ -258,7 +246,7 @@ BAD_SPECS = {
 @pytest.mark.parametrize("case", list(BAD_SPECS))
 def test_bad_spec_is_refused_before_any_run(case, tmp_path, capsys):
     body, needles = BAD_SPECS[case]
-    spec = _write(tmp_path, "bad.toml", 'base = "paper-noise-free"\n' + body)
+    spec = write_file(tmp_path, "bad.toml", 'base = "paper-noise-free"\n' + body)
     out = tmp_path / "out"
     with pytest.raises(UsageError) as exc:
         run_sweep(spec, out=out, workers=1, progress=False)
@@ -279,11 +267,11 @@ def test_unreadable_specs_are_refused(tmp_path):
     with pytest.raises(UsageError, match="no such file; shipped specs: paper-gains"):
         load_sweep(tmp_path / "absent.toml")
     with pytest.raises(UsageError, match="not valid TOML"):
-        load_sweep(_write(tmp_path, "broken.toml", "base = \n"))
+        load_sweep(write_file(tmp_path, "broken.toml", "base = \n"))
     with pytest.raises(UsageError, match="unknown scenario 'nope'"):
-        load_sweep(_write(tmp_path, "nobase.toml", 'base = "nope"\n[grid]\n"gains.k1" = [1.0]\n'))
+        load_sweep(write_file(tmp_path, "nobase.toml", 'base = "nope"\n[grid]\n"gains.k1" = [1.0]\n'))
     with pytest.raises(UsageError, match="--workers 0"):
-        run_sweep(_write(tmp_path, "ok.toml", 'base = "paper"\n[monte_carlo]\nseeds = 2\n'), out=tmp_path / "o",
+        run_sweep(write_file(tmp_path, "ok.toml", 'base = "paper"\n[monte_carlo]\nseeds = 2\n'), out=tmp_path / "o",
                   workers=0, progress=False)
     assert not (tmp_path / "o").exists()
 
@@ -291,7 +279,7 @@ def test_unreadable_specs_are_refused(tmp_path):
 # ---------------------------------------------------------------------------- a small local sweep
 @pytest.fixture(scope="module")
 def small_spec(tmp_path_factory) -> Path:
-    return _write(tmp_path_factory.mktemp("spec"), "small.toml", SMALL)
+    return write_file(tmp_path_factory.mktemp("spec"), "small.toml", SMALL)
 
 
 @pytest.fixture(scope="module")
@@ -326,7 +314,7 @@ def test_python_api_returns_a_sweep_result(small_local):
 
 def test_local_sweep_writes_every_run_once(small_local):
     folder = small_local.folder
-    rows = _rows(folder)
+    rows = read_runs(folder)
     assert sorted(int(r["run_id"]) for r in rows) == list(range(SMALL_RUNS))
     runs = {r.run_id: r for r in small_local.spec.runs()}
     header = (folder / "runs.csv").read_text().splitlines()[0].split(",")
@@ -357,7 +345,7 @@ def test_local_sweep_aggregate_json_plots_and_table(small_local):
                                                                            (2.0, 3.0)]
     assert all(a["n_runs"] == "2" and a["n_failed"] == "0" and a["n_diverged"] == "0" for a in agg)
     assert "noise.seed" not in agg[0]
-    rows = _rows(folder)
+    rows = read_runs(folder)
     for a in agg:
         vals = [float(r["max_abs_error"]) for r in rows if (r["gains.k1"], r["gains.k4"]) == (a["gains.k1"],
                                                                                                a["gains.k4"])]
@@ -393,10 +381,10 @@ def test_to_pandas(small_local):
 def test_local_pool_equals_one_worker(small_spec, small_local, tmp_path):
     one = run_sweep(small_spec, out=tmp_path / "one", workers=1, progress=False, plots=False)
     assert one.counts == small_local.counts
-    assert _comparable(one.folder) == _comparable(small_local.folder)
+    assert comparable(one.folder) == comparable(small_local.folder)
     assert not list(one.folder.glob("*.png"))  # plots=False
     # rows are appended as runs finish; with one worker that is run order
-    assert [int(r["run_id"]) for r in _rows(one.folder)] == list(range(SMALL_RUNS))
+    assert [int(r["run_id"]) for r in read_runs(one.folder)] == list(range(SMALL_RUNS))
 
 
 def test_out_folder_with_a_sweep_is_refused(small_spec, small_local):
@@ -417,7 +405,7 @@ seeds = 12
 
 
 def test_resume_after_a_kill_runs_only_what_is_missing(tmp_path, cli_env):
-    spec = _write(tmp_path, "resume.toml", RESUME)
+    spec = write_file(tmp_path, "resume.toml", RESUME)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "linkedftc", "sweep", str(spec), "--out", str(out), "--workers",
                              "1", "--no-plots", "--quiet"], env=cli_env, start_new_session=True,
@@ -448,7 +436,7 @@ def test_resume_after_a_kill_runs_only_what_is_missing(tmp_path, cli_env):
     assert "12 runs (12 ok" in res.stdout
     final = runs_csv.read_bytes()
     assert final.startswith(kept)  # the earlier rows are untouched ...
-    rows = _rows(out)
+    rows = read_runs(out)
     ids = [int(r["run_id"]) for r in rows]
     assert sorted(ids) == list(range(12))  # ... every run is there exactly once: only the missing ones ran
     assert final.count(b"\n") == 13 and b"deadbeef" not in final
@@ -463,17 +451,17 @@ def test_resume_after_a_kill_runs_only_what_is_missing(tmp_path, cli_env):
 
 
 def test_resume_refuses_a_different_spec(tmp_path, capsys):
-    spec = _write(tmp_path, "a.toml", 'base = "paper"\n[set]\nduration = 2.0\n[monte_carlo]\nseeds = 2\n')
+    spec = write_file(tmp_path, "a.toml", 'base = "paper"\n[set]\nduration = 2.0\n[monte_carlo]\nseeds = 2\n')
     out = tmp_path / "out"
     run_sweep(spec, out=out, workers=1, progress=False, plots=False)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    other = _write(tmp_path, "b.toml", 'base = "paper"\n[set]\nduration = 3.0\n[monte_carlo]\nseeds = 2\n')
+    other = write_file(tmp_path, "b.toml", 'base = "paper"\n[set]\nduration = 3.0\n[monte_carlo]\nseeds = 2\n')
     assert cli_main(["sweep", str(other), "--resume", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and err.endswith(f"{other} is not the spec this sweep was started with")
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     # The same spec (any file with the same content) is accepted.
-    same = _write(tmp_path, "c.toml", spec.read_text())
+    same = write_file(tmp_path, "c.toml", spec.read_text())
     assert cli_main(["sweep", str(same), "--resume", str(out), "--quiet"]) == 0
     # A folder without a sweep is refused.
     assert cli_main(["sweep", "--resume", str(tmp_path)]) == 2
@@ -481,11 +469,11 @@ def test_resume_refuses_a_different_spec(tmp_path, capsys):
 
 
 def test_resume_refuses_rows_made_with_other_settings(tmp_path):
-    spec = _write(tmp_path, "a.toml", 'base = "paper"\n[set]\nduration = 2.0\n[monte_carlo]\nseeds = 2\n')
+    spec = write_file(tmp_path, "a.toml", 'base = "paper"\n[set]\nduration = 2.0\n[monte_carlo]\nseeds = 2\n')
     out = tmp_path / "out"
     run_sweep(spec, out=out, workers=1, progress=False, plots=False)
     text = (out / "runs.csv").read_text()
-    key = _rows(out)[0]["key"]
+    key = read_runs(out)[0]["key"]
     (out / "runs.csv").write_text(text.replace(key, "0" * 12))
     with pytest.raises(UsageError, match="other settings than this spec gives"):
         run_sweep(resume=out, progress=False)
@@ -497,9 +485,9 @@ CRASH = 'base = "paper"\n[set]\nduration = 2.0\n[monte_carlo]\nseeds = 5\n'
 
 def test_a_worker_that_dies_is_retried_once_then_recorded(tmp_path, monkeypatch):
     monkeypatch.setenv("LINKEDFTC_TEST_CRASH_RUN", "1")
-    res = run_sweep(_write(tmp_path, "crash.toml", CRASH), out=tmp_path / "out", workers=2, progress=False,
+    res = run_sweep(write_file(tmp_path, "crash.toml", CRASH), out=tmp_path / "out", workers=2, progress=False,
                     plots=False)
-    rows = {int(r["run_id"]): r for r in _rows(res.folder)}
+    rows = {int(r["run_id"]): r for r in read_runs(res.folder)}
     assert sorted(rows) == [0, 1, 2, 3, 4]
     bad = rows.pop(1)
     assert bad["status"] == "-1" and bad["status_text"] == "failed"
@@ -517,10 +505,10 @@ def test_a_worker_that_dies_once_is_rerun(tmp_path, monkeypatch):
     markers.mkdir()
     monkeypatch.setenv("LINKEDFTC_TEST_CRASH_RUN", "0,3")
     monkeypatch.setenv("LINKEDFTC_TEST_CRASH_ONCE_DIR", str(markers))
-    res = run_sweep(_write(tmp_path, "crash.toml", CRASH), out=tmp_path / "out", workers=2, progress=False,
+    res = run_sweep(write_file(tmp_path, "crash.toml", CRASH), out=tmp_path / "out", workers=2, progress=False,
                     plots=False)
     assert sorted(p.name for p in markers.iterdir()) == ["crash-0", "crash-3"]  # both died once
-    rows = _rows(res.folder)
+    rows = read_runs(res.folder)
     assert sorted(int(r["run_id"]) for r in rows) == [0, 1, 2, 3, 4]
     assert all(r["status"] == "0" and r["error"] == "" for r in rows)
     assert res.counts == {"done": 5, "ok": 5}
@@ -528,7 +516,7 @@ def test_a_worker_that_dies_once_is_rerun(tmp_path, monkeypatch):
 
 def test_cli_reports_failed_runs(tmp_path, cli_env):
     env = {**cli_env, "LINKEDFTC_TEST_CRASH_RUN": "0"}
-    proc = _cli([_write(tmp_path, "crash.toml", CRASH), "--out", tmp_path / "out", "--workers", "1", "--no-plots"],
+    proc = _cli([write_file(tmp_path, "crash.toml", CRASH), "--out", tmp_path / "out", "--workers", "1", "--no-plots"],
                 env)
     assert proc.returncode == 1, proc.stderr  # failed runs: exit 1, after every other run finished
     assert "5 runs (4 ok, 0 diverged, 1 failed)" in proc.stdout
@@ -548,8 +536,8 @@ allow_noncompensable = true
 
 
 def test_a_diverging_run_is_recorded_and_the_sweep_goes_on(tmp_path):
-    res = run_sweep(_write(tmp_path, "diverge.toml", DIVERGE), out=tmp_path / "out", workers=2, progress=False)
-    rows = {int(r["run_id"]): r for r in _rows(res.folder)}
+    res = run_sweep(write_file(tmp_path, "diverge.toml", DIVERGE), out=tmp_path / "out", workers=2, progress=False)
+    rows = {int(r["run_id"]): r for r in read_runs(res.folder)}
     assert sorted(rows) == [0, 1]
     bad, good = rows[0], rows[1]
     assert bad["failures[1].pattern"] == "0011" and good["failures[1].pattern"] == "0111"
@@ -580,9 +568,9 @@ def test_dask_cluster_matches_local_pool(small_spec, small_local, tmp_path, cli_
                     cli_env)
     assert proc.returncode == 0, proc.stderr
     assert res.counts == {"done": SMALL_RUNS, "ok": SMALL_RUNS}
-    local = _comparable(small_local.folder)
-    assert _comparable(res.folder) == local
-    assert _comparable(tmp_path / "dask-cli") == local
+    local = comparable(small_local.folder)
+    assert comparable(res.folder) == local
+    assert comparable(tmp_path / "dask-cli") == local
     assert f"dask {address}" in (res.folder / "sweep.json").read_text()
     assert list(worker_cache.glob("loop-*.so")), "the workers did not install the scattered loop"
 

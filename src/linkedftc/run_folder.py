@@ -25,13 +25,12 @@ import contextlib
 import json
 import os
 import shutil
-import signal
-import threading
 import time
 from pathlib import Path
 
 from . import __version__
 from .errors import LinkedFTCError, UsageError
+from .interrupts import deferred_interrupts
 from .locks import FileLock
 
 #: The marker file of a folder that linkedftc wrote.
@@ -63,20 +62,6 @@ def is_run_folder(folder: Path) -> bool:
     except (OSError, UnicodeDecodeError, ValueError):
         return False
     return isinstance(data, dict) and data.get("tool") == "linkedftc"
-
-
-@contextlib.contextmanager
-def deferred_interrupts():
-    """SIGINT and SIGTERM wait until the block is done (a rename pair, a clean-up), so that a
-    Ctrl-C never lands between two steps that must happen together."""
-    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _remove(path: Path) -> None:

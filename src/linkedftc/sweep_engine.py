@@ -24,9 +24,7 @@ import hashlib
 import json
 import math
 import os
-import signal
 import sys
-import threading
 import time
 from collections import Counter, deque
 from dataclasses import dataclass, field
@@ -37,6 +35,7 @@ import numpy as np
 from . import __version__
 from .compiled import get_loop
 from .errors import LinkedFTCError, UsageError
+from .interrupts import FirstInterrupt
 from .simulation import loop_structure
 from .sweep_files import RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
 from .sweep_metrics import aggregate, columns, failed_row, is_number_text
@@ -129,26 +128,6 @@ class RunProgress:
         if self.drawn:
             print(file=sys.stderr)
             self.drawn = False
-
-
-class _FirstInterrupt:
-    """Ctrl-C raises KeyboardInterrupt once; a second one while the sweep cleans up is ignored,
-    so the cleanup (stopping workers, writing sweep.json) always completes."""
-
-    def __enter__(self):
-        self.old = None
-        if threading.current_thread() is threading.main_thread():
-            self.old = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    @staticmethod
-    def _handler(signum, frame):
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        raise KeyboardInterrupt
-
-    def __exit__(self, *exc):
-        if self.old is not None:
-            signal.signal(signal.SIGINT, self.old)
 
 
 def _compile_loops(spec: SweepSpec, log) -> tuple[dict, dict]:
@@ -259,7 +238,7 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
                 lock = _make_folder(out)
                 if (out / "sweep.json").exists():  # another process started one while this spec loaded
                     raise _already(out)
-            with _FirstInterrupt():
+            with FirstInterrupt():
                 return _run(spec, out, lock, pool, workers, scheduler, progress, plots, max_runs, log, t0)
         finally:
             if pool is not None:

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from .compiled import VirtualMachineLoop, worker_loop
 from .errors import LinkedFTCError, UsageError
+from .interrupts import deferred_interrupts, unblock_stop_signals
 
 _LOOPS: dict = {}
 _BASES: dict = {}
@@ -114,6 +115,7 @@ def _worker_main(conn, parent_pid: int, inherited: list) -> None:
     SIGINT and is stopped by its parent, so an interrupt prints no worker traceback.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    unblock_stop_signals()  # forked with them held back (LocalPool._spawn)
     for obj in inherited:
         try:
             obj.close()
@@ -150,7 +152,8 @@ class LocalPool:
         forked = self.ctx.get_start_method() == "fork"
         inherited = [parent, *(c for _, c, _ in self.procs.values()), *self.inherited] if forked else []
         p = self.ctx.Process(target=_worker_main, args=(child, os.getpid(), inherited), daemon=True)
-        p.start()
+        with deferred_interrupts():  # a Ctrl-C lands before or after the fork, never in the child's first lines
+            p.start()
         child.close()
         self.procs[slot] = (p, parent, None)
 
