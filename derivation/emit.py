@@ -155,6 +155,8 @@ def emit_model(dv: Derived, folder: Path) -> dict:
         "casadi": ca.__version__,
         "derivation_sha256": derivation_hash(),
         "parameters": [str(s) for s in dv.variant.parameters],
+        # One entry per name of "parameters", in order: unit, default, bound, description.
+        "parameter_info": [p.info() for p in dv.variant.declarations],
         "functions": functions,
         # Actuation redundancy (21) for all 16 patterns; sigma digits in the order 1r 1l 2r 2l.
         "redundancy": [

@@ -24,7 +24,10 @@ i touches the ground at P_i + b_i (sin theta_i, -cos theta_i); a positive torque
 pushes the robot forward and turns it counter-clockwise.
 
 Units: lengths in m, masses in kg, inertias I_mi in kg m^2 about C_i, angles in rad,
-torques in N m, viscous wheel friction c_i in N m s/rad.
+torques in N m, viscous wheel friction c_i in N m s/rad.  Every physical parameter is
+declared once, as a :class:`Parameter` (name, unit, default, bound, description); its SymPy
+symbol carries the bound as an assumption, and ``manifest.json`` carries the declaration to
+the runtime, which checks scenarios against it and keeps no copy.
 
 Generalized coordinates q = [x, y, theta2, theta1]; quasi-velocities eta = [v2, omega1]
 (eq. 7); wheel torques tau = [tau_1r, tau_1l, tau_2r, tau_2l] (eq. 15).
@@ -37,8 +40,10 @@ emits it into ``generated/NAME/``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal
 
 import sympy as sp
 
@@ -49,9 +54,6 @@ v2, omega1 = sp.symbols("v2 omega1", real=True)
 v2dot, omega1dot = sp.symbols("v2dot omega1dot", real=True)
 tau_1r, tau_1l, tau_2r, tau_2l = sp.symbols("tau_1r tau_1l tau_2r tau_2l", real=True)
 
-a1, a2, b1, b2, r1, r2, m1, m2, Im1, Im2, d = sp.symbols(
-    "a1 a2 b1 b2 r1 r2 m1 m2 Im1 Im2 d", positive=True
-)
 
 # Reference signals of the virtual unicycle (22)-(24) and their derivatives.
 x_d, y_d, theta_d = sp.symbols("x_d y_d theta_d", real=True)
@@ -69,8 +71,65 @@ tau = sp.Matrix([tau_1r, tau_1l, tau_2r, tau_2l])
 ref = sp.Matrix([x_d, y_d, theta_d, v_d, omega_d, v_d_dot, omega_d_dot, v_d_ddot, omega_d_ddot])
 gains = sp.Matrix([k1, k2, k3])
 
+# --- parameters -------------------------------------------------------------------------
+Bound = Literal["positive", "nonnegative", "real"]
+#: A bound -> (the SymPy assumption its symbol carries, the test a value must pass).
+BOUNDS: dict[str, tuple[str, Callable[[float], bool]]] = {
+    "positive": ("positive", lambda v: v > 0),
+    "nonnegative": ("nonnegative", lambda v: v >= 0),
+    "real": ("real", lambda v: True),
+}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One physical parameter: the single declaration the derivation, the manifest and the
+    runtime's scenario checks all read.  ``symbol`` is made from ``name`` with the bound as
+    its SymPy assumption (``positive=True`` ...), so the derivation assumes exactly what a
+    scenario is allowed to set."""
+
+    name: str
+    unit: str
+    default: float
+    bound: Bound
+    description: str
+    symbol: sp.Symbol = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier():
+            raise ValueError(f"parameter name {self.name!r} is not an identifier")
+        if self.bound not in BOUNDS:
+            raise ValueError(f"parameter {self.name}: bound {self.bound!r} is not one of {', '.join(BOUNDS)}")
+        assumption, holds = BOUNDS[self.bound]
+        if not (math.isfinite(self.default) and holds(self.default)):
+            raise ValueError(f"parameter {self.name}: default {self.default!r} is not {self.bound}")
+        object.__setattr__(self, "symbol", sp.Symbol(self.name, **{assumption: True}))
+
+    def info(self) -> dict[str, object]:
+        """The manifest's ``parameter_info`` entry."""
+        return {"name": self.name, "unit": self.unit, "default": float(self.default), "bound": self.bound,
+                "description": self.description}
+
+
+#: The paper's parameters, in the order of the emitted ``p`` input (public contract); the
+#: defaults are Section 4.1's robots (Fukao et al. 2000) and link.
+NOMINAL_PARAMETERS: tuple[Parameter, ...] = (
+    Parameter("a1", "m", 0.3, "nonnegative", "Robot 1: distance from the axle midpoint P1 to the centre of mass C1"),
+    Parameter("a2", "m", 0.3, "nonnegative", "Robot 2: distance from the axle midpoint P2 to the centre of mass C2"),
+    Parameter("b1", "m", 0.75, "positive", "Robot 1: half the wheel track"),
+    Parameter("b2", "m", 0.75, "positive", "Robot 2: half the wheel track"),
+    Parameter("r1", "m", 0.15, "positive", "Robot 1: wheel radius"),
+    Parameter("r2", "m", 0.15, "positive", "Robot 2: wheel radius"),
+    Parameter("m1", "kg", 30.0, "positive", "Robot 1: mass"),
+    Parameter("m2", "kg", 30.0, "positive", "Robot 2: mass"),
+    Parameter("Im1", "kg m^2", 15.625, "positive", "Robot 1: moment of inertia about C1"),
+    Parameter("Im2", "kg m^2", 15.625, "positive", "Robot 2: moment of inertia about C2"),
+    Parameter("d", "m", 1.7, "positive", "length of the link from the hinge P1 to P2"),
+)
+a1, a2, b1, b2, r1, r2, m1, m2, Im1, Im2, d = (p.symbol for p in NOMINAL_PARAMETERS)
+
 #: Physical parameters in the order of the emitted ``p`` input (public contract).
-PARAMETERS: tuple[sp.Symbol, ...] = (a1, a2, b1, b2, r1, r2, m1, m2, Im1, Im2, d)
+PARAMETERS: tuple[sp.Symbol, ...] = tuple(p.symbol for p in NOMINAL_PARAMETERS)
 
 #: Time derivative of each reference signal, written in the reference signals themselves
 #: (22)-(24); v_d_ddot and omega_d_ddot are the highest derivatives eta_c_dot needs.
@@ -84,11 +143,8 @@ REF_RATES: dict[sp.Symbol, sp.Expr] = {
     omega_d_dot: omega_d_ddot,
 }
 
-#: Section 4.1 of the paper (Fukao et al. 2000 robots, d = 1.7 m).
-PAPER_PARAMETERS: dict[str, float] = {
-    "a1": 0.3, "a2": 0.3, "b1": 0.75, "b2": 0.75, "r1": 0.15, "r2": 0.15,
-    "m1": 30.0, "m2": 30.0, "Im1": 15.625, "Im2": 15.625, "d": 1.7,
-}
+#: Section 4.1 of the paper (Fukao et al. 2000 robots, d = 1.7 m): the nominal defaults.
+PAPER_PARAMETERS: dict[str, float] = {p.name: p.default for p in NOMINAL_PARAMETERS}
 
 
 # --- geometry ---------------------------------------------------------------------------
@@ -145,26 +201,41 @@ def wheel_rates() -> sp.Matrix:
 
 
 # --- model variants ---------------------------------------------------------------------
-c1, c2 = sp.symbols("c1 c2", nonnegative=True)
+FRICTION_PARAMETERS: tuple[Parameter, ...] = (
+    Parameter("c1", "N m s/rad", 0.0, "nonnegative", "viscous friction coefficient of each wheel of Robot 1"),
+    Parameter("c2", "N m s/rad", 0.0, "nonnegative", "viscous friction coefficient of each wheel of Robot 2"),
+)
+c1, c2 = (p.symbol for p in FRICTION_PARAMETERS)
 
 
 @dataclass(frozen=True)
 class ModelVariant:
     """A variant of the nominal model: extra parameters and a Rayleigh dissipation function.
 
-    ``dissipation(phi_dot)`` receives the four wheel speeds (``wheel_rates()``) and returns
-    R(q, qdot) >= 0; its generalized force -dR/dqdot joins E(q, qdot) in (15).
+    ``extra_parameters`` follow the nominal ones in p.  ``dissipation(phi_dot)`` receives the
+    four wheel speeds (``wheel_rates()``) and returns R(q, qdot) >= 0; its generalized force
+    -dR/dqdot joins E(q, qdot) in (15).
     """
 
     name: str
     description: str
-    extra_parameters: tuple[sp.Symbol, ...] = ()
-    extra_units: tuple[str, ...] = ()
+    extra_parameters: tuple[Parameter, ...] = ()
     dissipation: Callable[[sp.Matrix], sp.Expr] = lambda phi_dot: sp.S.Zero
+
+    def __post_init__(self) -> None:
+        names = [p.name for p in self.declarations]
+        if len(set(names)) != len(names):
+            twice = sorted({n for n in names if names.count(n) > 1})
+            raise ValueError(f"model {self.name}: parameter names declared twice: {', '.join(twice)}")
+
+    @property
+    def declarations(self) -> tuple[Parameter, ...]:
+        """Every parameter of p, in order: the nominal ones, then this variant's."""
+        return NOMINAL_PARAMETERS + self.extra_parameters
 
     @property
     def parameters(self) -> tuple[sp.Symbol, ...]:
-        return PARAMETERS + self.extra_parameters
+        return tuple(p.symbol for p in self.declarations)
 
 
 MODELS: dict[str, ModelVariant] = {
@@ -175,8 +246,7 @@ MODELS: dict[str, ModelVariant] = {
             "friction",
             "Viscous friction at each driven wheel, torque -c_i * phi_dot (c1 on Robot 1, "
             "c2 on Robot 2); not in the paper.",
-            extra_parameters=(c1, c2),
-            extra_units=("N m s/rad", "N m s/rad"),
+            extra_parameters=FRICTION_PARAMETERS,
             dissipation=lambda w: sp.Rational(1, 2)
             * (c1 * (w[0] ** 2 + w[1] ** 2) + c2 * (w[2] ** 2 + w[3] ** 2)),
         ),

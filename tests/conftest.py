@@ -32,16 +32,18 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20170627)
 
 
-def random_parameters(rng: np.random.Generator, n: int = 11) -> np.ndarray:
-    """Random positive physical parameters in the order of PARAMETERS (+ c1, c2 when n = 13)."""
-    p = np.concatenate(
-        [
-            rng.uniform(0.05, 0.6, 2),  # a1 a2
-            rng.uniform(0.2, 1.0, 2),  # b1 b2
-            rng.uniform(0.05, 0.3, 2),  # r1 r2
-            rng.uniform(5.0, 60.0, 2),  # m1 m2
-            rng.uniform(0.5, 25.0, 2),  # Im1 Im2
-            rng.uniform(0.5, 2.5, 1),  # d
-        ]
-    )
-    return np.concatenate([p, rng.uniform(0.05, 2.0, n - 11)]) if n > 11 else p
+#: Sampling range of the paper's parameters, by name without the robot's number.
+_RANGES = {"a": (0.05, 0.6), "b": (0.2, 1.0), "r": (0.05, 0.3), "m": (5.0, 60.0), "Im": (0.5, 25.0),
+           "d": (0.5, 2.5)}
+
+
+def random_parameters(rng: np.random.Generator, model: str = "nominal") -> np.ndarray:
+    """Random admissible parameters of ``model`` in the order of its p (its declarations): the
+    paper's in the ranges above, any other in (0.05, 2) (or (-2, 2) when its bound is ``real``)."""
+    from linkedftc.derivation.model import MODELS
+
+    def sample(p) -> float:
+        lo, hi = _RANGES.get(p.name.rstrip("0123456789"), (-2.0, 2.0) if p.bound == "real" else (0.05, 2.0))
+        return float(rng.uniform(lo, hi))
+
+    return np.array([sample(p) for p in MODELS[model].declarations])

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from linkedftc.derivation.model import MODELS
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -124,7 +126,8 @@ def test_force_writes_friction_only(written):
     assert (out.parent / "elsewhere.txt").read_text() == "precious\n", "a manifest never sends derive outside"
     manifest = json.loads((out / "friction" / "manifest.json").read_text())
     assert manifest["model"] == "friction"
-    assert len(manifest["parameters"]) == 13 and manifest["parameters"][-2:] == ["c1", "c2"]
+    assert manifest["parameters"] == [str(s) for s in MODELS["friction"].parameters]
+    assert manifest["parameter_info"] == [p.info() for p in MODELS["friction"].declarations]
     # nothing for nominal: only the user's files and friction/ at the top, no temporary leftovers
     assert sorted(p.name for p in out.iterdir()) == ["friction", "manifest.json", "notes.txt"]
     assert not [p for p in out.parent.iterdir() if ".derive-" in p.name]

@@ -211,6 +211,10 @@ BAD = {
                                                         "circle")),
     "unknown-monitor": (None, ("paper-noise-free", "--monitor", "nonexistent"), ("nonexistent", "memory")),
     "unknown-override": (None, ("paper-noise-free", "--set", "gains.k5=1"), ("gains.k5", "gains.k4")),
+    "parameter-below-bound": (None, ("paper-noise-free", "--set", "parameters.m1=-5"),
+                              ("[parameters] m1 = -5: must be > 0 (kg); e.g. m1 = 30.0",)),
+    "friction-below-bound": (None, ("paper-noise-free", "--set", "model=friction", "--set", "parameters.c2=-0.1"),
+                             ("[parameters] c2 = -0.1: must be >= 0 (N m s/rad); e.g. c2 = 0.0",)),
 }
 
 

@@ -301,7 +301,8 @@ def test_redundancy_ranks_numerically(nominal, lam, rng):
     table = {r.sigma: r for r in nominal.redundancy}
     for _ in range(25):
         p = random_parameters(rng)
-        phi_star = np.arctan(p[10] / p[3])  # atan(d / b2), inside (0, pi/2)
+        p_d, p_b2 = p[PARAMETERS.index(d)], p[PARAMETERS.index(b2)]
+        phi_star = np.arctan(p_d / p_b2)  # atan(d / b2), inside (0, pi/2)
         qv = random_q(rng, max_phi=1.5)
         phi = qv[3] - qv[2]
         if min(abs(phi - phi_star), abs(phi + phi_star)) < 0.05:
@@ -319,8 +320,8 @@ def test_redundancy_ranks_numerically(nominal, lam, rng):
             for sigma, r in table.items():
                 rk = _rank(Bb @ np.diag(sigma))
                 if r.compensable == "generic":
-                    where = float(_singular_tan(sigma).subs({d: p[10], b2: p[3]}))
-                    drops = np.isclose(sign * p[10] / p[3], where)
+                    where = float(_singular_tan(sigma).subs({d: p_d, b2: p_b2}))
+                    drops = np.isclose(sign * p_d / p_b2, where)
                     want = 1 if drops else 2
                 elif r.compensable == "never":
                     # a lone Robot-2 wheel has a zero column there: rank may drop below generic

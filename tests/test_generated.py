@@ -33,13 +33,13 @@ from linkedftc.generated import available_models, generated_root, is_installed_c
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
 MODELS = ("nominal", "friction")
-N_PARAMETERS = {"nominal": 11, "friction": 13}
 N_POINTS = 100
 REL_TOL = 1e-12
 FLOOR = 1e-9  # absolute floor of the relative error's denominator
 
 #: The public contract (issue 2, section 4): name -> (inputs in order, output shape); "p" has
-#: 11 entries (13 for friction).  z, kinetic_energy and wheel_speed are emitted as well.
+#: one entry per declared parameter of the model (size 0 here: filled in by contract_inputs).
+#: z, kinetic_energy and wheel_speed are emitted as well.
 CONTRACT: dict[str, tuple[tuple[tuple[str, int], ...], tuple[int, int]]] = {
     "M": ((("q", 4), ("p", 0)), (4, 4)),
     "E": ((("q", 4), ("qdot", 4), ("p", 0)), (4, 1)),
@@ -62,7 +62,7 @@ CONTRACT: dict[str, tuple[tuple[tuple[str, int], ...], tuple[int, int]]] = {
 
 
 def contract_inputs(name: str, model: str) -> list[tuple[str, int]]:
-    return [(n, N_PARAMETERS[model] if n == "p" else size) for n, size in CONTRACT[name][0]]
+    return [(n, len(VARIANTS[model].parameters) if n == "p" else size) for n, size in CONTRACT[name][0]]
 
 
 # --- helpers ------------------------------------------------------------------------------
@@ -97,7 +97,7 @@ def random_inputs(rng: np.random.Generator, model: str) -> dict[str, np.ndarray]
     )
     return {
         "q": q, "qdot": rng.normal(0, 1, 4), "eta": rng.normal(0, 1, 2), "tau": rng.normal(0, 5, 4),
-        "ref": ref, "k": rng.uniform(0.5, 5.0, 3), "p": random_parameters(rng, N_PARAMETERS[model]),
+        "ref": ref, "k": rng.uniform(0.5, 5.0, 3), "p": random_parameters(rng, model),
     }
 
 
@@ -140,7 +140,6 @@ def test_manifest_lists_exactly_the_contract(model, loaded):
     assert [f["name"] for f in gm.manifest["functions"]] == [s.name for s in emit.SPECS]
     assert set(gm.functions) == set(CONTRACT)
     assert gm.parameters == tuple(str(s) for s in VARIANTS[model].parameters)
-    assert len(gm.parameters) == N_PARAMETERS[model]
     assert gm.manifest["casadi"] == ca.__version__
     assert gm.manifest["sympy"] == sp.__version__
 
@@ -228,9 +227,9 @@ def _eta(t: float, q: np.ndarray, sign: float) -> np.ndarray:
 def test_eta_c_dot_is_derivative_along_trajectory(model, sign, loaded, paper_p):
     """(eta_c(t+h) - eta_c(t-h)) / 2h along q' = S(q) eta(t) and the reference (22)-(24)."""
     p = np.concatenate([paper_p, [0.4, 0.6]]) if model == "friction" else paper_p
-    d = p[10]
-    k = np.array([1.5, 2.0, 3.0])
     f = loaded[model]
+    d = p[list(f.parameters).index("d")]
+    k = np.array([1.5, 2.0, 3.0])
 
     def rhs(t, s):
         x, y, th2, th1, xd, yd, thd = s
@@ -386,6 +385,10 @@ BAD_MANIFESTS = {
     "parameters-string": {"parameters": "a1 a2"},
     "parameters-numbers": {"parameters": [1, 2]},
     "no-files": {"files": None},
+    "no-parameter-info": {"parameter_info": None},
+    "parameter-info-not-list": {"parameter_info": {"a1": 0.3}},
+    "parameter-info-one-entry": {"parameter_info": [{"name": "a1", "unit": "m", "default": 0.3,
+                                                     "bound": "nonnegative", "description": ""}]},
     "redundancy-rows-strings": {"redundancy": ["1111"]},
     "redundancy-rank-string": {"redundancy": [{"sigma": "1111", "rank": "2", "compensable": "always",
                                                 "singular_set": ""}]},
@@ -410,6 +413,79 @@ def test_loader_manifest_of_the_wrong_shape(gen_copy, name):
         path.write_text(bad)
     msg = _raises(gen_copy)
     assert str(path) in msg and "corrupt manifest" in msg
+
+
+def test_loader_names_the_fix_for_a_manifest_without_parameter_info(gen_copy):
+    path = gen_copy / "manifest.json"
+    man = json.loads(path.read_text())
+    del man["parameter_info"]
+    path.write_text(json.dumps(man))
+    msg = _raises(gen_copy)
+    assert "no 'parameter_info' entry" in msg and f"linkedftc derive --out {gen_copy}" in msg
+
+
+#: One entry of parameter_info damaged: (field, value, what the message says).
+BAD_PARAMETER_ENTRIES = {
+    "bound-unknown": ("bound", "large", "bound 'large'"),
+    "bound-missing": ("bound", None, "bound None"),
+    "default-out-of-bound": ("default", -1.0, "default -1.0, not a finite positive number"),
+    "default-zero-positive": ("default", 0.0, "default 0.0, not a finite positive number"),
+    "default-string": ("default", "1.7", "default '1.7'"),
+    "default-bool": ("default", True, "default True"),
+    "unit-missing": ("unit", None, "needs a 'unit'"),
+    "name-other": ("name", "length", "one {name, unit, default, bound, description} entry per name"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_PARAMETER_ENTRIES))
+def test_loader_checks_each_parameter_entry(gen_copy, case):
+    key, value, says = BAD_PARAMETER_ENTRIES[case]
+    path = gen_copy / "manifest.json"
+    man = json.loads(path.read_text())
+    entry = next(e for e in man["parameter_info"] if e["name"] == "d")
+    if value is None:
+        del entry[key]
+    else:
+        entry[key] = value
+    path.write_text(json.dumps(man))
+    msg = _raises(gen_copy)
+    assert "corrupt manifest" in msg and says in msg
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_manifest_declares_every_parameter(model, loaded):
+    """parameter_info: each name of p with the unit, default, bound and description declared
+    once in derivation/model.py; the default keeps its bound."""
+    gm = loaded[model]
+    info = gm.parameter_info
+    assert [e["name"] for e in info] == list(gm.parameters)
+    want = [p.info() for p in VARIANTS[model].declarations]
+    assert list(info) == want
+    for e in info:
+        assert e["unit"] and e["description"] and e["bound"] in ("positive", "nonnegative", "real")
+        assert {"positive": e["default"] > 0, "nonnegative": e["default"] >= 0, "real": True}[e["bound"]]
+
+
+def test_symbols_carry_their_declared_bound():
+    """The derivation assumes exactly what a scenario may set: the symbol's SymPy assumption is
+    the declared bound (positive=True, nonnegative=True, real=True)."""
+    for variant in VARIANTS.values():
+        for p in variant.declarations:
+            assert p.symbol.name == p.name
+            assert p.symbol.assumptions0.get(p.bound) is True, (p.name, p.symbol.assumptions0)
+            if p.bound == "nonnegative":
+                assert p.symbol.is_positive is None, f"{p.name}: 0 is allowed, so it must not be assumed > 0"
+
+
+def test_a_declaration_that_breaks_its_bound_is_refused():
+    from linkedftc.derivation.model import NOMINAL_PARAMETERS, ModelVariant, Parameter
+
+    with pytest.raises(ValueError, match="default -5.0 is not positive"):
+        Parameter("m_L", "kg", -5.0, "positive", "link mass")
+    with pytest.raises(ValueError, match="bound 'big' is not one of positive, nonnegative, real"):
+        Parameter("m_L", "kg", 5.0, "big", "link mass")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="declared twice: d"):
+        ModelVariant("twice", "d again", extra_parameters=(NOMINAL_PARAMETERS[-1],))
 
 
 def test_manifest_shape_error_through_the_cli(gen_copy):
@@ -523,10 +599,16 @@ def test_models_lists_each_model_with_its_parameters(capsys):
         assert it["functions"] == [s.name for s in emit.SPECS]
         assert Path(it["folder"]) == (GENERATED if model == "nominal" else GENERATED / model)
     assert {p["name"]: p["default"] for p in items["friction"]["parameters"]}["m1"] == 30.0
+    for model, it in items.items():  # the listing is the manifest's declaration, nothing added
+        assert it["parameters"] == [p.info() for p in VARIANTS[model].declarations]
     assert main(["models"]) == 0
     text = capsys.readouterr().out
     assert f"models in {GENERATED} (the checkout's generated/)" in text
-    assert "friction  (17 functions" in text and "c1=0 c2=0" in text and "Im1=15.625" in text
+    assert "friction  (17 functions" in text
+    lines = text.splitlines()
+    for row in ("c1     = 0        N m s/rad  >= 0  viscous friction", "Im1    = 15.625   kg m^2     > 0   Robot 1",
+                "a1     = 0.3      m          >= 0  Robot 1"):
+        assert any(line.strip().startswith(row) for line in lines), row
 
 
 def test_models_names_a_damaged_model_and_lists_the_rest(gen_copy, monkeypatch, capsys):

@@ -157,7 +157,7 @@ def _compare(kane, dv, model: str, rng) -> dict[str, float]:
     gen = load_model(model)["eta_dot"]
     worst = {"sympy": 0.0, "casadi": 0.0, "constraint": 0.0}
     for _ in range(N_STATES):
-        p = random_parameters(rng, 13 if friction else 11)
+        p = random_parameters(rng, model)
         p13 = p if friction else np.concatenate([p, [0.0, 0.0]])
         qv, ev, tv = random_state(rng)
         ud = kane_accel(kane, qv, ev, tv, p13)
@@ -208,7 +208,7 @@ def test_kane_wheel_speeds_match(kane, nominal, rng):
 
 def test_kane_no_torque_no_motion_is_equilibrium(kane, rng):
     """Sanity of the Kane model itself: at rest with tau = 0 nothing accelerates."""
-    p13 = random_parameters(rng, 13)
+    p13 = random_parameters(rng, "friction")
     qv, _, _ = random_state(rng)
     ud = kane_accel(kane, qv, np.zeros(2), np.zeros(4), p13)
     assert np.max(np.abs(ud)) < 1e-14, f"accelerations at rest: {ud}"

@@ -47,13 +47,14 @@ class Flow:
         ke_quadratic = 0.5 * ca.dot(e, g["M1bar"](q, p) @ e)
         phi_dot = g["wheel_speed"](q, e, p)
         power_in = ca.dot(tau, phi_dot)
-        if n_p == 13:
-            c = ca.vertcat(p[11], p[11], p[12], p[12])
-            dissipated = ca.dot(c, phi_dot**2)
+        if "c1" in g.parameters:  # the friction model: c_i at both wheels of robot i
+            c1, c2 = (p[g.parameters.index(n)] for n in ("c1", "c2"))
+            dissipated = ca.dot(ca.vertcat(c1, c1, c2, c2), phi_dot**2)
         else:
             dissipated = ca.MX(0)
         ke_dot = ca.jtimes(ke, X, f)  # chain rule: dKE/dX . X'
         self.n_p = n_p
+        self.model = model
         self.g = g
         # Augmented flow: [X, work done by tau, energy dissipated] for integral balances.
         self.f_aug = ca.Function("f_aug", [X, tau, p], [ca.vertcat(f, power_in, dissipated)])
@@ -145,7 +146,7 @@ def test_kinetic_energy_conserved_random_parameters(flow_nominal):
 def test_kinetic_energy_is_quadratic_form(flow_nominal, flow_friction, rng):
     for flow in (flow_nominal, flow_friction):
         for _ in range(20):
-            p = random_parameters(rng, flow.n_p)
+            p = random_parameters(rng, flow.model)
             qv, ev = random_state(rng)
             ke, keq = flow.values(np.concatenate([qv, ev]), np.zeros(4), p)[:2]
             assert abs(ke - keq) <= 1e-13 * abs(keq), f"kinetic_energy {ke} != eta^T M1bar eta / 2 = {keq}"
@@ -180,9 +181,9 @@ def test_friction_zero_equals_nominal(rng):
 def test_friction_changes_dynamics(rng):
     """Guard against a friction model that ignores c: c > 0 changes eta_dot when moving."""
     fri = load_model("friction")
-    p = random_parameters(rng, 13)
+    p = random_parameters(rng, "friction")
     p0 = p.copy()
-    p0[11:] = 0.0
+    p0[[fri.parameters.index("c1"), fri.parameters.index("c2")]] = 0.0
     qv, ev = random_state(rng)
     a = np.asarray(fri["eta_dot"](qv, ev, np.zeros(4), p), float)
     b = np.asarray(fri["eta_dot"](qv, ev, np.zeros(4), p0), float)
@@ -226,7 +227,7 @@ def test_power_balance_at_random_states(flow_nominal, flow_friction, model, rng)
     flow = flow_nominal if model == "nominal" else flow_friction
     worst = 0.0
     for _ in range(100):
-        p = random_parameters(rng, flow.n_p)
+        p = random_parameters(rng, flow.model)
         qv, ev = random_state(rng)
         tv = rng.normal(0, 5, 4)
         _, _, ke_dot, power, diss, phi_dot = flow.values(np.concatenate([qv, ev]), tv, p)

@@ -13,12 +13,12 @@ from linkedftc.generated import load_model, model_folder, read_manifest
 from linkedftc.patterns import HEALTHY, WHEELS, Pattern, compensability, parse_pattern
 from linkedftc.scenario import (
     MONITOR_NAMES,
-    PAPER_PARAMETERS,
     Failure,
     Scenario,
     bank_index_of_failures,
     load_scenario,
     load_scenario_dict,
+    parameter_defaults,
     shipped_scenarios,
     true_pattern_at,
 )
@@ -99,7 +99,7 @@ def test_shipped_loads_and_round_trips(name):
 
 
 def test_paper_is_section_4_1(paper):
-    assert paper.parameter_dict() == {k: PAPER_PARAMETERS[k] for k in paper.parameter_dict()}
+    assert paper.parameter_dict() == parameter_defaults("nominal")  # Section 4.1's values are the defaults
     assert paper.reference.kind == "figure_eight" and paper.reference.params == (9.0, 15.0, 0.075)
     assert (paper.gains.k1, paper.gains.k2, paper.gains.k3, paper.gains.k4) == (1, 2, 0.5, 3)
     assert paper.switching.T_min == 0.01 and paper.dt == 0.001 and paper.duration == 500
@@ -272,9 +272,46 @@ def write(tmp_path, old: str, new: str) -> str:
     return path
 
 
+MODEL_NAMES = ("nominal", "friction")
+#: (model, parameter entry of its manifest) for every declared parameter.
+DECLARED = [(m, e) for m in MODEL_NAMES for e in read_manifest(model_folder(m))["parameter_info"]]
+
+
+@pytest.mark.parametrize("model", MODEL_NAMES)
+def test_scenario_defaults_are_the_manifests(tmp_path, model):
+    """A scenario that sets no parameter gets exactly the manifest's defaults, in p's order."""
+    s = load_scenario(write(tmp_path, 'name = "t"\n', f'name = "t"\nmodel = "{model}"\n'))
+    info = read_manifest(model_folder(model))["parameter_info"]
+    assert s.parameter_dict() == {e["name"]: e["default"] for e in info} == parameter_defaults(model)
+    assert list(s.parameter_dict()) == read_manifest(model_folder(model))["parameters"]
+
+
+@pytest.mark.parametrize(("model", "entry"), [c for c in DECLARED if c[1]["bound"] != "real"],
+                         ids=lambda v: v if isinstance(v, str) else v["name"])
+def test_parameter_out_of_bound_is_refused(paper, model, entry):
+    """Every bounded parameter: a value across its bound is refused with the key, the value,
+    the bound, the unit and an admissible example; the bound itself is accepted when nonnegative."""
+    name, default, unit = entry["name"], entry["default"], entry["unit"]
+    bad = (0.0, -5.0) if entry["bound"] == "positive" else (-5.0,)
+    sign = ">" if entry["bound"] == "positive" else ">="
+    for value in bad:
+        with pytest.raises(UsageError) as exc:
+            paper.with_overrides({"model": model, f"parameters.{name}": value})
+        assert str(exc.value) == (f"scenario paper (with overrides): [parameters] {name} = {value!r}: "
+                                  f"must be {sign} 0 ({unit}); e.g. {name} = {default!r}")
+    if entry["bound"] == "nonnegative":
+        s = paper.with_overrides({"model": model, f"parameters.{name}": 0.0})
+        assert s.parameter_dict()[name] == 0.0
+
+
+def test_parameter_out_of_bound_in_a_file_is_refused(tmp_path):
+    with pytest.raises(UsageError, match=re.escape("[parameters] d = 0: must be > 0 (m); e.g. d = 1.7")):
+        load_scenario(write(tmp_path, "+", "[parameters]\nd = 0\n"))
+
+
 def test_base_is_valid(tmp_path):
     s = load_scenario(write(tmp_path, "+", "\n"))
-    assert s.parameters == tuple(PAPER_PARAMETERS[k] for k in s.parameter_dict())
+    assert s.parameters == tuple(parameter_defaults("nominal").values())
     assert s.noise.std == (0.0,) * 6 and s.monitor.name == "instantaneous" and s.logging.interval == 0.01
 
 

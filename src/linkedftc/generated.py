@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from functools import cache
@@ -31,6 +32,8 @@ PACKAGED_FOLDER = HERE / "_generated"
 #: `make generate` rewrites; an editable install keeps reading it.
 CHECKOUT = HERE.parents[1]
 CHECKOUT_FOLDER = CHECKOUT / "generated"
+#: A parameter's bound in the manifest (``parameter_info``) -> the scenario check it implies.
+PARAMETER_BOUNDS: dict[str, dict[str, float]] = {"positive": {"gt": 0.0}, "nonnegative": {"ge": 0.0}, "real": {}}
 
 
 def running_from_checkout() -> bool:
@@ -84,6 +87,11 @@ class GeneratedModel:
     def parameters(self) -> tuple[str, ...]:
         return tuple(self.manifest["parameters"])
 
+    @property
+    def parameter_info(self) -> tuple[dict, ...]:
+        """``{name, unit, default, bound, description}`` of each parameter of p, in order."""
+        return tuple(self.manifest["parameter_info"])
+
     def __getitem__(self, name: str) -> ca.Function:
         try:
             return self.functions[name]
@@ -118,6 +126,8 @@ def _shape_problem(m: object) -> str | None:
             return f"'{key}' is a {type(m[key]).__name__}, not a {kind.__name__}"
     if not all(isinstance(n, str) and n for n in m["parameters"]):
         return "'parameters' must list parameter names"
+    if (why := _parameter_info_problem(m)) is not None:
+        return why
     for spec in m["functions"]:
         if not (isinstance(spec, dict) and isinstance(spec.get("name"), str) and spec["name"].isidentifier()):
             return f"'functions' entry {str(spec)[:40]!r} has no valid 'name'"
@@ -132,6 +142,30 @@ def _shape_problem(m: object) -> str | None:
             isinstance(r, dict) and all(isinstance(r.get(k), t) for k, t in row_types.items()) for r in rows):
         return "'redundancy' must list {sigma, rank, compensable, singular_set} entries"
     return None
+
+
+def _parameter_info_problem(m: dict) -> str | None:
+    """``parameter_info``: for each name of ``parameters``, in order, its unit, default and bound."""
+    info = m.get("parameter_info")
+    if info is None:
+        return "no 'parameter_info' entry (the units, defaults and bounds of the parameters)"
+    if not isinstance(info, list) or [e.get("name") if isinstance(e, dict) else None for e in info] != m["parameters"]:
+        return "'parameter_info' must hold one {name, unit, default, bound, description} entry per name of 'parameters'"
+    for e in info:
+        default, bound = e.get("default"), e.get("bound")
+        if not (isinstance(e.get("unit"), str) and isinstance(e.get("description"), str)):
+            return f"'parameter_info' entry {e['name']!r} needs a 'unit' and a 'description' string"
+        if bound not in PARAMETER_BOUNDS:
+            return f"'parameter_info' entry {e['name']!r} has bound {bound!r}, not one of {', '.join(PARAMETER_BOUNDS)}"
+        if not (isinstance(default, (int, float)) and not isinstance(default, bool) and math.isfinite(default)
+                and _within(default, bound)):
+            return f"'parameter_info' entry {e['name']!r} has default {default!r}, not a finite {bound} number"
+    return None
+
+
+def _within(value: float, bound: str) -> bool:
+    limits = PARAMETER_BOUNDS[bound]
+    return value > limits.get("gt", -math.inf) and value >= limits.get("ge", -math.inf)
 
 
 def read_manifest(folder: Path) -> dict:

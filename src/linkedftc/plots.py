@@ -70,7 +70,7 @@ def plot_all(res, folder: Path) -> list[Path]:
         return fig, axes
 
     # Fig. 4: Robot 2 (solid), reference (dashed), Robot 1 (dash-dot: P1 = P2 + d h(theta2)).
-    d = res.scenario.parameters[10]
+    d = res.scenario.parameter_dict()["d"]
     x1 = res.x + d * np.cos(res.theta2)
     y1 = res.y + d * np.sin(res.theta2)
     fig, ax = subplots(1, (6.5, 6))

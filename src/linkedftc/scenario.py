@@ -25,10 +25,10 @@ import numpy as np
 
 from . import reference as ref
 from .errors import UsageError
-from .generated import available_models, generated_root, model_folder, read_manifest
+from .generated import PARAMETER_BOUNDS, available_models, generated_root, model_folder, read_manifest
 from .monitors import MONITORS
 from .patterns import Pattern, compensability, noncompensable_reason, parse_pattern
-from .scenario_checks import MISSING, Table, suggest
+from .scenario_checks import Table, suggest
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 
@@ -39,12 +39,6 @@ MONITOR_NAMES: dict[str, str] = {
 }
 #: The six measured signals that receive sensor noise, in this order.
 NOISE_SIGNALS = ("x", "y", "theta2", "theta1", "v2", "omega1")
-#: Section 4.1's robots (Fukao et al., 2000) and link; the friction model's c1, c2 default to 0.
-PAPER_PARAMETERS: dict[str, float] = {
-    "a1": 0.3, "a2": 0.3, "b1": 0.75, "b2": 0.75, "r1": 0.15, "r2": 0.15, "m1": 30.0, "m2": 30.0,
-    "Im1": 15.625, "Im2": 15.625, "d": 1.7, "c1": 0.0, "c2": 0.0,
-}
-_POSITIVE = {"b1", "b2", "r1", "r2", "m1", "m2", "Im1", "Im2", "d"}
 TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank",
             "parameters", "reference", "gains", "switching", "monitor", "initial", "noise", "logging",
             "failures")
@@ -256,7 +250,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     _check_whole_steps(top, duration, dt)
     allow = top.boolean("allow_noncompensable", False)
 
-    parameters = _read_parameters(top.table("parameters", manifest["parameters"]), manifest["parameters"])
+    parameters = _read_parameters(top.table("parameters", manifest["parameters"]), manifest["parameter_info"])
     reference = _read_reference(top.table("reference", required=True, example=' with kind = "figure_eight"'))
     g = top.table("gains", ("k1", "k2", "k3", "k4"), required=True)
     gains = Gains(*(g.number(k, gt=0, example=e) for k, e in zip(("k1", "k2", "k3", "k4"), (1, 2, 0.5, 3),
@@ -309,13 +303,16 @@ def _check_whole_steps(top: Table, duration: float, dt: float) -> None:
                                    f"durations: {lo * dt:.12g} s or {hi * dt:.12g} s", duration)
 
 
-def _read_parameters(t: Table, names: list[str]) -> tuple[float, ...]:
-    values = []
-    for n in names:
-        default = PAPER_PARAMETERS.get(n, MISSING)
-        bound = {"gt": 0.0} if n in _POSITIVE else {"ge": 0.0} if n in PAPER_PARAMETERS else {}
-        values.append(t.number(n, default, example="..." if default is MISSING else default, **bound))
-    return tuple(values)
+def _read_parameters(t: Table, info: list[dict]) -> tuple[float, ...]:
+    """p in the manifest's order; each parameter left out takes the manifest's default, and each
+    value must keep the manifest's bound (``positive``: > 0, ``nonnegative``: >= 0, ``real``)."""
+    return tuple(t.number(e["name"], e["default"], example=e["default"], unit=e["unit"],
+                          **PARAMETER_BOUNDS[e["bound"]]) for e in info)
+
+
+def parameter_defaults(model: str = "nominal") -> dict[str, float]:
+    """``{"a1": 0.3, ...}``: the default of each parameter of ``model``, from its manifest."""
+    return {e["name"]: e["default"] for e in _manifest(model)["parameter_info"]}
 
 
 def _read_reference(t: Table) -> Reference:

@@ -52,15 +52,16 @@ def _parts(key: str) -> list[str | int]:
 
 def apply_override(data: dict, key: str, value: object) -> None:
     """Set ``key`` (dotted) to ``value`` in the TOML-shaped ``data``, in place."""
-    from .scenario import NOISE_SIGNALS, PAPER_PARAMETERS, _manifest
+    from .scenario import NOISE_SIGNALS, _manifest
 
     if key == "model":
         data["model"] = value
         if isinstance(value, str) and value in available_models():
+            # Keep the values the new model shares; the others take its manifest's defaults (and
+            # so become keys that later overrides may set).
             old = data["parameters"]
-            names = _manifest(value)["parameters"]
-            known = {**PAPER_PARAMETERS, **old}
-            data["parameters"] = {n: known[n] for n in names if n in known}
+            data["parameters"] = {e["name"]: old.get(e["name"], e["default"])
+                                  for e in _manifest(value)["parameter_info"]}
         return
     if key == "reference.kind":
         if value != data["reference"]["kind"]:

@@ -15,14 +15,14 @@ import sys
 
 from .. import generated as gen
 from ..errors import GeneratedFilesError
-from ..scenario import PAPER_PARAMETERS
 
 HELP = "list the generated models, their parameters and functions"
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true",
-                   help="print a JSON list of {model, folder, description, parameters, functions}")
+                   help="print a JSON list of {model, folder, description, parameters (name, unit, "
+                        "default, bound, description), functions}")
 
 
 def _origin(root) -> str:
@@ -34,28 +34,25 @@ def _origin(root) -> str:
 
 
 def describe(model: str, manifest: dict, folder) -> dict:
-    """One model as the listing shows it; units and defaults from the manifest when it has them."""
-    units = manifest.get("units") if isinstance(manifest.get("units"), dict) else {}
-    defaults = manifest.get("defaults") if isinstance(manifest.get("defaults"), dict) else PAPER_PARAMETERS
-    params = []
-    for name in manifest["parameters"]:
-        entry = {"name": name, "default": defaults.get(name)}
-        if name in units:
-            entry["unit"] = units[name]
-        params.append(entry)
+    """One model as the listing shows it: each parameter's name, unit, default, bound and
+    description, as its manifest declares them."""
     return {
         "model": model,
         "folder": str(folder),
         "description": str(manifest.get("description", "")),
-        "parameters": params,
+        "parameters": [{k: e[k] for k in ("name", "unit", "default", "bound", "description")}
+                       for e in manifest["parameter_info"]],
         "functions": [f["name"] for f in manifest["functions"]],
         "casadi": manifest["casadi"],
     }
 
 
+_BOUND_TEXT = {"positive": "> 0", "nonnegative": ">= 0", "real": "any"}
+
+
 def _param_text(p: dict) -> str:
-    value = "required" if p["default"] is None else f"{p['default']:g}"
-    return f"{p['name']}={value}" + (f" {p['unit']}" if p.get("unit") else "")
+    unit = f" {p['unit']}" if p["unit"] else ""
+    return f"    {p['name']:<6} = {p['default']:<8g}{unit:<11} {_BOUND_TEXT[p['bound']]:<5} {p['description']}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,8 +72,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"\n{it['model']}  ({len(it['functions'])} functions, folder {it['folder']})")
             if it["description"]:
                 print(f"  {it['description']}")
-            print(f"  parameters ({len(it['parameters'])}, default when a scenario leaves one out): "
-                  + " ".join(_param_text(p) for p in it["parameters"]))
+            print(f"  parameters ({len(it['parameters'])}; name = default unit, bound, meaning; "
+                  "the default applies when a scenario leaves one out):")
+            for p in it["parameters"]:
+                print(_param_text(p))
         print('\nuse one with model = "NAME" in a scenario, or --set model=NAME')
     for line in broken:
         print(line, file=sys.stderr)
