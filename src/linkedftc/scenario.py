@@ -359,27 +359,35 @@ def _reference_map(kind: str, n: int):
 
 
 def _check_reference(top: Table, r: Reference, duration: float, dt: float) -> float:
-    """Refuse a reference that is not finite or whose v_d comes near 0 on [0, duration]; theta_d(0).
+    """Refuse a reference that is not finite or whose v_d comes near 0 on [0, duration]; theta_d(0)."""
+    problem, theta_d0 = _reference_problem(r.kind, r.params, duration, dt)
+    if problem is not None:
+        shown = ", ".join(f"{k} = {v!r}" for k, v in r.named().items())
+        raise UsageError(f"scenario {top.source}: [reference] kind = {r.kind!r} ({shown}): {problem}")
+    return theta_d0
+
+
+@lru_cache(maxsize=256)
+def _reference_problem(kind: str, params: tuple, duration: float, dt: float) -> tuple[str | None, float]:
+    """(what is wrong with the reference on [0, duration] or None, theta_d(0)); cached, because the
+    points of a sweep share their reference (a check costs ~15 ms on the paper's 500 s).
 
     The grid step is 10 dt, or duration / 10000 on long horizons (0.05 s for the paper's 500 s).
     """
     n = max(min(math.ceil(duration / (10 * dt)) + 1, _MAX_REF_GRID), 2)
     times = np.linspace(0.0, duration, n)
-    P = np.tile(ref.reference_inputs(r.kind, r.params)[:, None], (1, n))
-    sig = np.array(_reference_map(r.kind, n)(times[None, :], P)).T
-    shown = ", ".join(f"{k} = {v!r}" for k, v in r.named().items())
-    where = f"[reference] kind = {r.kind!r} ({shown})"
+    P = np.tile(ref.reference_inputs(kind, params)[:, None], (1, n))
+    sig = np.array(_reference_map(kind, n)(times[None, :], P)).T
     speed = np.abs(sig[:, 3])
     if np.isfinite(speed).any() and np.nanmin(speed) < V_D_MIN:
         j = int(np.nanargmin(speed))
-        raise UsageError(f"scenario {top.source}: {where}: v_d = {speed[j]:.3g} m/s at t = {times[j]:g} s; "
-                         f"the kinematic law (46) divides by v_d, so |v_d| must stay >= {V_D_MIN:g} on "
-                         "[0, duration]: choose parameters that keep the reference moving")
+        return (f"v_d = {speed[j]:.3g} m/s at t = {times[j]:g} s; the kinematic law (46) divides by v_d, so "
+                f"|v_d| must stay >= {V_D_MIN:g} on [0, duration]: choose parameters that keep the reference "
+                "moving"), 0.0
     bad = ~np.isfinite(sig).all(axis=1)
     if bad.any():
-        raise UsageError(f"scenario {top.source}: {where}: not finite at t = {times[bad.argmax()]:g} s; "
-                         "choose other parameters")
-    return float(sig[0, 2])
+        return f"not finite at t = {times[bad.argmax()]:g} s; choose other parameters", 0.0
+    return None, float(sig[0, 2])
 
 
 def _check_initial(t: Table, x0: Initial, theta_d0: float) -> None:
