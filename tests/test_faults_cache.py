@@ -24,7 +24,9 @@ import numpy as np
 import pytest
 
 import linkedftc.compiled as compiled
-from linkedftc.compiled import CompiledLoop, VirtualMachineLoop, find_compiler, get_loop, verify_entry, worker_loop
+import linkedftc.loop_cache as loop_cache
+from linkedftc.compiled import CompiledLoop, VirtualMachineLoop, find_compiler, get_loop, worker_loop
+from linkedftc.loop_cache import verify_entry
 from linkedftc.scenario import load_scenario
 from linkedftc.simulation import loop_structure, simulate
 from linkedftc.sweep_runner import _loop_for
@@ -35,7 +37,7 @@ pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compi
 @pytest.fixture(autouse=True)
 def _fresh_process_state(monkeypatch):
     """Each test as a fresh process: no temporary folder or notice left by an earlier one."""
-    monkeypatch.setattr(compiled, "_PRIVATE", {})
+    monkeypatch.setattr(loop_cache, "_PRIVATE", {})
 
 
 @contextlib.contextmanager
@@ -58,7 +60,7 @@ def warm(tmp_path_factory):
         loop = get_loop(loop_structure(sc))
         assert isinstance(loop, CompiledLoop)
         ref = simulate(sc, progress=False, loop=loop)
-    key = compiled.ENTRY_NAME.fullmatch(loop.path.name).group(1)
+    key = loop_cache.ENTRY_NAME.fullmatch(loop.path.name).group(1)
     return {"so": loop.path, "record": loop.path.with_suffix(".json"), "key": key, "ref": ref}
 
 
@@ -158,7 +160,7 @@ def test_a_library_the_loader_refuses_is_rebuilt(warm, foreign_library, tmp_path
     # A foreign library with a forged record that matches it passes the check: the loader
     # (no lf_run) refuses it; the entry is rebuilt, and loaded under another name.
     so = _copy_warm(warm, tmp_path / "cache")
-    compiled.install_entry(so, warm["key"], foreign_library.read_bytes())
+    loop_cache.install_entry(so, warm["key"], foreign_library.read_bytes())
     assert verify_entry(so, warm["key"])[0] is None
     with _cache(tmp_path / "cache"):
         res = simulate(_scenario(), progress=False)

@@ -741,3 +741,14 @@ def test_dask_losing_the_cluster_is_one_line_and_resumes(lose, tmp_path, cluster
     res = _cli(["--resume", out, "--workers", "2", "--no-plots"], env)
     assert res.returncode == 0 and "6 runs (6 ok" in res.stdout, res.stderr
     assert (out / "runs.csv").read_bytes().startswith(kept)
+
+
+@pytest.mark.parametrize("text", ["soon", "0", "-3", "nan", "inf"])
+def test_a_bad_dask_lost_after_is_one_clear_error(text, monkeypatch):
+    from linkedftc import sweep_dask
+
+    monkeypatch.setenv("LINKEDFTC_DASK_LOST_AFTER", text)
+    with pytest.raises(UsageError, match="LINKEDFTC_DASK_LOST_AFTER=.*positive number of seconds"):
+        sweep_dask._lost_after()
+    monkeypatch.setenv("LINKEDFTC_DASK_LOST_AFTER", "2.5")
+    assert sweep_dask._lost_after() == 2.5

@@ -11,7 +11,7 @@ else, so a folder stopped at any moment, even during the first compilation, can 
 (or, if it holds no ``sweep.json`` yet, started again with the same ``--out``); every file is
 replaced whole or appended line by line.  Local workers die with their parent, however it
 dies.  Losing every Dask worker or the scheduler stops the sweep with one line and the
-resume command (:class:`~linkedftc.sweep_runner.ClusterLost`, exit 1).
+resume command (:class:`~linkedftc.sweep_dask.ClusterLost`, exit 1).
 
 ``sweep.json`` says where a sweep stands: ``starting`` (compiling its loops), ``running``
 (also what a killed sweep leaves), ``interrupted`` (Ctrl-C, a lost cluster, a failed write),
@@ -37,9 +37,10 @@ from .compiled import get_loop
 from .errors import LinkedFTCError, UsageError
 from .interrupts import FirstInterrupt
 from .simulation import loop_structure
+from .sweep_dask import ClusterLost, DaskPool
 from .sweep_files import RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
 from .sweep_metrics import aggregate, columns, failed_row, is_number_text
-from .sweep_runner import ClusterLost, DaskPool, LocalPool
+from .sweep_runner import LocalPool
 from .sweep_spec import MAX_RUNS, RUN_METRICS, SweepSpec, load_sweep, sweep_from_dict
 
 MAX_ATTEMPTS = 2  # a run whose worker died is retried once
@@ -195,7 +196,7 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
 
     ``progress``: None draws a bar on a terminal and prints a line every PROGRESS_EVERY_S
     elsewhere; False prints nothing.  Raises :class:`SweepInterrupted` on Ctrl-C (after
-    one line saying how to resume) and :class:`~linkedftc.sweep_runner.ClusterLost` when the
+    one line saying how to resume) and :class:`~linkedftc.sweep_dask.ClusterLost` when the
     Dask cluster is gone.
     """
     t0 = time.perf_counter()
