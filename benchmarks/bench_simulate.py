@@ -5,6 +5,10 @@
 Measures, on this machine and in this process, best of REPEATS:
 * the simulation core (time inside the compiled loop) on the paper scenario, 500 s, dt = 1 ms,
   5 laws, noise on; targets >= 1.5 M steps/s;
+* the work of `simulate` outside the C loop (the time of the whole call minus the loop's:
+  inputs, metrics), as a share of the loop's time, median of REPEATS runs; target <= 10 %;
+  and, for information, the CPU time of the inputs (noise draws, true pattern) that a thread
+  fills while the loop runs (docs/choices.md);
 * the whole `linkedftc simulate paper` process with a warm cache (figures included), target <= 3 s;
 * the NumPy per-step baseline (benchmarks/numpy_loop.py) on the first BASELINE_STEPS steps;
 * the size and write time of trajectory.csv and trajectory.npz of the paper run (docs/choices.md);
@@ -13,15 +17,19 @@ and prints the ratio (target >= 30x).
 
 from __future__ import annotations
 
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
+from linkedftc.closed_loop import N_U
 from linkedftc.compiled import get_loop
 from linkedftc.scenario import load_scenario
-from linkedftc.simulation import loop_structure, simulate
+from linkedftc.simulation import CHUNK_STEPS, InputStream, loop_structure, simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.numpy_loop import NumpyLoop  # noqa: E402
@@ -31,10 +39,30 @@ BASELINE_STEPS = 2000
 
 
 def compiled_steps_per_s(name: str):
+    """The fastest of REPEATS runs, and the median share of a run's time spent outside the loop."""
     sc = load_scenario(name)
     loop = get_loop(loop_structure(sc))
-    runs = [simulate(sc, progress=False, loop=loop) for _ in range(REPEATS)]
-    return max(runs, key=lambda r: r.steps_per_second)
+    runs, outside = [], []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        res = simulate(sc, progress=False, loop=loop)
+        outside.append((time.perf_counter() - t0 - res.loop_time) / res.loop_time)
+        runs.append(res)
+    return max(runs, key=lambda r: r.steps_per_second), statistics.median(outside)
+
+
+def input_fill_seconds(name: str) -> float:
+    """CPU time of a whole run's inputs, chunk by chunk as simulate fills them (best of REPEATS)."""
+    sc = load_scenario(name)
+    n = round(sc.duration / sc.dt)
+    best = float("inf")
+    for _ in range(REPEATS):
+        stream, buffer = InputStream(sc), np.empty((CHUNK_STEPS, N_U))
+        t0 = time.perf_counter()
+        for i0 in range(0, n, CHUNK_STEPS):
+            stream.fill(buffer[:min(CHUNK_STEPS, n - i0)], i0)
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def trajectory_formats(res) -> list[tuple[str, float, str]]:
@@ -81,9 +109,15 @@ def main() -> int:
     rows = []
     results = {}
     for name in ("paper", "paper-noise-free"):
-        results[name] = res = compiled_steps_per_s(name)
+        res, results[name + " outside"] = compiled_steps_per_s(name)
+        results[name] = res
         target = ">= 1.5" if name == "paper" else ""
         rows.append((f"compiled core, {name} (500 s, 5 laws) [M steps/s]", res.steps_per_second / 1e6, target))
+    for name in ("paper", "paper-noise-free"):
+        rows.append((f"simulate outside the C loop / loop time, {name} [%]", 100 * results[name + " outside"],
+                     "<= 10" if name == "paper" else ""))
+    fill = input_fill_seconds("paper") / results["paper"].loop_time
+    rows.append(("  inputs filled by the prefetch thread, paper [% of loop]", 100 * fill, ""))
     proc = process_seconds("paper")
     rows.append(("`linkedftc simulate paper`, warm cache, figures [s]", proc, "<= 3"))
     base = baseline_steps_per_s("paper")

@@ -91,7 +91,13 @@ class SimulationResult:
     @property
     def errors(self) -> np.ndarray:
         """x - x_d, y - y_d, theta2 - theta_d (25)."""
-        return np.column_stack([self.x - self.x_d, self.y - self.y_d, self.theta2 - self.theta_d])
+        return self.errors_at(slice(None))
+
+    def errors_at(self, rows) -> np.ndarray:
+        """``errors[rows]`` (a slice or a mask of the logged rows), computed on those rows only."""
+        c = self.column
+        return np.column_stack([c("x")[rows] - c("x_d")[rows], c("y")[rows] - c("y_d")[rows],
+                                c("theta2")[rows] - c("theta_d")[rows]])
 
     @property
     def bank_index(self) -> tuple[int, ...]:

@@ -2,7 +2,8 @@
 
 The time loop runs in C (see :mod:`linkedftc.compiled`) in chunks of ``CHUNK_STEPS`` steps,
 so a progress line can move on long runs; Python only prepares each chunk's inputs (sensor
-noise and the true failure pattern) and collects the logged rows and switching events.
+noise and the true failure pattern, filled by a thread while the loop runs the previous
+chunk) and collects the logged rows and switching events.
 
 The logged rows are kept in memory, so a run whose log would exceed ``max_run_bytes()``
 (2 GiB by default, ``LINKEDFTC_MAX_RUN_GB`` to change it) is refused before any work, with
@@ -15,6 +16,7 @@ import math
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -108,22 +110,61 @@ class InputStream:
     """Per-step inputs U = [noise (6), sigma of the true pattern (4)], chunk by chunk.
 
     Noise is Gaussian, independent per measured signal, drawn from one seeded stream in step
-    order, so the draws do not depend on the chunk size.
+    order, so the draws do not depend on the chunk size.  Without noise (every std zero: the
+    loop then ignores the noise inputs, ``LoopStructure.noisy``) nothing is drawn and the noise
+    columns are zero.  The true pattern is written slice by slice between the first steps of
+    the failure windows (:meth:`first_steps`), the same steps as :func:`true_pattern_at` of
+    the step times ``k * dt``.
     """
 
     def __init__(self, sc):
         self.std = np.asarray(sc.noise.std, dtype=float)
+        self.noisy = bool(np.any(self.std > 0))
         self.rng = np.random.default_rng(sc.noise.seed)
         self.scenario = sc
         self.sigmas = np.array([f.pattern.sigma for f in sc.failures], dtype=float)
         self.dt = sc.dt
+        self.starts = self.first_steps(sc)
+        self._draw = np.empty((0, N_NOISE))  # the standard normal draws of a chunk, reused
+
+    @staticmethod
+    def first_steps(sc) -> np.ndarray:
+        """For each failure window, the first step k whose time ``k * dt`` is in it (pattern
+        j holds on steps [starts[j], starts[j + 1]); before starts[0], pattern 0)."""
+        out = []
+        for j in range(len(sc.failures)):
+            def before(k, j=j):  # step k is before window j (true_pattern_at's own test)
+                return k > 0 and true_pattern_at(sc, np.array([k * sc.dt]))[0] < j
+            x = max(sc.failures[j].time / sc.dt, 0.0)
+            k = int(math.ceil(min(x, 2.0**62)))
+            while k > 0 and not before(k - 1):
+                k -= 1
+            while before(k):
+                k += 1
+            out.append(k)
+        return np.array(out, dtype=np.int64)
+
+    def fill(self, out: np.ndarray, i0: int) -> np.ndarray:
+        """Write the inputs of steps i0 .. i0 + len(out) - 1 into ``out`` (n x N_U); returns it."""
+        n = out.shape[0]
+        if self.noisy:
+            if self._draw.shape[0] < n:
+                self._draw = np.empty((n, N_NOISE))
+            z = self._draw[:n]
+            self.rng.standard_normal(out=z)  # the same stream as standard_normal((n, N_NOISE))
+            np.multiply(z, self.std, out=out[:, :N_NOISE])
+        else:
+            out[:, :N_NOISE] = 0.0
+        bounds = np.clip(np.append(self.starts, np.iinfo(np.int64).max) - i0, 0, n)
+        bounds[0] = 0  # before the first window: pattern 0, as true_pattern_at
+        for j in range(len(self.sigmas)):
+            if bounds[j + 1] > bounds[j]:
+                out[bounds[j]:bounds[j + 1], N_NOISE:] = self.sigmas[j]
+        return out
 
     def next(self, i0: int, n: int) -> np.ndarray:
-        U = np.empty((n, N_U))
-        U[:, :N_NOISE] = self.rng.standard_normal((n, N_NOISE)) * self.std
-        t = (i0 + np.arange(n)) * self.dt
-        U[:, N_NOISE:] = self.sigmas[true_pattern_at(self.scenario, t)]
-        return U
+        """The inputs of steps i0 .. i0 + n - 1, in a new array."""
+        return self.fill(np.empty((n, N_U)), i0)
 
 
 def initial_state(sc, st: LoopStructure, noise0: np.ndarray) -> np.ndarray:
@@ -215,26 +256,34 @@ def simulate(sc, progress: bool | str | None = None, loop=None) -> SimulationRes
     n_steps = int(round(sc.duration / sc.dt))
     log_every = max(1, int(round(sc.logging.interval / sc.dt)))
     P, stream = pack_parameters(sc, st), InputStream(sc)
-    U = stream.next(0, min(CHUNK_STEPS, n_steps))
+    # Two input buffers: the C loop (which releases the GIL) runs a chunk from one while a
+    # thread fills the other with the next chunk's inputs, in step order (docs/choices.md).
+    size = min(CHUNK_STEPS, n_steps)
+    buffers, which = (np.empty((size, N_U)), np.empty((size, N_U))), 0
+    U = stream.fill(buffers[0], 0)
     x = initial_state(sc, st, U[0, :N_NOISE])
     n_log = len(st.log_names)
     logs, events, done, status = [], [], 0, 0
     bar = Progress(n_steps, _progress_mode(progress), sc.dt)
     loop_time = 0.0  # time inside the compiled loop only (the "simulation core")
     try:
-        while done < n_steps:
-            if U is None:
-                U = stream.next(done, min(CHUNK_STEPS, n_steps - done))
-            t0 = time.perf_counter()
-            x, k, status, chunk_logs, chunk_events = loop.run(x, P, U, done, sc.dt, log_every, n_log)
-            loop_time += time.perf_counter() - t0
-            logs.append(chunk_logs)
-            events.append(chunk_events)
-            done += k
-            bar.update(done)
-            U = None
-            if status:
-                break
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="linkedftc-inputs") as pool:
+            while True:
+                after = done + len(U)  # the first step of the next chunk
+                ahead = None
+                if after < n_steps:
+                    spare = buffers[1 - which][:min(CHUNK_STEPS, n_steps - after)]
+                    ahead = pool.submit(stream.fill, spare, after)
+                t0 = time.perf_counter()
+                x, k, status, chunk_logs, chunk_events = loop.run(x, P, U, done, sc.dt, log_every, n_log)
+                loop_time += time.perf_counter() - t0
+                logs.append(chunk_logs)
+                events.append(chunk_events)
+                done += k
+                bar.update(done)
+                if status or ahead is None:  # without a stop, the loop runs the whole chunk
+                    break
+                U, which = ahead.result(), 1 - which
     finally:
         bar.close()  # also on Ctrl-C: the next line starts on a line of its own
     return SimulationResult.from_run(
