@@ -351,3 +351,14 @@ def test_summary_is_json_and_complete(short_run):
     # The recorded scenario reads back into the scenario that was run.
     assert load_scenario_dict(back["scenario"], "summary.json") == res.scenario
     assert math.isfinite(back["wall_time_s"])
+
+
+def test_the_log_layout_names_the_step_log_row():
+    """One named layout of the log row: its groups, its column names and the step's output agree."""
+    from linkedftc.closed_loop import build_step
+
+    st = loop_structure(load_scenario("paper"))
+    assert build_step(st).size1_out("log") == len(st.log_names) == list(st.log_layout.values())[-1].stop
+    for name, cols in st.log_groups:
+        assert st.log_names[st.log_layout[name]] == list(cols)
+    assert len(set(st.log_names)) == len(st.log_names)

@@ -36,7 +36,9 @@ from .generated import load_model
 from .monitors import MONITORS
 from .reference import N_REF_INPUTS, reference_signals
 
-N_NOISE = 6  # x, y, theta2, theta1, v2, omega1
+#: The measured signals, in the order of the noise inputs and of a scenario's [initial] and [noise].
+MEASURED_SIGNALS = ("x", "y", "theta2", "theta1", "v2", "omega1")
+N_NOISE = len(MEASURED_SIGNALS)
 N_U = N_NOISE + 4  # per-step input: noise, then the true pattern's sigma diagonal
 STATUS_NON_FINITE, STATUS_JACKKNIFE, STATUS_HEADING = 1, 2, 3
 STATUS = {0: "ok", STATUS_NON_FINITE: "non-finite state", STATUS_JACKKNIFE: "|theta1 - theta2| reached pi/2",
@@ -90,11 +92,22 @@ class LoopStructure:
     def n_X(self) -> int:
         return list(self.x_layout.values())[-1].stop
 
+    # --- the log row --------------------------------------------------------------------
+    @property
+    def log_groups(self) -> list[tuple[str, tuple[str, ...]]]:
+        """The log row (the order of ``build_step``'s ``log``): each group and its columns."""
+        return [("t", ("t",)), ("q", ("x", "y", "theta2", "theta1")), ("eta", ("v2", "omega1")),
+                ("ref", ("x_d", "y_d", "theta_d")), ("tau", ("tau_1r", "tau_1l", "tau_2r", "tau_2l")),
+                ("active_law", ("active_law",)), ("eta_c", ("v2_c", "omega1_c")),
+                ("J", tuple(f"J_{k + 1}" for k in range(self.n_laws)))]
+
+    @property
+    def log_layout(self) -> dict[str, slice]:
+        return _layout([(name, len(cols)) for name, cols in self.log_groups])
+
     @property
     def log_names(self) -> list[str]:
-        return (["t", "x", "y", "theta2", "theta1", "v2", "omega1", "x_d", "y_d", "theta_d",
-                 "tau_1r", "tau_1l", "tau_2r", "tau_2l", "active_law", "v2_c", "omega1_c"]
-                + [f"J_{k + 1}" for k in range(self.n_laws)])
+        return [c for _, cols in self.log_groups for c in cols]
 
 
 def _layout(sizes: list[tuple[str, int]]) -> dict[str, slice]:

@@ -182,6 +182,16 @@ def read_manifest(folder: Path) -> dict:
     return manifest
 
 
+@cache
+def _manifest_at(folder: Path) -> dict:
+    return read_manifest(folder)
+
+
+def model_manifest(model: str) -> dict:
+    """The manifest of ``model`` in the generated root, read once per folder and process."""
+    return _manifest_at(model_folder(model).resolve())
+
+
 def load_function(path: Path, manifest: dict, rel: str) -> ca.Function:
     if not path.is_file():
         raise _fail(path, "missing")

@@ -74,19 +74,19 @@ class SimulationResult:
 
     @property
     def q(self) -> np.ndarray:
-        return self.logs[:, 1:5]
+        return self.logs[:, self.structure.log_layout["q"]]
 
     @property
     def eta(self) -> np.ndarray:
-        return self.logs[:, 5:7]
+        return self.logs[:, self.structure.log_layout["eta"]]
 
     @property
     def tau(self) -> np.ndarray:
-        return self.logs[:, 10:14]
+        return self.logs[:, self.structure.log_layout["tau"]]
 
     @property
     def J(self) -> np.ndarray:
-        return self.logs[:, 17:17 + self.structure.n_laws]
+        return self.logs[:, self.structure.log_layout["J"]]
 
     @property
     def errors(self) -> np.ndarray:

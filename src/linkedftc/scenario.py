@@ -18,17 +18,19 @@ import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import cache, lru_cache
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from . import reference as ref
+from .closed_loop import MEASURED_SIGNALS
 from .errors import UsageError
-from .generated import PARAMETER_BOUNDS, available_models, generated_root, model_folder, read_manifest
+from .generated import PARAMETER_BOUNDS, available_models, model_manifest
 from .monitors import MONITORS
 from .patterns import Pattern, compensability, noncompensable_reason, parse_pattern
 from .scenario_checks import Table, suggest
+from .scenario_overrides import apply_override
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 
@@ -38,7 +40,6 @@ MONITOR_NAMES: dict[str, str] = {
     "memory": "Narendra–Balakrishnan: J = c1|eta_tilde|^2 + c2 ∫ e^{-lambda(t-s)} |eta_tilde|^2 ds",
 }
 #: The six measured signals that receive sensor noise, in this order.
-NOISE_SIGNALS = ("x", "y", "theta2", "theta1", "v2", "omega1")
 TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank",
             "parameters", "reference", "gains", "switching", "monitor", "initial", "noise", "logging",
             "failures")
@@ -115,7 +116,7 @@ class Failure:
 
 @dataclass(frozen=True)
 class Noise:
-    """Standard deviations of the noise on :data:`NOISE_SIGNALS`, and the generator's seed."""
+    """Standard deviations of the noise on :data:`MEASURED_SIGNALS`, and the generator's seed."""
 
     std: tuple[float, float, float, float, float, float] = (0.0,) * 6
     seed: int = 0
@@ -152,12 +153,12 @@ class Scenario:
 
     def parameter_dict(self) -> dict[str, float]:
         """``{"a1": 0.3, ...}`` in the model's p order."""
-        return dict(zip(_manifest(self.model)["parameters"], self.parameters, strict=True))
+        return dict(zip(model_manifest(self.model)["parameters"], self.parameters, strict=True))
 
     def to_dict(self) -> dict:
         """A TOML-shaped plain dict (every key written) that :func:`load_scenario_dict` reads back."""
         m, n = self.monitor, self.noise
-        std: object = n.std[0] if len(set(n.std)) == 1 else dict(zip(NOISE_SIGNALS, n.std, strict=True))
+        std: object = n.std[0] if len(set(n.std)) == 1 else dict(zip(MEASURED_SIGNALS, n.std, strict=True))
         return {
             "name": self.name, "description": self.description, "model": self.model,
             "duration": self.duration, "dt": self.dt, "allow_noncompensable": self.allow_noncompensable,
@@ -181,7 +182,6 @@ class Scenario:
         the parameters it does not have (missing ones take their defaults), a new reference
         kind starts from that kind's default parameters, a new monitor from its defaults.
         """
-        from .scenario_overrides import apply_override
 
         data = self.to_dict()
         order = sorted(overrides.items(), key=lambda kv: kv[0] not in ("model", "reference.kind", "monitor.name"))
@@ -191,15 +191,6 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------- loading
-
-
-@cache
-def _manifest_at(folder: Path) -> dict:
-    return read_manifest(folder)
-
-
-def _manifest(model: str) -> dict:
-    return _manifest_at(model_folder(model, generated_root()).resolve())
 
 
 def shipped_scenarios() -> dict[str, str]:
@@ -244,7 +235,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     model = top.string("model", "nominal", example='"nominal"')
     if model not in (models := available_models()):
         raise top.fail("model", f"unknown model; available: {', '.join(models)}", model)
-    manifest = _manifest(model)
+    manifest = model_manifest(model)
     duration = top.number("duration", gt=0, example=500.0, unit="s")
     dt = top.number("dt", gt=0, example=0.001, unit="s")
     _check_whole_steps(top, duration, dt)
@@ -263,8 +254,8 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
                              f"(e.g. dt = {switching.T_min / 10:g})", dt)
     monitor = _read_monitor(top.table("monitor", ("name", "c1", "c2", "lambda", "hysteresis_factor",
                                                   "hysteresis_margin")))
-    i = top.table("initial", NOISE_SIGNALS)
-    initial = Initial(*(i.number(k, 0.0, example=0.0) for k in NOISE_SIGNALS))
+    i = top.table("initial", MEASURED_SIGNALS)
+    initial = Initial(*(i.number(k, 0.0, example=0.0) for k in MEASURED_SIGNALS))
     noise = _read_noise(top.table("noise", ("std", "seed")))
     lg = top.table("logging", ("interval",))
     logging = Logging(lg.number("interval", 0.01, gt=0, example=0.01, unit="s"))
@@ -312,7 +303,7 @@ def _read_parameters(t: Table, info: list[dict]) -> tuple[float, ...]:
 
 def parameter_defaults(model: str = "nominal") -> dict[str, float]:
     """``{"a1": 0.3, ...}``: the default of each parameter of ``model``, from its manifest."""
-    return {e["name"]: e["default"] for e in _manifest(model)["parameter_info"]}
+    return {e["name"]: e["default"] for e in model_manifest(model)["parameter_info"]}
 
 
 def _read_reference(t: Table) -> Reference:
@@ -348,8 +339,8 @@ def _read_noise(t: Table) -> Noise:
         return Noise((0.0,) * 6, seed)
     value = t.get("std", example=0.025)
     if isinstance(value, dict):
-        s = Table(value, "[noise.std]", t.source, NOISE_SIGNALS)
-        return Noise(tuple(s.number(k, 0.0, ge=0, example=0.025) for k in NOISE_SIGNALS), seed)  # type: ignore
+        s = Table(value, "[noise.std]", t.source, MEASURED_SIGNALS)
+        return Noise(tuple(s.number(k, 0.0, ge=0, example=0.025) for k in MEASURED_SIGNALS), seed)  # type: ignore
     return Noise((t.number("std", ge=0, example=0.025),) * 6, seed)
 
 

@@ -12,8 +12,9 @@ from __future__ import annotations
 import re
 import tomllib
 
+from .closed_loop import MEASURED_SIGNALS
 from .errors import UsageError
-from .generated import available_models
+from .generated import available_models, model_manifest
 from .monitors import MONITORS
 from .reference import REFERENCES
 from .scenario_checks import suggest
@@ -23,8 +24,6 @@ _INDEX = re.compile(r"\[(\d+)\]")
 
 def valid_keys(data: dict) -> list[str]:
     """Every dotted key of a scenario dict: tables, arrays, their items and leaves."""
-    from .scenario import NOISE_SIGNALS
-
     out: list[str] = []
 
     def walk(prefix: str, value: object) -> None:
@@ -38,7 +37,7 @@ def valid_keys(data: dict) -> list[str]:
                 walk(f"{prefix}[{i}]", v)
 
     walk("", data)
-    out += [k for k in (f"noise.std.{s}" for s in NOISE_SIGNALS) if k not in out]
+    out += [k for k in (f"noise.std.{s}" for s in MEASURED_SIGNALS) if k not in out]
     return out
 
 
@@ -52,8 +51,6 @@ def _parts(key: str) -> list[str | int]:
 
 def apply_override(data: dict, key: str, value: object) -> None:
     """Set ``key`` (dotted) to ``value`` in the TOML-shaped ``data``, in place."""
-    from .scenario import NOISE_SIGNALS, _manifest
-
     if key == "model":
         data["model"] = value
         if isinstance(value, str) and value in available_models():
@@ -61,7 +58,7 @@ def apply_override(data: dict, key: str, value: object) -> None:
             # so become keys that later overrides may set).
             old = data["parameters"]
             data["parameters"] = {e["name"]: old.get(e["name"], e["default"])
-                                  for e in _manifest(value)["parameter_info"]}
+                                  for e in model_manifest(value)["parameter_info"]}
         return
     if key == "reference.kind":
         if value != data["reference"]["kind"]:
@@ -86,7 +83,7 @@ def apply_override(data: dict, key: str, value: object) -> None:
         raise UsageError(f"override '{key}': unknown key{suggest(key, valid)}")
     parts = _parts(key)
     if parts[:2] == ["noise", "std"] and len(parts) == 3 and not isinstance(data["noise"]["std"], dict):
-        data["noise"]["std"] = dict.fromkeys(NOISE_SIGNALS, data["noise"]["std"])
+        data["noise"]["std"] = dict.fromkeys(MEASURED_SIGNALS, data["noise"]["std"])
     node = data
     for p in parts[:-1]:
         node = node[p]
