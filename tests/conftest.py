@@ -1,6 +1,8 @@
-"""Shared fixtures: the derivation is computed once per test session."""
+"""Shared fixtures: the derivation is computed once per test session; one cache of compiled loops."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -47,3 +49,20 @@ def random_parameters(rng: np.random.Generator, model: str = "nominal") -> np.nd
         return float(rng.uniform(lo, hi))
 
     return np.array([sample(p) for p in MODELS[model].declarations])
+
+
+@pytest.fixture(scope="session")
+def loop_cache(tmp_path_factory) -> Path:
+    """The session's cache of compiled loops, shared by every test that runs the loop."""
+    folder = tmp_path_factory.getbasetemp() / "linkedftc-cache"
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _session_loop_cache(loop_cache):
+    """LINKEDFTC_CACHE -> loop_cache for the whole session (and the processes it starts): no
+    test compiles into the user's ~/.cache; a test that needs another cache sets its own."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("LINKEDFTC_CACHE", str(loop_cache))
+        yield

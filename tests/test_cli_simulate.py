@@ -25,11 +25,9 @@ BASE_FILES = {".linkedftc-run", "trajectory.csv", "trajectory.npz", "summary.jso
 
 
 @pytest.fixture(scope="session")
-def cli_env(tmp_path_factory) -> dict:
+def cli_env(loop_cache) -> dict:
     """The environment of the subprocesses: LINKEDFTC_CACHE -> the session's shared cache."""
-    folder = tmp_path_factory.getbasetemp() / "linkedftc-cache"
-    folder.mkdir(exist_ok=True)
-    return {**os.environ, "LINKEDFTC_CACHE": str(folder)}
+    return {**os.environ, "LINKEDFTC_CACHE": str(loop_cache)}
 
 
 @pytest.fixture

@@ -33,17 +33,10 @@ from linkedftc.simulation import Progress, check_run_size, loop_structure, run_b
 BASE_FILES = {MARKER, "trajectory.csv", "trajectory.npz", "summary.json"}
 
 
-@pytest.fixture(scope="session")
-def cache(tmp_path_factory) -> Path:
-    """The session's cache of compiled loops (the same folder as the other simulate tests)."""
-    folder = tmp_path_factory.getbasetemp() / "linkedftc-cache"
-    folder.mkdir(exist_ok=True)
-    return folder
-
-
-@pytest.fixture(autouse=True)
-def _use_cache(cache, monkeypatch):
-    monkeypatch.setenv("LINKEDFTC_CACHE", str(cache))
+@pytest.fixture
+def cache(loop_cache) -> Path:
+    """The session's cache of compiled loops (conftest.py), which LINKEDFTC_CACHE names."""
+    return loop_cache
 
 
 def cli(*args, cwd: Path, env: dict | None = None, timeout: float = 120) -> subprocess.CompletedProcess:

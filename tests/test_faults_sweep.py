@@ -64,23 +64,23 @@ SHORT = 'base = "paper"\n[set]\nduration = 300.0\n[grid]\n"gains.k4" = [2.0, 3.0
 
 
 @pytest.fixture(scope="module")
-def loop_cache(tmp_path_factory) -> Path:
+def module_cache(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("linkedftc-cache")
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _cache_env(loop_cache):
+def _cache_env(module_cache):
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("LINKEDFTC_CACHE", str(loop_cache))
+        mp.setenv("LINKEDFTC_CACHE", str(module_cache))
         for k in [k for k in os.environ if k.startswith("LINKEDFTC_TEST_")]:
             mp.delenv(k)
         yield
 
 
 @pytest.fixture(scope="module")
-def env(loop_cache) -> dict:
+def env(module_cache) -> dict:
     base = {k: v for k, v in os.environ.items() if not k.startswith("LINKEDFTC_TEST_")}
-    return {**base, "LINKEDFTC_CACHE": str(loop_cache)}
+    return {**base, "LINKEDFTC_CACHE": str(module_cache)}
 
 
 

@@ -19,16 +19,6 @@ from linkedftc.scenario import load_scenario, load_scenario_dict, true_pattern_a
 from linkedftc.simulation import InputStream, simulate
 
 
-@pytest.fixture(scope="session", autouse=True)
-def _loop_cache(tmp_path_factory):
-    """LINKEDFTC_CACHE -> the session's temporary cache (the one tests/test_simulate.py uses)."""
-    folder = tmp_path_factory.getbasetemp() / "linkedftc-cache"
-    folder.mkdir(exist_ok=True)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("LINKEDFTC_CACHE", str(folder))
-        yield folder
-
-
 def _reference_inputs(sc, n: int) -> np.ndarray:
     """U of steps 0 .. n - 1 in one piece: one draw of the whole noise stream, scaled, and
     the true pattern of every step time (the formulas InputStream must reproduce)."""

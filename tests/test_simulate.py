@@ -28,16 +28,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SEQUENCE = "1->2->3->4->5"
 
 
-@pytest.fixture(scope="session", autouse=True)
-def _loop_cache(tmp_path_factory):
-    """LINKEDFTC_CACHE -> one temporary folder for the whole session (shared with the CLI tests)."""
-    folder = tmp_path_factory.getbasetemp() / "linkedftc-cache"
-    folder.mkdir(exist_ok=True)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("LINKEDFTC_CACHE", str(folder))
-        yield folder
-
-
 def _numpy_loop_class():
     """benchmarks/numpy_loop.py is not installed: load it from the checkout."""
     spec = importlib.util.spec_from_file_location("linkedftc_bench_numpy_loop", ROOT / "benchmarks" / "numpy_loop.py")

@@ -48,19 +48,6 @@ success_time = 2.0
 SMALL_RUNS = 8
 
 
-@pytest.fixture(scope="session")
-def loop_cache(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.getbasetemp() / "linkedftc-cache"
-    folder.mkdir(exist_ok=True)
-    return folder
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache_env(loop_cache):
-    """LINKEDFTC_CACHE -> the session's cache, in this process (and so in its forked workers)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("LINKEDFTC_CACHE", str(loop_cache))
-        yield
 
 
 @pytest.fixture(scope="session")
