@@ -752,3 +752,17 @@ def test_a_bad_dask_lost_after_is_one_clear_error(text, monkeypatch):
         sweep_dask._lost_after()
     monkeypatch.setenv("LINKEDFTC_DASK_LOST_AFTER", "2.5")
     assert sweep_dask._lost_after() == 2.5
+
+
+def test_two_sweeps_without_out_started_together_get_two_folders(tmp_path, env):
+    """Default folders are sweeps/<spec>-<time>: sweeps started in the same second take -2, -3."""
+    spec = write_file(tmp_path, "tiny.toml", 'base = "paper"\n[set]\nduration = 2.0\n[monte_carlo]\nseeds = 2\n')
+    procs = [_popen([spec, "--workers", "1", "--no-plots", "--quiet"], env, cwd=tmp_path) for _ in range(2)]
+    try:
+        errs = [p.communicate(timeout=120)[1] for p in procs]
+    finally:
+        for p in procs:
+            _stop(p)
+    assert [p.returncode for p in procs] == [0, 0], errs
+    folders = sorted((tmp_path / "sweeps").iterdir())
+    assert len(folders) == 2 and all(len(read_runs(f)) == 2 for f in folders), folders

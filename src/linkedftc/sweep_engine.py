@@ -38,7 +38,7 @@ from .errors import LinkedFTCError, UsageError
 from .interrupts import FirstInterrupt
 from .simulation import loop_structure
 from .sweep_dask import ClusterLost, DaskPool
-from .sweep_files import RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
+from .sweep_files import FolderInUse, RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
 from .sweep_metrics import aggregate, columns, failed_row, is_number_text
 from .sweep_runner import LocalPool
 from .sweep_spec import MAX_RUNS, RUN_METRICS, SweepSpec, load_sweep, sweep_from_dict
@@ -185,6 +185,15 @@ def _resume_spec(out: Path, spec_path, max_runs: int, log) -> tuple[SweepSpec, i
     return spec, max_runs
 
 
+def _free_name(stem: Path, n: int = 1) -> tuple[Path, int]:
+    """The first of ``stem`` (n = 1), ``stem-2``, ``stem-3``, ... from ``n`` on that does not exist."""
+    while True:
+        candidate = stem if n == 1 else stem.with_name(f"{stem.name}-{n}")
+        if not candidate.exists():
+            return candidate, n
+        n += 1
+
+
 def _already(out: Path) -> UsageError:
     return UsageError(f"{out} already holds a sweep; continue it with --resume {out} or choose another --out")
 
@@ -221,9 +230,11 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
     else:
         if spec is None:
             raise UsageError("give a sweep spec (SPEC.toml) or --resume DIR")
-        if out is None:
+        auto_named = out is None
+        if auto_named:
             name = Path(spec.source if isinstance(spec, SweepSpec) else str(spec)).stem
-            out = Path("sweeps") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+            stem = Path("sweeps") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+            out, n_name = _free_name(stem)
         out = Path(out)
         _check_out(out)
         if (out / "sweep.json").exists():
@@ -235,10 +246,18 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
     try:
         pool = DaskPool(scheduler) if scheduler else None  # connect first: an absent scheduler fails fast
         try:
-            if lock is None:
-                lock = _make_folder(out)
-                if (out / "sweep.json").exists():  # another process started one while this spec loaded
-                    raise _already(out)
+            while lock is None:
+                try:
+                    lock = _make_folder(out)
+                    if (out / "sweep.json").exists():  # another process started one while this spec loaded
+                        raise _already(out)
+                except UsageError as exc:
+                    if not (auto_named and (isinstance(exc, FolderInUse) or (out / "sweep.json").exists())):
+                        raise
+                    if lock is not None:
+                        lock.close()
+                        lock = None
+                    out, n_name = _free_name(stem, n_name + 1)  # a sweep started in the same second: the next name
             with FirstInterrupt():
                 return _run(spec, out, lock, pool, workers, scheduler, progress, plots, max_runs, log, t0)
         finally:

@@ -77,6 +77,10 @@ def remove_stale_temporaries(folder: Path) -> None:
         p.unlink(missing_ok=True)
 
 
+class FolderInUse(UsageError):
+    """Another process holds the sweep folder's lock."""
+
+
 class SweepLock(FileLock):
     """The exclusive lock of a sweep folder, ``DIR/.sweep.lock`` (see :mod:`linkedftc.locks`)."""
 
@@ -87,7 +91,7 @@ class SweepLock(FileLock):
         except OSError as exc:
             raise UsageError(f"cannot write in {folder} ({exc.strerror}); choose another --out") from None
         if not held:
-            raise UsageError(f"{folder} is in use by another sweep (pid {self.holder}); wait for it to end or stop "
+            raise FolderInUse(f"{folder} is in use by another sweep (pid {self.holder}); wait for it to end or stop "
                              f"it, then continue with `linkedftc sweep --resume {folder}`")
 
     def close(self) -> None:
