@@ -18,6 +18,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -260,3 +261,44 @@ def test_an_os_error_on_the_disk_names_the_path_and_the_fix(monkeypatch, capsys)
     assert cli.main(["simulate", "paper"]) == 1
     assert capsys.readouterr().err == ("linkedftc simulate: error: /data/run/trajectory.csv: No space left on device; "
                                        "free some space or write to another disk (--out DIR)\n")
+
+
+FINALIZER_INTERRUPT = textwrap.dedent("""
+    import sys, time
+    import linkedftc.cli as cli
+    import linkedftc.commands.scenarios as scenarios
+
+    class Finalized:
+        def __del__(self):
+            raise KeyboardInterrupt  # as a Ctrl-C landing in a finalizer or weakref callback
+
+    def run(args):
+        Finalized()  # collected at once: Python can only report the interrupt as unraisable
+        for _ in range(500):
+            time.sleep(0.01)
+        print("not interrupted")
+        return 0
+
+    scenarios.run = run
+    sys.exit(cli.main(["scenarios"]))
+""")
+
+
+def test_a_ctrl_c_inside_a_finalizer_still_ends_the_command_in_one_line():
+    proc = subprocess.run([sys.executable, "-c", FINALIZER_INTERRUPT], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 130, proc
+    assert proc.stderr.strip() == "linkedftc scenarios: interrupted", proc.stderr
+    assert "not interrupted" not in proc.stdout
+
+
+def test_other_unraisable_exceptions_are_reported_as_usual(monkeypatch):
+    from types import SimpleNamespace
+
+    import linkedftc.cli as cli
+
+    seen = []
+    monkeypatch.setattr(sys, "__unraisablehook__", seen.append)
+    report = SimpleNamespace(exc_type=ValueError, exc_value=ValueError("x"), exc_traceback=None, object=None,
+                             err_msg=None)
+    cli._redeliver_interrupts(report)
+    assert seen == [report]

@@ -106,6 +106,22 @@ def _command_of(argv: list[str]) -> str:
     return f"linkedftc {words[0]}" if words and words[0] in COMMANDS else "linkedftc"
 
 
+def _redeliver_interrupts(unraisable) -> None:
+    """``sys.unraisablehook`` while a command runs: a Ctrl-C that lands in a finalizer or a
+    weakref callback (matplotlib has many) cannot propagate, so Python would print it as
+    "Exception ignored in ..." and carry on; it is raised again as SIGINT instead, so that it
+    ends the command like any Ctrl-C: one line, exit 130.  Raised from inside the hook it would
+    be unraisable again, so another thread raises it: it reaches the main thread after the hook
+    returned (the new thread needs the GIL, which the hook's thread keeps for its switch
+    interval, 5 ms, far longer than the hook takes)."""
+    if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
+        import _thread
+
+        _thread.start_new_thread(_thread.interrupt_main, ())  # as a SIGINT arriving just after
+        return
+    sys.__unraisablehook__(unraisable)
+
+
 def _interrupt_inside(exc: BaseException) -> bool:
     """Whether a KeyboardInterrupt is in the chain of ``exc`` (CasADi's SWIG layer, hit by a
     Ctrl-C, raises SystemError "returned a result with an exception set" on top of it)."""
@@ -132,8 +148,8 @@ def os_error_line(exc: OSError, who: str, args) -> tuple[int, str] | None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     who, args = _command_of(argv), None
-    real_stderr = sys.stderr
-    sys.stderr = _ForgivingStderr(real_stderr)
+    real_stderr, real_hook = sys.stderr, sys.unraisablehook
+    sys.stderr, sys.unraisablehook = _ForgivingStderr(real_stderr), _redeliver_interrupts
     try:
         parser = build_parser()  # imports the commands, and with them NumPy and CasADi
         args = parser.parse_args(argv)
@@ -158,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         print(known[1], file=sys.stderr)
         return known[0]
     finally:
-        sys.stderr = real_stderr
+        sys.stderr, sys.unraisablehook = real_stderr, real_hook
 
 
 def console_main() -> int:
