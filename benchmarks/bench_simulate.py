@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from linkedftc.closed_loop import N_U
-from linkedftc.compiled import get_loop
-from linkedftc.scenario import load_scenario
-from linkedftc.simulation import CHUNK_STEPS, InputStream, loop_structure, simulate
+from linkedftc.loop.compiled import get_loop
+from linkedftc.loop.inputs import InputStream, loop_structure
+from linkedftc.loop.simulation import CHUNK_STEPS, simulate
+from linkedftc.scenarios.scenario import load_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.numpy_loop import NumpyLoop  # noqa: E402
@@ -57,7 +57,8 @@ def input_fill_seconds(name: str) -> float:
     n = round(sc.duration / sc.dt)
     best = float("inf")
     for _ in range(REPEATS):
-        stream, buffer = InputStream(sc), np.empty((CHUNK_STEPS, N_U))
+        stream = InputStream(sc)
+        buffer = np.empty((CHUNK_STEPS, stream.n_u))
         t0 = time.perf_counter()
         for i0 in range(0, n, CHUNK_STEPS):
             stream.fill(buffer[:min(CHUNK_STEPS, n - i0)], i0)

@@ -13,8 +13,8 @@ import argparse
 
 import numpy as np
 
-from linkedftc.scenario import load_scenario
-from linkedftc.simulation import simulate
+from linkedftc.loop.simulation import simulate
+from linkedftc.scenarios.scenario import load_scenario
 
 GAMMAS = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0)
 

@@ -1,4 +1,4 @@
-"""Baseline: the same closed-loop scheme as linkedftc.closed_loop, one Python step at a time.
+"""Baseline: the same closed-loop scheme as linkedftc.loop.closed_loop, one Python step at a time.
 
 Every step calls the generated CasADi functions numerically and does the switching, the
 laws (52), the filters (59) and RK4 in NumPy.  It exists to measure what the compiled loop
@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from linkedftc.generated import load_model
-from linkedftc.monitors import MONITORS
-from linkedftc.reference import reference_function
-from linkedftc.simulation import InputStream, initial_state, loop_structure, pack_parameters
+from linkedftc.loop.inputs import InputStream, initial_state, loop_structure, pack_parameters
+from linkedftc.loop.monitors import MONITORS
+from linkedftc.loop.reference import reference_function
+from linkedftc.model.generated import load_model
 
 
 class NumpyLoop:

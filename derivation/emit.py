@@ -7,8 +7,10 @@ writes the nominal model into ``out`` and every other model variant into ``out/<
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
+import math
 import os
 import sys
 import tempfile
@@ -21,7 +23,8 @@ import sympy as sp
 
 from . import model as mdl
 from . import output
-from .derive import Derived, derive  # noqa: F401 - output.write_models derives through emit.derive
+from .chain import ChainModel
+from .derive import Derived, derive, point_names  # noqa: F401 - output.write_models derives through emit.derive
 from .to_casadi import to_sx
 
 HERE = Path(__file__).resolve().parent
@@ -35,6 +38,7 @@ class FunctionSpec:
     output: str  # key of Derived
     doc: str
     solve_with: str | None = None  # emit solve(Derived[solve_with], output) instead
+    from_z: bool = False  # build on the z coordinates' SX (see f_eta_on_z)
 
 
 SPECS: tuple[FunctionSpec, ...] = (
@@ -55,37 +59,77 @@ SPECS: tuple[FunctionSpec, ...] = (
     FunctionSpec("z", ("q", "ref", "p"), "z", "z coordinates (31)-(34)"),
     FunctionSpec("kinetic_energy", ("q", "eta", "p"), "kinetic_energy", "1/2 eta^T M1bar eta"),
     FunctionSpec("wheel_speed", ("q", "eta", "p"), "wheel_speed", "wheel angular speeds B^T S eta"),
+    FunctionSpec("f_eta", ("q", "ref", "k", "p"), "f_eta", "f_eta of (49)-(52), dV/dalpha of the kinematic law",
+                 from_z=True),
+    FunctionSpec("points", ("q", "p"), "points", "the chain's named points (manifest 'chain.points'), one column each"),
 )
 
+#: Functions of the paper's kinematic law (25)-(46): emitted only where its derivation holds.
+LAW_FUNCTIONS = frozenset({"T_alpha", "f_alpha", "eta_c", "eta_c_dot", "z", "f_eta"})
 
-def input_symbols(variant: mdl.ModelVariant) -> dict[str, sp.Matrix]:
+
+def specs_for(model: ChainModel) -> tuple[FunctionSpec, ...]:
+    """The functions emitted for ``model``: the law's only where ``model.kinematic_law``."""
+    return tuple(s for s in SPECS if model.kinematic_law or s.name not in LAW_FUNCTIONS)
+
+
+def function_names(model: str) -> list[str]:
+    """Names of the functions emitted for the shipped model ``model``."""
+    return [s.name for s in specs_for(mdl.MODELS[model])]
+
+
+def input_symbols(model: ChainModel) -> dict[str, sp.Matrix]:
     return {
-        "q": mdl.q, "qdot": mdl.qdot, "eta": mdl.eta, "tau": mdl.tau,
-        "ref": mdl.ref, "k": mdl.gains, "p": sp.Matrix(variant.parameters),
+        "q": model.q, "qdot": model.qdot, "eta": model.eta, "tau": model.tau,
+        "ref": mdl.ref, "k": mdl.gains, "p": sp.Matrix(model.parameters),
     }
 
 
 def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
-    syms = input_symbols(dv.variant)
+    syms = input_symbols(dv.model)
     sx_in = {n: ca.SX.sym(n, syms[n].rows) for n in spec.inputs}
     bindings = {s: sx_in[n][i] for n in spec.inputs for i, s in enumerate(syms[n])}
-    exprs = [dv[spec.output]] + ([dv[spec.solve_with]] if spec.solve_with else [])
-    sx = to_sx(exprs, bindings)
-    out = ca.solve(sx[1], sx[0]) if spec.solve_with else sx[0]
+    if spec.from_z:
+        out = f_eta_on_z(to_sx([dv["z"]], bindings)[0], sx_in["ref"], sx_in["k"])
+    else:
+        exprs = [dv[spec.output]] + ([dv[spec.solve_with]] if spec.solve_with else [])
+        sx = to_sx(exprs, bindings)
+        out = ca.solve(sx[1], sx[0]) if spec.solve_with else sx[0]
     return ca.Function(
         spec.name, [sx_in[n] for n in spec.inputs], [out], list(spec.inputs), [spec.name], {"cse": True}
     )
 
 
-#: Derivation modules that do not feed the emitted files: the paper check (paper, verify*).
-def _emits(name: str) -> bool:
-    return name != "paper.py" and not name.startswith("verify")
+def f_eta_on_z(z: ca.SX, ref: ca.SX, k: ca.SX) -> ca.SX:
+    """f_eta = [z1 + z3 (z4 + omega_d / v_d (1 + z3^2)), z4 / k2] ((49), ``kinematic.f_eta``), on the
+    emitted z and in the operation order the closed loop used before f_eta was emitted, so that
+    the paper's runs stay bit-identical; tests check it against the SymPy f_eta to 1e-12."""
+    v_d, omega_d = ref[3], ref[4]
+    return ca.vertcat(z[0] + z[2] * (z[3] + omega_d / v_d * (1 + z[2] ** 2)), z[3] / k[1])
+
+
+def emitting_sources() -> list[Path]:
+    """The derivation's files that produce generated/: this module, the package's __init__ and
+    every module they import from the package, followed through the import graph (read from the
+    source, so the answer does not depend on what else a process imported).  The paper check
+    and modules nothing here imports (work in progress) do not count."""
+    todo, seen = [HERE / "emit.py", HERE / "__init__.py"], set()
+    while todo:
+        path = todo.pop()
+        if path in seen or not path.exists():
+            continue
+        seen.add(path)
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                names = [node.module] if node.module else [a.name for a in node.names]
+                todo += [HERE / f"{n.split('.')[0]}.py" for n in names]
+    return sorted(seen)
 
 
 def derivation_hash() -> str:
-    """SHA-256 of the derivation sources that produce generated/."""
+    """SHA-256 of the derivation sources that produce generated/ (:func:`emitting_sources`)."""
     h = hashlib.sha256()
-    for f in sorted(p for p in HERE.glob("*.py") if _emits(p.name)):
+    for f in emitting_sources():
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 
@@ -120,9 +164,9 @@ def emit_model(dv: Derived, folder: Path) -> dict:
     """Write one model variant's functions, C code, header and manifest into ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "c").mkdir(exist_ok=True)
-    name = dv.variant.name
+    name = dv.model.name
     functions, files = [], []
-    for spec in SPECS:
+    for spec in specs_for(dv.model):
         f = build_function(spec, dv)
         path = folder / f"{spec.name}.casadi"
         f.save(str(path))
@@ -139,32 +183,38 @@ def emit_model(dv: Derived, folder: Path) -> dict:
     readme = folder / "GENERATED.md"
     readme.write_text(
         header("<!--", name).replace("\n", " -->\n")
-        + f"# generated/ — model '{name}'\n\n{dv.variant.description}\n\n"
+        + f"# generated/ — model '{name}'\n\n{dv.model.description}\n\n"
         "Everything here is written by `linkedftc derive` (`make generate`) from `derivation/`.\n"
         "Do not edit: change the derivation and regenerate; `make check-generated` fails when\n"
         "this folder is stale.  Each `<name>.casadi` is a `casadi.Function.load` file; `c/` holds\n"
         "its C code.  `manifest.json` lists inputs, outputs, versions and file hashes.\n\n"
-        "Parameter vector p = [" + ", ".join(map(str, dv.variant.parameters)) + "]\n"
+        "Parameter vector p = [" + ", ".join(map(str, dv.model.parameters)) + "]\n"
     )
     files.append(readme)
     manifest = {
         "_generated": f"by linkedftc derivation; do not edit; regenerate with `{REGENERATE}`",
         "model": name,
-        "description": dv.variant.description,
+        "description": dv.model.description,
         "sympy": sp.__version__,
         "casadi": ca.__version__,
         "derivation_sha256": derivation_hash(),
-        "parameters": [str(s) for s in dv.variant.parameters],
+        "parameters": [str(s) for s in dv.model.parameters],
         # One entry per name of "parameters", in order: unit, default, bound, description.
-        "parameter_info": [p.info() for p in dv.variant.declarations],
+        "parameter_info": [p.info() for p in dv.model.declarations],
         "functions": functions,
-        # Actuation redundancy (21) for all 16 patterns; sigma digits in the order 1r 1l 2r 2l.
+        "chain": chain_info(dv.model),
+        # The signals a scenario's [initial] and [noise] name: q, then eta.
+        "measured_signals": [str(s) for s in (*dv.model.q, *dv.model.eta)],
+        # Actuation redundancy (21) for all 2^(2N) patterns; sigma digits in the order of chain.wheels.
         "redundancy": [
             {
                 "sigma": "".join(map(str, r.sigma)),
                 "rank": r.generic_rank,
                 "compensable": r.compensable,
                 "singular_set": r.singular_set,
+                "method": r.method,
+                # relative angles (rad) of sampled singular points, rounded; null = any value
+                "singular_points": [[None if math.isnan(v) else round(v, 6) for v in p] for p in r.singular_points],
             }
             for r in dv.redundancy
         ],
@@ -174,13 +224,37 @@ def emit_model(dv: Derived, folder: Path) -> dict:
     return manifest
 
 
+def chain_info(model: ChainModel) -> dict:
+    """The manifest's ``chain``: sizes, names and which parameter is which, for the runtime."""
+    name = lambda p: p.name if p is not None else None  # noqa: E731
+    units = {"x": "m", "y": "m"}
+    return {
+        "robots": model.n_robots,
+        "coordinates": [str(s) for s in model.q],
+        "coordinate_units": [units.get(str(s), "rad") for s in model.q],
+        "eta": [str(s) for s in model.eta],
+        "eta_units": ["m/s", "rad/s"],
+        "wheels": list(model.wheels),
+        "torques": [str(s) for s in model.tau],
+        "points": point_names(model),
+        "tracked_point": f"P{model.n_robots}",
+        "robot_parameters": [{"robot": i, "a": rb.a.name, "b": rb.b.name, "r": rb.r.name, "m": rb.m.name,
+                              "Im": rb.Im.name, "friction": [name(c) for c in rb.friction]}
+                             for i, rb in enumerate(model.robots, 1)],
+        "links": [{"link": i, "front": i, "rear": i + 1, "d": lk.d.name, "e": name(lk.e), "mass": name(lk.mass),
+                   "inertia": name(lk.inertia)} for i, lk in enumerate(model.links, 1)],
+        "kinematic_law": model.kinematic_law,
+        "kinematic_law_reason": model.kinematic_law_reason,
+    }
+
+
 def model_folder(out: Path, model: str) -> Path:
     return out if model == "nominal" else out / model
 
 
 def write_generated(
     out: Path, models: tuple[str, ...] = tuple(mdl.MODELS), log: Callable[[str], None] = lambda s: None,
-    force: bool = False,
+    force: bool = False, timings: bool = False,
 ) -> list[Path]:
     """Derive, check and emit each model into ``out`` (nominal) or ``out/<model>``.
 
@@ -189,7 +263,8 @@ def write_generated(
     files intact; a folder that also holds other files is refused unless ``force`` (they are
     kept).  See :mod:`.output`; a refusal raises :class:`.output.OutputError`.
     """
-    return output.write_models(sys.modules[__name__], Path(out), tuple(models), force=force, log=log)
+    return output.write_models(sys.modules[__name__], Path(out), tuple(models), force=force, log=log,
+                               timings=timings)
 
 
 def _model_files(folder: Path) -> set[str]:

@@ -87,6 +87,14 @@ def alpha_c(z: sp.Matrix | None = None) -> sp.Matrix:
     )
 
 
+def f_eta(z: sp.Matrix | None = None) -> sp.Matrix:
+    """f_eta of (49)-(52): dV/dalpha of the kinematic Lyapunov function, so that the term
+    -T_alpha^T f_eta of (52) cancels the kinematic error's cross term."""
+    z = z_coordinates() if z is None else z
+    z1, z2, z3, z4 = z
+    return sp.Matrix([z1 + z3 * (z4 + omega_d / v_d * (1 + z3**2)), z4 / k2])
+
+
 def eta_c(T_alpha: sp.Matrix, f_alpha: sp.Matrix, z: sp.Matrix | None = None) -> sp.Matrix:
     """(46): eta_c = T_alpha^-1 (alpha_c - f_alpha).
 
@@ -111,6 +119,7 @@ def kinematic_controller(S: sp.Matrix) -> dict[str, sp.Matrix]:
         "T_alpha": T_alpha,
         "f_alpha": f_alpha,
         "alpha_c": alpha_c(z),
+        "f_eta": f_eta(z),
         "eta_c": ec,
         "eta_c_dot": total_derivative(ec, S),
     }

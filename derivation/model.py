@@ -32,20 +32,22 @@ the runtime, which checks scenarios against it and keeps no copy.
 Generalized coordinates q = [x, y, theta2, theta1]; quasi-velocities eta = [v2, omega1]
 (eq. 7); wheel torques tau = [tau_1r, tau_1l, tau_2r, tau_2l] (eq. 15).
 
-A *model variant* adds physics without touching the derivation: it names its extra
-parameters and gives a Rayleigh dissipation function of the wheel speeds.  To add one,
-append a ``ModelVariant`` to ``MODELS`` below; ``linkedftc derive --model NAME`` then
-emits it into ``generated/NAME/``.
+Every model the toolkit ships is one :class:`~.chain.ChainModel` in ``MODELS`` at the end of
+this file: its robots and links, each field a :class:`~.parameters.Parameter`.  To add a model,
+append a description there; ``make generate`` (``linkedftc derive``) emits it into
+``generated/<name>/``.  The symbols below are the paper's (N = 2), shared with the paper check.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Literal
-
 import sympy as sp
+
+from .chain import ChainModel, Link, Robot
+from .chain import heading as heading
+from .chain import right_normal as right_normal
+from .chain import time_derivative as _time_derivative
+from .parameters import BOUNDS as BOUNDS
+from .parameters import Parameter
 
 # --- symbols ---------------------------------------------------------------------------
 x, y, theta2, theta1 = sp.symbols("x y theta2 theta1", real=True)
@@ -72,65 +74,6 @@ ref = sp.Matrix([x_d, y_d, theta_d, v_d, omega_d, v_d_dot, omega_d_dot, v_d_ddot
 gains = sp.Matrix([k1, k2, k3])
 
 # --- parameters -------------------------------------------------------------------------
-Bound = Literal["positive", "nonnegative", "real"]
-#: A bound -> (the SymPy assumption its symbol carries, the test a value must pass).
-BOUNDS: dict[str, tuple[str, Callable[[float], bool]]] = {
-    "positive": ("positive", lambda v: v > 0),
-    "nonnegative": ("nonnegative", lambda v: v >= 0),
-    "real": ("real", lambda v: True),
-}
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """One physical parameter: the single declaration the derivation, the manifest and the
-    runtime's scenario checks all read.  ``symbol`` is made from ``name`` with the bound as
-    its SymPy assumption (``positive=True`` ...), so the derivation assumes exactly what a
-    scenario is allowed to set."""
-
-    name: str
-    unit: str
-    default: float
-    bound: Bound
-    description: str
-    symbol: sp.Symbol = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        if not self.name.isidentifier():
-            raise ValueError(f"parameter name {self.name!r} is not an identifier")
-        if self.bound not in BOUNDS:
-            raise ValueError(f"parameter {self.name}: bound {self.bound!r} is not one of {', '.join(BOUNDS)}")
-        assumption, holds = BOUNDS[self.bound]
-        if not (math.isfinite(self.default) and holds(self.default)):
-            raise ValueError(f"parameter {self.name}: default {self.default!r} is not {self.bound}")
-        object.__setattr__(self, "symbol", sp.Symbol(self.name, **{assumption: True}))
-
-    def info(self) -> dict[str, object]:
-        """The manifest's ``parameter_info`` entry."""
-        return {"name": self.name, "unit": self.unit, "default": float(self.default), "bound": self.bound,
-                "description": self.description}
-
-
-#: The paper's parameters, in the order of the emitted ``p`` input (public contract); the
-#: defaults are Section 4.1's robots (Fukao et al. 2000) and link.
-NOMINAL_PARAMETERS: tuple[Parameter, ...] = (
-    Parameter("a1", "m", 0.3, "nonnegative", "Robot 1: distance from the axle midpoint P1 to the centre of mass C1"),
-    Parameter("a2", "m", 0.3, "nonnegative", "Robot 2: distance from the axle midpoint P2 to the centre of mass C2"),
-    Parameter("b1", "m", 0.75, "positive", "Robot 1: half the wheel track"),
-    Parameter("b2", "m", 0.75, "positive", "Robot 2: half the wheel track"),
-    Parameter("r1", "m", 0.15, "positive", "Robot 1: wheel radius"),
-    Parameter("r2", "m", 0.15, "positive", "Robot 2: wheel radius"),
-    Parameter("m1", "kg", 30.0, "positive", "Robot 1: mass"),
-    Parameter("m2", "kg", 30.0, "positive", "Robot 2: mass"),
-    Parameter("Im1", "kg m^2", 15.625, "positive", "Robot 1: moment of inertia about C1"),
-    Parameter("Im2", "kg m^2", 15.625, "positive", "Robot 2: moment of inertia about C2"),
-    Parameter("d", "m", 1.7, "positive", "length of the link from the hinge P1 to P2"),
-)
-a1, a2, b1, b2, r1, r2, m1, m2, Im1, Im2, d = (p.symbol for p in NOMINAL_PARAMETERS)
-
-#: Physical parameters in the order of the emitted ``p`` input (public contract).
-PARAMETERS: tuple[sp.Symbol, ...] = tuple(p.symbol for p in NOMINAL_PARAMETERS)
-
 #: Time derivative of each reference signal, written in the reference signals themselves
 #: (22)-(24); v_d_ddot and omega_d_ddot are the highest derivatives eta_c_dot needs.
 REF_RATES: dict[sp.Symbol, sp.Expr] = {
@@ -143,112 +86,87 @@ REF_RATES: dict[sp.Symbol, sp.Expr] = {
     omega_d_dot: omega_d_ddot,
 }
 
+# --- descriptions ---------------------------------------------------------------------
+def robot(i: int, a: float = 0.3, b: float = 0.75, r: float = 0.15, m: float = 30.0, Im: float = 15.625,
+          friction: tuple[Parameter | None, Parameter | None] = (None, None)) -> Robot:
+    """Robot ``i`` with parameters named a<i>, b<i>, r<i>, m<i>, Im<i> (defaults: Section 4.1)."""
+    who = f"Robot {i}"
+    return Robot(
+        a=Parameter(f"a{i}", "m", a, "nonnegative",
+                    f"{who}: distance from the axle midpoint P{i} to the centre of mass C{i}"),
+        b=Parameter(f"b{i}", "m", b, "positive", f"{who}: half the wheel track"),
+        r=Parameter(f"r{i}", "m", r, "positive", f"{who}: wheel radius"),
+        m=Parameter(f"m{i}", "kg", m, "positive", f"{who}: mass"),
+        Im=Parameter(f"Im{i}", "kg m^2", Im, "positive", f"{who}: moment of inertia about C{i}"),
+        friction=friction,
+    )
+
+
+def friction(name: str, default: float = 0.0, what: str = "") -> Parameter:
+    return Parameter(name, "N m s/rad", default, "nonnegative", f"viscous friction coefficient of {what}")
+
+
+#: The paper's link (Section 4.1): d = 1.7 m, hinged on Robot 1's axle, massless.
+PAPER_LINK = Link(d=Parameter("d", "m", 1.7, "positive", "length of the link from the hinge P1 to P2"))
+
+_c1 = friction("c1", what="each wheel of Robot 1")
+_c2 = friction("c2", what="each wheel of Robot 2")
+_per_wheel = {w: friction(f"c_{w}", what=f"wheel {w}") for w in ("1r", "1l", "2r", "2l")}
+
+#: Every shipped model.  ``nominal`` is the paper's; its p order is a public contract.
+MODELS: dict[str, ChainModel] = {
+    m.name: m
+    for m in (
+        ChainModel("nominal", "The paper's model: no dissipative forces (Section 2.3).",
+                   robots=(robot(1), robot(2)), links=(PAPER_LINK,)),
+        ChainModel("friction", "Viscous friction at each driven wheel, torque -c_i * phi_dot (c1 on Robot 1, "
+                   "c2 on Robot 2); not in the paper.",
+                   robots=(robot(1, friction=(_c1, _c1)), robot(2, friction=(_c2, _c2))), links=(PAPER_LINK,)),
+        ChainModel("friction-per-wheel", "Viscous friction with its own coefficient at each of the four wheels "
+                   "(torque -c_j * phi_dot_j); not in the paper.",
+                   robots=(robot(1, friction=(_per_wheel["1r"], _per_wheel["1l"])),
+                           robot(2, friction=(_per_wheel["2r"], _per_wheel["2l"]))), links=(PAPER_LINK,)),
+        ChainModel("massive-link", "The paper's chain with a massive link: a uniform rod of mass m_L from P2 to "
+                   "the hinge P1, inertia I_L about its middle (defaults: 5 kg, 5 * 1.7^2 / 12 kg m^2).",
+                   robots=(robot(1), robot(2)),
+                   links=(Link(d=PAPER_LINK.d,
+                               mass=Parameter("m_L", "kg", 5.0, "nonnegative", "mass of the link"),
+                               inertia=Parameter("I_L", "kg m^2", 5.0 * 1.7**2 / 12, "nonnegative",
+                                                 "moment of inertia of the link about its middle")),)),
+        ChainModel("offset-hitch", "The paper's chain with the hinge e = 0.2 m behind Robot 1's axle midpoint "
+                   "(an off-axle hitch); the paper's kinematic law does not apply.",
+                   robots=(robot(1), robot(2)),
+                   links=(Link(d=PAPER_LINK.d, e=Parameter("e", "m", 0.2, "real",
+                                                           "hinge offset: the hinge lies e behind P1")),)),
+        ChainModel("chain-3", "Three of the paper's robots in a chain, both links d = 1.7 m, hinges on the axles.",
+                   robots=(robot(1), robot(2), robot(3)),
+                   links=tuple(Link(d=Parameter(f"d{i}", "m", 1.7, "positive",
+                                                f"length of link {i}, from P{i + 1} to the hinge on Robot {i}"))
+                               for i in (1, 2))),
+    )
+}
+
+#: The paper's model; module-level helpers of the paper check read its geometry.
+NOMINAL = MODELS["nominal"]
+#: The paper's parameters, in the order of the emitted ``p`` input (public contract); the
+#: defaults are Section 4.1's robots (Fukao et al. 2000) and link.
+NOMINAL_PARAMETERS: tuple[Parameter, ...] = NOMINAL.declarations
+assert [p.name for p in NOMINAL_PARAMETERS] == "a1 a2 b1 b2 r1 r2 m1 m2 Im1 Im2 d".split(), "p order is a contract"
+a1, a2, b1, b2, r1, r2, m1, m2, Im1, Im2, d = (p.symbol for p in NOMINAL_PARAMETERS)
+#: Physical parameters in the order of the emitted ``p`` input (public contract).
+PARAMETERS: tuple[sp.Symbol, ...] = tuple(p.symbol for p in NOMINAL_PARAMETERS)
 #: Section 4.1 of the paper (Fukao et al. 2000 robots, d = 1.7 m): the nominal defaults.
 PAPER_PARAMETERS: dict[str, float] = {p.name: p.default for p in NOMINAL_PARAMETERS}
-
-
-# --- geometry ---------------------------------------------------------------------------
-def heading(theta: sp.Expr) -> sp.Matrix:
-    return sp.Matrix([sp.cos(theta), sp.sin(theta)])
-
-
-def right_normal(theta: sp.Expr) -> sp.Matrix:
-    """Unit vector from P_i towards the right wheel of a robot heading ``theta``."""
-    return sp.Matrix([sp.sin(theta), -sp.cos(theta)])
+#: The friction model's extra parameters (c1, c2).
+FRICTION_PARAMETERS: tuple[Parameter, ...] = (_c1, _c2)
+c1, c2 = _c1.symbol, _c2.symbol
 
 
 def points() -> dict[str, sp.Matrix]:
     """Planar positions of the named points of Fig. 1 as functions of q."""
-    P2 = sp.Matrix([x, y])
-    P1 = P2 + d * heading(theta2)
-    return {
-        "P2": P2,
-        "C2": P2 + a2 * heading(theta2),
-        "P1": P1,
-        "C1": P1 + a1 * heading(theta1),
-        "W1r": P1 + b1 * right_normal(theta1),
-        "W1l": P1 - b1 * right_normal(theta1),
-        "W2r": P2 + b2 * right_normal(theta2),
-        "W2l": P2 - b2 * right_normal(theta2),
-    }
-
-
-#: For each torque of tau: (wheel contact point, heading angle of its robot, wheel radius).
-WHEELS: tuple[tuple[str, sp.Symbol, sp.Symbol], ...] = (
-    ("W1r", theta1, r1),
-    ("W1l", theta1, r1),
-    ("W2r", theta2, r2),
-    ("W2l", theta2, r2),
-)
+    return NOMINAL.points()
 
 
 def time_derivative(expr, coords=q, rates=qdot):
     """d/dt of a scalar or matrix expression in ``coords`` moving at ``rates`` (chain rule)."""
-    if isinstance(expr, sp.MatrixBase):
-        return expr.applyfunc(lambda e: time_derivative(e, coords, rates))
-    return sum((sp.diff(expr, c) * r for c, r in zip(coords, rates, strict=True)), sp.S.Zero)
-
-
-def wheel_rates() -> sp.Matrix:
-    """Angular speed of each driven wheel, rolling without slip: phi_dot_j = (v_Wj . h_i)/r_i."""
-    pts = points()
-    return sp.Matrix(
-        [
-            sp.expand_trig((time_derivative(pts[name]).T * heading(th))[0]) / r
-            for name, th, r in WHEELS
-        ]
-    ).applyfunc(sp.simplify)
-
-
-# --- model variants ---------------------------------------------------------------------
-FRICTION_PARAMETERS: tuple[Parameter, ...] = (
-    Parameter("c1", "N m s/rad", 0.0, "nonnegative", "viscous friction coefficient of each wheel of Robot 1"),
-    Parameter("c2", "N m s/rad", 0.0, "nonnegative", "viscous friction coefficient of each wheel of Robot 2"),
-)
-c1, c2 = (p.symbol for p in FRICTION_PARAMETERS)
-
-
-@dataclass(frozen=True)
-class ModelVariant:
-    """A variant of the nominal model: extra parameters and a Rayleigh dissipation function.
-
-    ``extra_parameters`` follow the nominal ones in p.  ``dissipation(phi_dot)`` receives the
-    four wheel speeds (``wheel_rates()``) and returns R(q, qdot) >= 0; its generalized force
-    -dR/dqdot joins E(q, qdot) in (15).
-    """
-
-    name: str
-    description: str
-    extra_parameters: tuple[Parameter, ...] = ()
-    dissipation: Callable[[sp.Matrix], sp.Expr] = lambda phi_dot: sp.S.Zero
-
-    def __post_init__(self) -> None:
-        names = [p.name for p in self.declarations]
-        if len(set(names)) != len(names):
-            twice = sorted({n for n in names if names.count(n) > 1})
-            raise ValueError(f"model {self.name}: parameter names declared twice: {', '.join(twice)}")
-
-    @property
-    def declarations(self) -> tuple[Parameter, ...]:
-        """Every parameter of p, in order: the nominal ones, then this variant's."""
-        return NOMINAL_PARAMETERS + self.extra_parameters
-
-    @property
-    def parameters(self) -> tuple[sp.Symbol, ...]:
-        return tuple(p.symbol for p in self.declarations)
-
-
-MODELS: dict[str, ModelVariant] = {
-    m.name: m
-    for m in (
-        ModelVariant("nominal", "The paper's model: no dissipative forces (Section 2.3)."),
-        ModelVariant(
-            "friction",
-            "Viscous friction at each driven wheel, torque -c_i * phi_dot (c1 on Robot 1, "
-            "c2 on Robot 2); not in the paper.",
-            extra_parameters=FRICTION_PARAMETERS,
-            dissipation=lambda w: sp.Rational(1, 2)
-            * (c1 * (w[0] ** 2 + w[1] ** 2) + c2 * (w[2] ** 2 + w[3] ** 2)),
-        ),
-    )
-}
+    return _time_derivative(expr, coords, rates)

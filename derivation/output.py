@@ -27,6 +27,7 @@ import json
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path, PurePosixPath
 
@@ -122,7 +123,7 @@ def planned_files(emit, models: tuple[str, ...], out: Path) -> list[tuple[Path, 
     planned = []
     for name in models:
         folder = emit.model_folder(out, name)
-        rels = [*TOP_FILES] + [r for s in emit.SPECS for r in (f"{s.name}.casadi", f"c/{s.name}.c", f"c/{s.name}.h")]
+        rels = [*TOP_FILES] + [r for n in emit.function_names(name) for r in (f"{n}.casadi", f"c/{n}.c", f"c/{n}.h")]
         planned += [(folder, rel) for rel in rels]
     return planned
 
@@ -150,8 +151,9 @@ def check_output(emit, out: Path, models: tuple[str, ...], force: bool) -> tuple
 
 # ------------------------------------------------------------------ writing
 def write_models(emit, out: Path, models: tuple[str, ...], force: bool = False,
-                 log: Callable[[str], None] = lambda s: None) -> list[Path]:
-    """Derive ``models`` and put them into ``out`` (nominal in ``out``, the others in ``out/<name>``)."""
+                 log: Callable[[str], None] = lambda s: None, timings: bool = False) -> list[Path]:
+    """Derive ``models`` and put them into ``out`` (nominal in ``out``, the others in ``out/<name>``);
+    with ``timings``, ``log`` also gets the seconds of every derivation step and of the emission."""
     out = Path(out)
     ours, others = check_output(emit, out, models, force)
     try:
@@ -164,9 +166,13 @@ def write_models(emit, out: Path, models: tuple[str, ...], force: bool = False,
         new = staging / "new"
         written = []
         for name in models:
-            dv = emit.derive(name)
-            log(f"derived and checked model '{name}'")
+            t0 = time.perf_counter()
+            dv = emit.derive(name, log=log if timings else None)
+            log(f"derived and checked model '{name}'" + (f" in {time.perf_counter() - t0:.1f} s" if timings else ""))
+            t0 = time.perf_counter()
             emit.emit_model(dv, emit.model_folder(new, name))
+            if timings:
+                log(f"  {name}: emitted CasADi functions and C code in {time.perf_counter() - t0:.1f} s")
             written.append(emit.model_folder(out, name))
         if others:
             _install_in_place(emit, new, out, models, ours)

@@ -10,18 +10,42 @@ import pytest
 PAPER_P = np.array([0.3, 0.3, 0.75, 0.75, 0.15, 0.15, 30.0, 30.0, 15.625, 15.625, 1.7])
 
 
+#: Shipped models whose derivation takes more than ~25 s here: their tests are marked slow.
+SLOW_MODELS = frozenset({"offset-hitch", "chain-3"})
+
+
+def shipped_models(*, fast_only: bool = False) -> list:
+    """Every shipped model as a pytest parameter, the slow-to-derive ones marked slow."""
+    from linkedftc.derivation.model import MODELS
+
+    return [pytest.param(m, marks=pytest.mark.slow) if m in SLOW_MODELS else m
+            for m in MODELS if not (fast_only and m in SLOW_MODELS)]
+
+
+_DERIVED: dict = {}
+
+
 @pytest.fixture(scope="session")
-def nominal():
+def derived():
+    """``derived(name)``: the model's derivation, computed once per test session."""
     from linkedftc.derivation.derive import derive
 
-    return derive("nominal")
+    def get(name: str):
+        if name not in _DERIVED:
+            _DERIVED[name] = derive(name)
+        return _DERIVED[name]
+
+    return get
 
 
 @pytest.fixture(scope="session")
-def friction():
-    from linkedftc.derivation.derive import derive
+def nominal(derived):
+    return derived("nominal")
 
-    return derive("friction")
+
+@pytest.fixture(scope="session")
+def friction(derived):
+    return derived("friction")
 
 
 @pytest.fixture(scope="session")

@@ -16,10 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from linkedftc.result import CSV_COLUMNS
-from linkedftc.scenario import SCENARIO_DIR
+from linkedftc.loop.inputs import loop_structure
+from linkedftc.model.generated import available_models, model_chain
+from linkedftc.outputs.result import csv_columns
+from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
 
 FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8")
+#: The first columns of the paper scenario's trajectory.csv (its model's names).
+CSV_COLUMNS = csv_columns(loop_structure(load_scenario("paper")))
 #: What every run folder holds besides the figures and trajectory.mat.
 BASE_FILES = {".linkedftc-run", "trajectory.csv", "trajectory.npz", "summary.json"}
 
@@ -92,6 +96,21 @@ def test_simulate_writes_results_and_figures(plain_run):
     assert s["status"] == {"code": 0, "text": "ok", "time": None}
     assert s["scenario"]["name"] == "paper-noise-free" and s["scenario"]["duration"] == 5.0
     assert s["dominant_sequence"] == "1"
+
+
+def test_save_from_python_writes_what_the_cli_writes(plain_run, tmp_path):
+    """`linkedftc simulate` calls SimulationResult.save: the same files, the same table and summary."""
+    from linkedftc import load_scenario, simulate
+
+    _, cli_out = plain_run
+    res = simulate(load_scenario("paper-noise-free").with_overrides({"duration": 5.0}), progress=False)
+    files = res.save(tmp_path / "run")
+    assert {f.name for f in files} | {".linkedftc-run"} == _files(tmp_path / "run") == _files(cli_out)
+    assert (tmp_path / "run" / "trajectory.csv").read_bytes() == (cli_out / "trajectory.csv").read_bytes()
+    timing = ("wall_time_s", "loop_time_s", "steps_per_s")
+    ours, cli_summary = (json.loads((f / "summary.json").read_text()) for f in (tmp_path / "run", cli_out))
+    assert {k: v for k, v in ours.items() if k not in timing} == {k: v for k, v in cli_summary.items()
+                                                                  if k not in timing}
 
 
 def test_simulate_mat_and_no_plots(cli, tmp_path):
@@ -213,6 +232,11 @@ BAD = {
                               ("[parameters] m1 = -5: must be > 0 (kg); e.g. m1 = 30.0",)),
     "friction-below-bound": (None, ("paper-noise-free", "--set", "model=friction", "--set", "parameters.c2=-0.1"),
                              ("[parameters] c2 = -0.1: must be >= 0 (N m s/rad); e.g. c2 = 0.0",)),
+    "link-mass-below-bound": (None, ("paper", "--set", "model=massive-link", "--set", "parameters.m_L=-5"),
+                              ("[parameters] m_L = -5: must be >= 0 (kg); e.g. m_L = 5.0",)),
+    **{f"no-law-{m}": (None, ("paper", "--set", f"model={m}"),
+                       (f"model = '{m}'", model_chain(m).kinematic_law_reason, "issue 9"))
+       for m in available_models() if not model_chain(m).kinematic_law},
 }
 
 
@@ -234,3 +258,40 @@ def test_bad_input_is_a_one_line_usage_error(cli, tmp_path, case):
     assert proc.stdout == ""
     assert not out.exists()
     assert _files(tmp_path) <= {"bad.toml"}  # no output folder, no .partial sibling
+
+
+# ---------------------------------------------------------------------------- other models
+
+
+@pytest.mark.parametrize(("model", "key", "value"), [("massive-link", "m_L", 8.0), ("friction-per-wheel", "c_1r", 0.1)])
+def test_other_models_run_end_to_end(cli, tmp_path, model, key, value):
+    """A model of the same chain with link mass or per-wheel friction: a 5 s noise-free run,
+    its parameter set from the command line, the columns and figures of its manifest."""
+    out = tmp_path / "run"
+    proc = cli("simulate", "paper-noise-free", "--duration", "5", "--set", f"parameters.{key}={value}",
+               "--set", f"model={model}", "--out", out, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"]["code"] == 0 and summary["scenario"]["model"] == model
+    assert summary["scenario"]["parameters"][key] == value
+    chain = model_chain(model)
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[1:1 + len(chain.measured_signals)] == list(chain.measured_signals)
+    assert set(chain.torques) <= set(header) and len(_pngs(out)) == 5
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert len(data) == 500 and np.isfinite(data).all()
+    w = summary["windows"][0]
+    assert {f"peak_tau_{wheel}" for wheel in chain.wheels} <= set(w)
+    assert abs(w["final_e_x"]) < abs(w["max_abs_e_x"])  # it tracks
+
+
+@pytest.mark.parametrize("model", [m for m in available_models() if not model_chain(m).kinematic_law])
+def test_a_sweep_of_a_model_without_a_law_is_refused(cli, tmp_path, model):
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'base = "paper-noise-free"\ndescription = "x"\n[set]\nmodel = "{model}"\n'
+                    '[grid]\n"gains.k1" = [1.0, 2.0]\n')
+    proc = cli("sweep", spec, "--out", tmp_path / "out", "--quiet")
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and model_chain(model).kinematic_law_reason in lines[0] and "issue 9" in lines[0]
+    assert not (tmp_path / "out").exists()

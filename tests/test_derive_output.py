@@ -25,7 +25,7 @@ GENERATED = ROOT / "generated"
 
 
 class FakeEmit:
-    """The emission's interface (SPECS, model_folder, derive, emit_model) writing small files."""
+    """The emission's interface (function_names, model_folder, derive, emit_model) writing small files."""
 
     SPECS = (SimpleNamespace(name="M"), SimpleNamespace(name="S"))
 
@@ -36,7 +36,10 @@ class FakeEmit:
     def model_folder(out: Path, model: str) -> Path:
         return out if model == "nominal" else out / model
 
-    def derive(self, name: str) -> str:
+    def function_names(self, model: str) -> list[str]:
+        return [s.name for s in self.SPECS]
+
+    def derive(self, name: str, log=None) -> str:
         if name == self.fail_on:
             raise KeyboardInterrupt  # as a Ctrl-C in the middle of the derivation
         self.derived.append(name)
@@ -239,7 +242,7 @@ def test_real_models_over_a_copy_are_byte_identical(nominal, friction, tmp_path,
     from linkedftc.derivation import emit
 
     have = {"nominal": nominal, "friction": friction}
-    monkeypatch.setattr(emit, "derive", lambda name, check=True: have[name])
+    monkeypatch.setattr(emit, "derive", lambda name, check=True, log=None: have[name])
     copy = tmp_path / "generated"
     shutil.copytree(GENERATED, copy)
     with open(copy / "c" / "M.c", "a") as fh:  # a hand-edited generated file is ours: replaced

@@ -23,13 +23,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import linkedftc.compiled as compiled
-import linkedftc.loop_cache as loop_cache
-from linkedftc.compiled import CompiledLoop, VirtualMachineLoop, find_compiler, get_loop, worker_loop
-from linkedftc.loop_cache import verify_entry
-from linkedftc.scenario import load_scenario
-from linkedftc.simulation import loop_structure, simulate
-from linkedftc.sweep_runner import _loop_for
+import linkedftc.loop.cache as loop_cache
+import linkedftc.loop.compiled as compiled
+from linkedftc.batch.runner import _loop_for
+from linkedftc.loop.cache import verify_entry
+from linkedftc.loop.compiled import CompiledLoop, VirtualMachineLoop, find_compiler, get_loop, worker_loop
+from linkedftc.loop.inputs import loop_structure
+from linkedftc.loop.simulation import simulate
+from linkedftc.scenarios.scenario import load_scenario
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
 
@@ -286,9 +287,10 @@ def test_a_full_disk_under_the_cache(damaged, warm, tmp_path):
 BUILDER = textwrap.dedent("""
     import sys, time
     from pathlib import Path
-    import linkedftc.compiled as compiled
-    from linkedftc.scenario import load_scenario
-    from linkedftc.simulation import loop_structure, simulate
+    import linkedftc.loop.compiled as compiled
+    from linkedftc.scenarios.scenario import load_scenario
+    from linkedftc.loop.inputs import loop_structure
+    from linkedftc.loop.simulation import simulate
 
     go, log = Path(sys.argv[1]), Path(sys.argv[2])
     real = compiled._codegen_and_compile
@@ -368,3 +370,25 @@ def test_a_worker_without_bytes_builds_a_missing_entry(warm, tmp_path, capsys):
 def test_a_worker_rejects_a_name_that_is_no_cache_entry(warm):
     with pytest.raises(RuntimeError, match="not the name of a compiled loop"):
         worker_loop(loop_structure(_scenario()), "../../etc/passwd", warm["so"].read_bytes())
+
+
+@pytest.mark.parametrize("entry", ["files", "chain", "measured_signals"])
+def test_the_key_changes_with_the_generated_model(monkeypatch, entry):
+    """A regenerated model (another SHA-256 of a generated file, another chain) gets another
+    entry: the key covers every entry of the manifest that shapes the step."""
+    import dataclasses
+
+    st = loop_structure(_scenario())
+    key = compiled.structure_key(st, "cc")
+    real = compiled.load_model(st.model)
+    manifest = json.loads(json.dumps(real.manifest))
+    if entry == "files":
+        manifest["files"]["eta_dot.casadi"] = "0" * 64
+    elif entry == "chain":
+        manifest["chain"]["kinematic_law_reason"] += "."
+    else:
+        manifest["measured_signals"] = manifest["measured_signals"][::-1]
+    monkeypatch.setattr(compiled, "load_model", lambda model: dataclasses.replace(real, manifest=manifest))
+    assert compiled.structure_key(st, "cc") != key
+    monkeypatch.setattr(compiled, "load_model", lambda model: real)
+    assert compiled.structure_key(st, "cc") == key

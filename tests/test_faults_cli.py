@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 
 import linkedftc.cli as cli
-from linkedftc.compiled import find_compiler
+from linkedftc.loop.compiled import find_compiler
 
 needs_proc = pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="reads /proc/PID/maps (Linux)")
 

@@ -22,13 +22,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from linkedftc.closed_loop import STATUS, STATUS_HEADING, STATUS_JACKKNIFE, STATUS_NON_FINITE
-from linkedftc.compiled import CompiledLoop, VirtualMachineLoop, get_loop
 from linkedftc.errors import LinkedFTCError, UsageError
-from linkedftc.result import CSV_COLUMNS, SimulationResult
-from linkedftc.run_folder import MARKER, RunFolder
-from linkedftc.scenario import SCENARIO_DIR, load_scenario
-from linkedftc.simulation import Progress, check_run_size, loop_structure, run_bytes, simulate
+from linkedftc.loop.compiled import CompiledLoop, VirtualMachineLoop, get_loop
+from linkedftc.loop.inputs import loop_structure
+from linkedftc.loop.simulation import Progress, check_run_size, run_bytes, simulate
+from linkedftc.loop.structure import STATUS_HEADING, STATUS_JACKKNIFE, STATUS_NON_FINITE
+from linkedftc.outputs.result import SimulationResult, csv_columns
+from linkedftc.outputs.run_folder import MARKER, RunFolder
+from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
 
 BASE_FILES = {MARKER, "trajectory.csv", "trajectory.npz", "summary.json"}
 
@@ -84,7 +85,7 @@ def stop_scenario(name: str):
 
 def _check_stopped(res, code: int):
     sc = res.scenario
-    assert res.status == code and res.status_text == STATUS[code]
+    assert res.status == code and res.status_text == res.structure.status_texts[code]
     assert res.t_fail is not None and 0.5 < res.t_fail < sc.duration
     assert res.steps == round(res.t_fail / sc.dt)
     assert len(res.t) > 10 and res.t[-1] <= res.t_fail and res.t[-1] > res.t_fail - sc.logging.interval - 1e-9
@@ -111,7 +112,7 @@ def test_each_stop_trips_on_both_backends(stop):
 
 def test_a_stop_in_a_later_chunk_is_found(monkeypatch):
     """The stop falls in the 3rd chunk: the rows of the earlier chunks are kept, none after."""
-    import linkedftc.simulation as simulation
+    import linkedftc.loop.simulation as simulation
 
     whole = simulate(stop_scenario("non-finite"), progress=False)
     monkeypatch.setattr(simulation, "CHUNK_STEPS", 500)
@@ -146,9 +147,10 @@ def test_cli_exits_3_and_keeps_what_was_computed(stop, tmp_path):
                cwd=tmp_path)
     assert proc.returncode == 3, proc.stderr
     line = one_line(proc)
-    assert "diverged" in line and STATUS[code] in line and str(out) in line
+    text = loop_structure(stop_scenario(stop)).status_texts[code]
+    assert "diverged" in line and text in line and str(out) in line
     status = json.loads((out / "summary.json").read_text())["status"]
-    assert status["code"] == code and status["text"] == STATUS[code] and 0.5 < status["time"] < duration
+    assert status["code"] == code and status["text"] == text and 0.5 < status["time"] < duration
     data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     assert len(data) > 10 and np.isfinite(data).all()
     assert data[-1, 0] <= status["time"] and data[-1, 0] > status["time"] - 0.011
@@ -164,7 +166,8 @@ def test_cli_m1_1e200_exits_3_with_an_empty_trajectory(tmp_path):
                cwd=tmp_path)
     assert proc.returncode == 3, proc.stderr
     assert "non-finite state" in one_line(proc)
-    assert (out / "trajectory.csv").read_text().strip().split(",")[: len(CSV_COLUMNS)] == list(CSV_COLUMNS)
+    columns = csv_columns(loop_structure(load_scenario("paper")))
+    assert (out / "trajectory.csv").read_text().strip().split(",")[: len(columns)] == list(columns)
     assert json.loads((out / "summary.json").read_text())["status"] == {"code": 1, "text": "non-finite state",
                                                                         "time": 0.0}
 

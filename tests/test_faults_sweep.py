@@ -27,15 +27,15 @@ import numpy as np
 import pytest
 from sweep_rows import TIMING, comparable, read_runs, write_file
 
+from linkedftc.batch.engine import run_sweep
+from linkedftc.batch.files import LOCK_NAME, SweepLock, fmt
+from linkedftc.batch.metrics import RUN_METRICS, aggregate
+from linkedftc.batch.runner import execute
+from linkedftc.batch.spec import load_sweep, sweep_from_dict
 from linkedftc.cli import main as cli_main
-from linkedftc.compiled import get_loop
 from linkedftc.errors import UsageError
-from linkedftc.simulation import loop_structure
-from linkedftc.sweep_engine import run_sweep
-from linkedftc.sweep_files import LOCK_NAME, SweepLock, fmt
-from linkedftc.sweep_metrics import aggregate
-from linkedftc.sweep_runner import execute
-from linkedftc.sweep_spec import RUN_METRICS, load_sweep, sweep_from_dict
+from linkedftc.loop.compiled import get_loop
+from linkedftc.loop.inputs import loop_structure
 
 #: The tests that find worker processes read /proc.
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
@@ -479,7 +479,7 @@ def test_a_run_too_long_for_memory_is_refused_at_once(tmp_path, capsys):
 
 
 def test_checking_many_points_says_how_long_it_takes(monkeypatch):
-    import linkedftc.sweep_spec as spec_mod
+    import linkedftc.batch.spec as spec_mod
 
     monkeypatch.setattr(spec_mod, "ESTIMATE_AFTER", 2)
     heard = []
@@ -508,7 +508,7 @@ def test_max_runs_moves_the_limit(tmp_path, capsys):
 
 # ---------------------------------------------------------------------------- progress off a terminal
 def test_progress_lines_off_a_terminal(exact, tmp_path, capsys, monkeypatch):
-    import linkedftc.sweep_engine as engine
+    import linkedftc.batch.engine as engine
 
     spec = exact.folder.parent / "exact.toml"
     monkeypatch.setattr(engine, "PROGRESS_EVERY_S", 0.0)
@@ -522,7 +522,7 @@ def test_progress_lines_off_a_terminal(exact, tmp_path, capsys, monkeypatch):
 
 
 def test_progress_lines_every_interval(exact, tmp_path, capsys, monkeypatch):
-    import linkedftc.sweep_engine as engine
+    import linkedftc.batch.engine as engine
 
     monkeypatch.setattr(engine, "PROGRESS_EVERY_S", 3600.0)
     run_sweep(exact.folder.parent / "exact.toml", out=tmp_path / "a", workers=2, plots=False)
@@ -544,8 +544,8 @@ BAD_VALUES = {
     "an unknown pattern": ('"failures[1].pattern" = ["2222"]', "2222"),
     "num as text": ('"gains.k1" = { start = 1.0, stop = 2.0, num = "5" }', "num"),
     "num as a float": ('"gains.k1" = { start = 1.0, stop = 2.0, num = 5.5 }', "num"),
-    "an infinite step": ('"gains.k1" = { start = 1.0, stop = 2.0, step = inf }', "step = inf does not lead"),
-    "an infinite stop": ('"gains.k1" = { start = 1.0, stop = inf, num = 3 }', "finite number 'stop'"),
+    "an infinite step": ('"gains.k1" = { start = 1.0, stop = 2.0, step = inf }', "step = inf: must be finite"),
+    "an infinite stop": ('"gains.k1" = { start = 1.0, stop = inf, num = 3 }', "stop = inf: must be finite"),
     "nan in a list": ('"gains.k1" = [nan]', "gains.k1"),
 }
 
@@ -582,7 +582,7 @@ def test_out_below_a_file_is_refused_before_any_work(tmp_path, capsys):
 def test_a_full_disk_mid_sweep_is_one_line_and_loses_nothing(exact, tmp_path, capsys, monkeypatch):
     import errno
 
-    import linkedftc.sweep_files as files
+    import linkedftc.batch.files as files
 
     spec, reference = exact.folder.parent / "exact.toml", comparable(exact.folder)
     out = tmp_path / "out"
@@ -745,13 +745,13 @@ def test_dask_losing_the_cluster_is_one_line_and_resumes(lose, tmp_path, cluster
 
 @pytest.mark.parametrize("text", ["soon", "0", "-3", "nan", "inf"])
 def test_a_bad_dask_lost_after_is_one_clear_error(text, monkeypatch):
-    from linkedftc import sweep_dask
+    from linkedftc.batch import cluster
 
     monkeypatch.setenv("LINKEDFTC_DASK_LOST_AFTER", text)
     with pytest.raises(UsageError, match="LINKEDFTC_DASK_LOST_AFTER=.*positive number of seconds"):
-        sweep_dask._lost_after()
+        cluster._lost_after()
     monkeypatch.setenv("LINKEDFTC_DASK_LOST_AFTER", "2.5")
-    assert sweep_dask._lost_after() == 2.5
+    assert cluster._lost_after() == 2.5
 
 
 def test_two_sweeps_without_out_started_together_get_two_folders(tmp_path, env):

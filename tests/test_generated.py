@@ -22,47 +22,58 @@ import casadi as ca
 import numpy as np
 import pytest
 import sympy as sp
-from conftest import random_parameters
+from conftest import random_parameters, shipped_models
 from scipy.integrate import solve_ivp
 
 from linkedftc.derivation import emit, output
 from linkedftc.derivation.model import MODELS as VARIANTS
 from linkedftc.errors import GeneratedFilesError
-from linkedftc.generated import available_models, generated_root, is_installed_copy, load_model, regenerate_hint
+from linkedftc.model.generated import available_models, generated_root, is_installed_copy, load_model, regenerate_hint
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
-MODELS = ("nominal", "friction")
+MODELS = shipped_models()
+#: The models whose generated/ the default run re-derives and compares byte for byte.
+FRESHNESS_MODELS = ("nominal", "friction")
 N_POINTS = 100
 REL_TOL = 1e-12
 FLOOR = 1e-9  # absolute floor of the relative error's denominator
 
-#: The public contract (issue 2, section 4): name -> (inputs in order, output shape); "p" has
-#: one entry per declared parameter of the model (size 0 here: filled in by contract_inputs).
-#: z, kinetic_energy and wheel_speed are emitted as well.
-CONTRACT: dict[str, tuple[tuple[tuple[str, int], ...], tuple[int, int]]] = {
-    "M": ((("q", 4), ("p", 0)), (4, 4)),
-    "E": ((("q", 4), ("qdot", 4), ("p", 0)), (4, 1)),
-    "B": ((("q", 4), ("p", 0)), (4, 4)),
-    "A": ((("q", 4), ("p", 0)), (2, 4)),
-    "S": ((("q", 4), ("p", 0)), (4, 2)),
-    "M1bar": ((("q", 4), ("p", 0)), (2, 2)),
-    "M2bar": ((("q", 4), ("eta", 2), ("p", 0)), (2, 2)),
-    "Ebar": ((("q", 4), ("eta", 2), ("p", 0)), (2, 1)),
-    "Bbar": ((("q", 4), ("p", 0)), (2, 4)),
-    "eta_dot": ((("q", 4), ("eta", 2), ("tau", 4), ("p", 0)), (2, 1)),
-    "T_alpha": ((("q", 4), ("ref", 9), ("p", 0)), (2, 2)),
-    "f_alpha": ((("q", 4), ("ref", 9), ("p", 0)), (2, 1)),
-    "eta_c": ((("q", 4), ("ref", 9), ("k", 3), ("p", 0)), (2, 1)),
-    "eta_c_dot": ((("q", 4), ("eta", 2), ("ref", 9), ("k", 3), ("p", 0)), (2, 1)),
-    "z": ((("q", 4), ("ref", 9), ("p", 0)), (4, 1)),
-    "kinetic_energy": ((("q", 4), ("eta", 2), ("p", 0)), (1, 1)),
-    "wheel_speed": ((("q", 4), ("eta", 2), ("p", 0)), (4, 1)),
-}
+
+def contract(model: str) -> dict[str, tuple[tuple[tuple[str, int], ...], tuple[int, int]]]:
+    """The public contract (issue 2, section 4), sized for ``model``: name -> (inputs in
+    order, output shape).  n = N + 2 coordinates, 2N wheels, eta of size 2 for every chain;
+    the kinematic law's functions only where the model has one."""
+    m = VARIANTS[model]
+    n, w, n_p = len(m.q), len(m.wheels), len(m.parameters)
+    law = {
+        "T_alpha": ((("q", n), ("ref", 9), ("p", n_p)), (2, 2)),
+        "f_alpha": ((("q", n), ("ref", 9), ("p", n_p)), (2, 1)),
+        "eta_c": ((("q", n), ("ref", 9), ("k", 3), ("p", n_p)), (2, 1)),
+        "eta_c_dot": ((("q", n), ("eta", 2), ("ref", 9), ("k", 3), ("p", n_p)), (2, 1)),
+        "z": ((("q", n), ("ref", 9), ("p", n_p)), (4, 1)),
+        "f_eta": ((("q", n), ("ref", 9), ("k", 3), ("p", n_p)), (2, 1)),
+    }
+    base = {
+        "M": ((("q", n), ("p", n_p)), (n, n)),
+        "E": ((("q", n), ("qdot", n), ("p", n_p)), (n, 1)),
+        "B": ((("q", n), ("p", n_p)), (n, w)),
+        "A": ((("q", n), ("p", n_p)), (m.n_robots, n)),
+        "S": ((("q", n), ("p", n_p)), (n, 2)),
+        "M1bar": ((("q", n), ("p", n_p)), (2, 2)),
+        "M2bar": ((("q", n), ("eta", 2), ("p", n_p)), (2, 2)),
+        "Ebar": ((("q", n), ("eta", 2), ("p", n_p)), (2, 1)),
+        "Bbar": ((("q", n), ("p", n_p)), (2, w)),
+        "eta_dot": ((("q", n), ("eta", 2), ("tau", w), ("p", n_p)), (2, 1)),
+        "kinetic_energy": ((("q", n), ("eta", 2), ("p", n_p)), (1, 1)),
+        "wheel_speed": ((("q", n), ("eta", 2), ("p", n_p)), (w, 1)),
+        "points": ((("q", n), ("p", n_p)), (2, 4 * m.n_robots + m.n_robots - 1)),
+    }
+    return base | (law if m.kinematic_law else {})
 
 
 def contract_inputs(name: str, model: str) -> list[tuple[str, int]]:
-    return [(n, len(VARIANTS[model].parameters) if n == "p" else size) for n, size in CONTRACT[name][0]]
+    return list(contract(model)[name][0])
 
 
 # --- helpers ------------------------------------------------------------------------------
@@ -71,13 +82,12 @@ def all_files(folder: Path) -> dict[str, bytes]:
 
 
 @contextlib.contextmanager
-def reuse_derivations(nominal, friction):
+def reuse_derivations(derived):
     """Let ``write_generated``/``stale_files`` take the session's derivations instead of redoing them."""
-    have = {"nominal": nominal, "friction": friction}
 
-    def derive(name, check=True):
+    def derive(name, check=True, log=None):
         assert check, "the emission must derive with its checks on"
-        return have[name]
+        return derived(name)
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(emit, "derive", derive)
@@ -85,9 +95,14 @@ def reuse_derivations(nominal, friction):
 
 
 def random_inputs(rng: np.random.Generator, model: str) -> dict[str, np.ndarray]:
-    """One random point: |theta1 - theta2| <= 1.2, |theta2 - theta_d| <= 1.0, |v_d| in [0.5, 2]."""
-    th2 = rng.uniform(-np.pi, np.pi)
-    q = np.array([rng.normal(0, 2), rng.normal(0, 2), th2, th2 + rng.uniform(-1.2, 1.2)])
+    """One random point: |theta_i - theta_{i+1}| <= 1.2, |theta_N - theta_d| <= 1.0, |v_d| in [0.5, 2]."""
+    m = VARIANTS[model]
+    th2 = rng.uniform(-np.pi, np.pi)  # the tracked robot's heading, theta_N
+    headings = [th2]
+    for _ in range(m.n_robots - 1):
+        headings.append(headings[-1] + rng.uniform(-1.2, 1.2))
+    q = np.array([rng.normal(0, 2), rng.normal(0, 2), *headings])
+    n, w = len(q), len(m.wheels)
     v_d = rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 2.0)
     ref = np.array(
         [
@@ -96,7 +111,7 @@ def random_inputs(rng: np.random.Generator, model: str) -> dict[str, np.ndarray]
         ]
     )
     return {
-        "q": q, "qdot": rng.normal(0, 1, 4), "eta": rng.normal(0, 1, 2), "tau": rng.normal(0, 5, 4),
+        "q": q, "qdot": rng.normal(0, 1, n), "eta": rng.normal(0, 1, 2), "tau": rng.normal(0, 5, w),
         "ref": ref, "k": rng.uniform(0.5, 5.0, 3), "p": random_parameters(rng, model),
     }
 
@@ -110,17 +125,23 @@ def call(f: ca.Function, *args) -> np.ndarray:
 
 
 # --- fixtures -----------------------------------------------------------------------------
+class _Loaded(dict):
+    def __missing__(self, model: str):
+        self[model] = load_model(model, root=GENERATED)
+        return self[model]
+
+
 @pytest.fixture(scope="module")
 def loaded():
-    return {m: load_model(m, root=GENERATED) for m in MODELS}
+    return _Loaded()
 
 
 @pytest.fixture(scope="session")
-def regenerated(nominal, friction, tmp_path_factory) -> Path:
-    """``write_generated`` into a fresh temporary folder, both models."""
+def regenerated(derived, tmp_path_factory) -> Path:
+    """``write_generated`` of FRESHNESS_MODELS into a fresh temporary folder."""
     out = tmp_path_factory.mktemp("regenerated")
-    with reuse_derivations(nominal, friction):
-        emit.write_generated(out)
+    with reuse_derivations(derived):
+        emit.write_generated(out, FRESHNESS_MODELS)
     return out
 
 
@@ -137,17 +158,22 @@ def gen_copy(tmp_path) -> Path:
 def test_manifest_lists_exactly_the_contract(model, loaded):
     gm = loaded[model]
     assert gm.manifest["model"] == model
-    assert [f["name"] for f in gm.manifest["functions"]] == [s.name for s in emit.SPECS]
-    assert set(gm.functions) == set(CONTRACT)
+    assert [f["name"] for f in gm.manifest["functions"]] == [s.name for s in emit.specs_for(VARIANTS[model])]
+    assert set(gm.functions) == set(contract(model))
     assert gm.parameters == tuple(str(s) for s in VARIANTS[model].parameters)
     assert gm.manifest["casadi"] == ca.__version__
     assert gm.manifest["sympy"] == sp.__version__
 
 
 @pytest.mark.parametrize("model", MODELS)
-@pytest.mark.parametrize("name", list(CONTRACT))
-def test_function_signature(model, name, loaded):
+def test_function_signatures(model, loaded):
+    for name in contract(model):
+        _check_signature(model, name, loaded)
+
+
+def _check_signature(model, name, loaded):
     f = loaded[model][name]
+    shape = contract(model)[name][1]
     want_in = contract_inputs(name, model)
     assert f.name() == name
     assert f.n_in() == len(want_in) and f.n_out() == 1
@@ -155,25 +181,42 @@ def test_function_signature(model, name, loaded):
     assert got_in == want_in
     assert all(f.size2_in(i) == 1 for i in range(f.n_in())), "inputs are column vectors"
     assert f.name_out(0) == name
-    assert (f.size1_out(0), f.size2_out(0)) == CONTRACT[name][1]
+    assert (f.size1_out(0), f.size2_out(0)) == shape
     # ... and the manifest says the same.
     spec = next(s for s in loaded[model].manifest["functions"] if s["name"] == name)
     assert [tuple(i) for i in spec["inputs"]] == want_in
-    assert spec["outputs"] == [[name, list(CONTRACT[name][1])]]
+    assert spec["outputs"] == [[name, list(shape)]]
 
 
 def test_contract_matches_emit_specs():
+    want = contract("nominal")
     for spec in emit.SPECS:
-        assert tuple(n for n, _ in CONTRACT[spec.name][0]) == spec.inputs
+        assert tuple(n for n, _ in want[spec.name][0]) == spec.inputs
+
+
+def test_nominal_functions_equal_the_previous_release(loaded, rng):
+    """The paper's model keeps its contract through the generic derivation: every function of
+    the release before chains (commit 2e9500c, kept in tests/data/) gives the same values to 1e-12."""
+    old_root = ROOT / "tests" / "data" / "generated-2e9500c"
+    for spec in json.loads((old_root / "manifest.json").read_text())["functions"]:
+        old = ca.Function.load(str(old_root / f"{spec['name']}.casadi"))
+        new = loaded["nominal"][spec["name"]]
+        assert [new.name_in(i) for i in range(new.n_in())] == [old.name_in(i) for i in range(old.n_in())]
+        for _ in range(20):
+            point = random_inputs(rng, "nominal")
+            args = [point[n] for n in (old.name_in(i) for i in range(old.n_in()))]
+            assert rel_err(call(new, *args), call(old, *args)) <= 1e-12, spec["name"]
 
 
 # --- CasADi == SymPy ---------------------------------------------------------------------
 @pytest.mark.parametrize("model", MODELS)
-def test_functions_agree_with_sympy(model, loaded, nominal, friction, rng):
-    dv = {"nominal": nominal, "friction": friction}[model]
-    syms = emit.input_symbols(dv.variant)
+def test_functions_agree_with_sympy(model, loaded, derived, rng):
+    dv = derived(model)
+    syms = emit.input_symbols(dv.model)
+    specs = emit.specs_for(dv.model)
+    shapes = {n: c[1] for n, c in contract(model).items()}
     lambdified = {}
-    for spec in emit.SPECS:
+    for spec in specs:
         args = [syms[n] for n in spec.inputs]
         if spec.solve_with:
             lhs = sp.lambdify(args, dv[spec.solve_with], "numpy")
@@ -184,9 +227,9 @@ def test_functions_agree_with_sympy(model, loaded, nominal, friction, rng):
     worst = dict.fromkeys(lambdified, 0.0)
     for _ in range(N_POINTS):
         point = random_inputs(rng, model)
-        for spec in emit.SPECS:
+        for spec in specs:
             args = [point[n] for n in spec.inputs]
-            want = np.array(lambdified[spec.name](*args), dtype=float).reshape(CONTRACT[spec.name][1])
+            want = np.array(lambdified[spec.name](*args), dtype=float).reshape(shapes[spec.name])
             got = call(loaded[model][spec.name], *args)
             assert np.all(np.isfinite(want)), (spec.name, point)
             worst[spec.name] = max(worst[spec.name], rel_err(got, want))
@@ -222,11 +265,12 @@ def _eta(t: float, q: np.ndarray, sign: float) -> np.ndarray:
     return np.array([sign * (1 + 0.3 * np.sin(0.7 * t)), omega1])
 
 
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model", [m for m in VARIANTS if VARIANTS[m].kinematic_law])
 @pytest.mark.parametrize("sign", [1.0, -1.0], ids=["forward", "reverse"])
-def test_eta_c_dot_is_derivative_along_trajectory(model, sign, loaded, paper_p):
+def test_eta_c_dot_is_derivative_along_trajectory(model, sign, loaded):
     """(eta_c(t+h) - eta_c(t-h)) / 2h along q' = S(q) eta(t) and the reference (22)-(24)."""
-    p = np.concatenate([paper_p, [0.4, 0.6]]) if model == "friction" else paper_p
+    # The defaults, with 0.5 for those that are 0 (friction), so that every term counts.
+    p = np.array([p.default or 0.5 for p in VARIANTS[model].declarations])
     f = loaded[model]
     d = p[list(f.parameters).index("d")]
     k = np.array([1.5, 2.0, 3.0])
@@ -262,20 +306,27 @@ def test_eta_c_dot_is_derivative_along_trajectory(model, sign, loaded, paper_p):
 
 
 # --- freshness and determinism -----------------------------------------------------------
-def test_committed_generated_is_fresh(nominal, friction):
-    """What `make check-generated` checks: regenerating reproduces generated/ exactly."""
-    with reuse_derivations(nominal, friction):
-        problems = emit.stale_files(GENERATED)
+@pytest.mark.parametrize("model", MODELS)
+def test_committed_generated_is_fresh(model, derived):
+    """What `make check-generated` checks: regenerating reproduces generated/<model> exactly."""
+    with reuse_derivations(derived):
+        problems = emit.stale_files(GENERATED, (model,))
     assert problems == [], "generated/ is stale; run `make generate`:\n" + "\n".join(problems)
     assert output.scan(GENERATED)[1] == []
 
 
+def _model_files(root: Path, model: str) -> dict[str, bytes]:
+    folder = emit.model_folder(root, model)
+    return {rel: (folder / rel).read_bytes() for rel in emit._model_files(folder)}
+
+
 def test_generation_is_deterministic(regenerated):
     """A fresh write_generated gives byte-identical files, and exactly the same files."""
-    fresh, committed = all_files(regenerated), all_files(GENERATED)
-    assert sorted(fresh) == sorted(committed)
-    differ = [rel for rel in fresh if fresh[rel] != committed[rel]]
-    assert differ == []
+    for model in FRESHNESS_MODELS:
+        fresh, committed = _model_files(regenerated, model), _model_files(GENERATED, model)
+        assert sorted(fresh) == sorted(committed)
+        differ = [rel for rel in fresh if fresh[rel] != committed[rel]]
+        assert differ == []
 
 
 def test_manifest_hashes_match_files(regenerated):
@@ -287,15 +338,15 @@ def test_manifest_hashes_match_files(regenerated):
             assert hashlib.sha256((folder / rel).read_bytes()).hexdigest() == sha, rel
 
 
-def test_stale_files_names_each_difference(nominal, friction, regenerated, tmp_path):
+def test_stale_files_names_each_difference(derived, regenerated, tmp_path):
     gen_copy = tmp_path / "generated"
     shutil.copytree(regenerated, gen_copy)  # fresh, whatever the state of the committed folder
     assert output.scan(gen_copy)[1] == []
     (gen_copy / "friction" / "c" / "eta_dot.c").write_text("// edited\n", encoding="utf-8")
     (gen_copy / "M.casadi").unlink()
     (gen_copy / "c" / "extra.c").write_text("int x;\n")
-    with reuse_derivations(nominal, friction):
-        problems = emit.stale_files(gen_copy)
+    with reuse_derivations(derived):
+        problems = emit.stale_files(gen_copy, FRESHNESS_MODELS)
     assert sorted(problems) == sorted(
         [
             f"differs: {gen_copy / 'friction' / 'c' / 'eta_dot.c'}",
@@ -319,7 +370,7 @@ def test_c_code_compiles_and_agrees(model, compiler, loaded, tmp_path, rng):
     """Every generated/c/<name>.c compiles (with its own header force-included) into one
     shared library; each function, loaded with casadi.external, equals the .casadi one."""
     cdir = (GENERATED if model == "nominal" else GENERATED / model) / "c"
-    names = [s.name for s in emit.SPECS]
+    names = list(contract(model))
     procs = [
         subprocess.Popen(
             [compiler, "-std=c99", "-O2", "-fPIC", "-include", str(cdir / f"{n}.h"), "-c",
@@ -341,7 +392,7 @@ def test_c_code_compiles_and_agrees(model, compiler, loaded, tmp_path, rng):
         assert [ext.name_in(i) for i in range(ext.n_in())] == [f.name_in(i) for i in range(f.n_in())]
         for _ in range(10):
             pt = random_inputs(rng, model)
-            args = [pt[n] for n, _ in CONTRACT[name][0]]
+            args = [pt[n] for n, _ in contract(model)[name][0]]
             worst = max(worst, rel_err(call(ext, *args), call(f, *args)))
     assert worst <= 1e-12
 
@@ -392,6 +443,10 @@ BAD_MANIFESTS = {
     "redundancy-rows-strings": {"redundancy": ["1111"]},
     "redundancy-rank-string": {"redundancy": [{"sigma": "1111", "rank": "2", "compensable": "always",
                                                 "singular_set": ""}]},
+    "no-chain": {"chain": None},
+    "chain-a-list": {"chain": ["x", "y"]},
+    "no-measured-signals": {"measured_signals": None},
+    "measured-signals-a-string": {"measured_signals": "x y"},
 }
 
 
@@ -413,6 +468,60 @@ def test_loader_manifest_of_the_wrong_shape(gen_copy, name):
         path.write_text(bad)
     msg = _raises(gen_copy)
     assert str(path) in msg and "corrupt manifest" in msg
+
+
+def _wheels_of_three(c: dict) -> None:
+    c["wheels"] = c["wheels"][:3]
+
+
+#: The chain of a manifest damaged: what to change -> what the one line must say.
+BAD_CHAINS = {
+    "robots-zero": (lambda m: m["chain"].update(robots=0), "'chain' robots = 0, not a number of robots >= 1"),
+    "robots-text": (lambda m: m["chain"].update(robots="2"), "'chain' robots = '2'"),
+    "coordinates-short": (lambda m: m["chain"].update(coordinates=m["chain"]["coordinates"][:3]),
+                          "'chain' coordinates must be a list of 4 names for 2 robots"),
+    "wheels-odd": (lambda m: _wheels_of_three(m["chain"]), "'chain' wheels must be a list of 4 names"),
+    "wheels-repeated": (lambda m: m["chain"].update(wheels=m["chain"]["wheels"][:1] * 4), "wheels distinct names"),
+    "torques-missing": (lambda m: m["chain"].pop("torques"), "'chain' torques must be a list of 4 names"),
+    "eta-units-short": (lambda m: m["chain"].update(eta_units=["m/s"]), "one unit per name of eta"),
+    "points-numbers": (lambda m: m["chain"].update(points=[1, 2]), "'chain' points must be a list"),
+    "tracked-point-unknown": (lambda m: m["chain"].update(tracked_point="Q9"), "tracked_point 'Q9'"),
+    "law-unknown": (lambda m: m["chain"].update(kinematic_law="mine"), "kinematic_law must be \"paper\" or null"),
+    "links-missing": (lambda m: m["chain"].update(links=[]), "'chain' links must hold 1 entries"),
+    "robot-parameters-short": (lambda m: m["chain"].update(robot_parameters=[{}]), "one entry per robot (2)"),
+    "signals-other-order": (lambda m: m.update(measured_signals=m["measured_signals"][::-1]),
+                            "'measured_signals' must list the chain's coordinates, then eta"),
+    "sigma-of-three": (lambda m: m["redundancy"][0].update(sigma="111"),
+                       "'redundancy' sigma must have one digit per wheel (4)"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_CHAINS))
+def test_loader_checks_the_chain(gen_copy, case):
+    """A manifest whose chain or measured signals are broken: one line that names the entry."""
+    change, says = BAD_CHAINS[case]
+    path = gen_copy / "manifest.json"
+    man = json.loads(path.read_text())
+    change(man)
+    path.write_text(json.dumps(man))
+    msg = _raises(gen_copy)
+    assert "corrupt manifest" in msg and says in msg, msg
+
+
+@pytest.mark.parametrize("model", list(VARIANTS))  # reads generated/ only: fast for every model
+def test_the_model_exposes_its_chain(model, loaded):
+    """Sizes and names of the chain from the manifest: N + 2 coordinates, 2N wheels and torques,
+    the measured signals q then eta, the kinematic law and its reason, the points' names."""
+    gm, m = loaded[model], VARIANTS[model]
+    n = gm.n_robots
+    assert n == m.n_robots and len(gm.coordinates) == n + 2 and len(gm.wheels) == len(gm.torques) == 2 * n
+    assert gm.measured_signals == (*gm.coordinates, *gm.eta_names)
+    assert set(gm.signal_units) == set(gm.measured_signals)
+    assert gm.chain.tracked_heading == gm.coordinates[2]
+    assert (gm.kinematic_law is not None) == bool(m.kinematic_law) and gm.kinematic_law_reason
+    assert len(gm.robot_parameters) == n and len(gm.link_parameters) == n - 1
+    assert gm["points"].size2_out(0) == len(gm.points)
+    assert [gm.chain.wheels_of(i) for i in range(1, n + 1)] == [gm.wheels[2 * i: 2 * i + 2] for i in range(n)]
 
 
 def test_loader_names_the_fix_for_a_manifest_without_parameter_info(gen_copy):
@@ -478,14 +587,16 @@ def test_symbols_carry_their_declared_bound():
 
 
 def test_a_declaration_that_breaks_its_bound_is_refused():
-    from linkedftc.derivation.model import NOMINAL_PARAMETERS, ModelVariant, Parameter
+    from linkedftc.derivation.chain import ChainModel, Link
+    from linkedftc.derivation.model import PAPER_LINK, Parameter, robot
 
     with pytest.raises(ValueError, match="default -5.0 is not positive"):
         Parameter("m_L", "kg", -5.0, "positive", "link mass")
     with pytest.raises(ValueError, match="bound 'big' is not one of positive, nonnegative, real"):
         Parameter("m_L", "kg", 5.0, "big", "link mass")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="declared twice: d"):
-        ModelVariant("twice", "d again", extra_parameters=(NOMINAL_PARAMETERS[-1],))
+    with pytest.raises(ValueError, match="'d' is used by links\\[1\\].d and by links\\[1\\].mass"):
+        ChainModel("twice", "d again", robots=(robot(1), robot(2)),
+                   links=(Link(d=PAPER_LINK.d, mass=Parameter("d", "kg", 1.0, "positive", "mass")),))
 
 
 def test_manifest_shape_error_through_the_cli(gen_copy):
@@ -509,7 +620,7 @@ def test_root_without_any_model_is_one_line(tmp_path, monkeypatch):
 
 def test_hint_follows_the_layout(tmp_path, monkeypatch):
     """make generate in a checkout, reinstall for the wheel's copy, derive --out elsewhere."""
-    from linkedftc import generated
+    from linkedftc.model import generated
 
     assert "make generate" in regenerate_hint(GENERATED) and "make generate" in regenerate_hint(GENERATED / "friction")
     packaged = tmp_path / "site-packages" / "linkedftc" / "_generated"
@@ -524,7 +635,7 @@ def test_hint_follows_the_layout(tmp_path, monkeypatch):
 
 def test_runtime_reads_the_checkout_from_a_checkout():
     """An editable install reads the repository's generated/, so `make generate` takes effect."""
-    from linkedftc import generated
+    from linkedftc.model import generated
 
     assert generated.running_from_checkout()
     assert generated.DEFAULT_FOLDER == GENERATED
@@ -562,7 +673,7 @@ def test_loader_missing_casadi_file(gen_copy):
     (gen_copy / "friction" / "M.casadi").unlink()
     msg = _raises(gen_copy, "friction")
     assert str(gen_copy / "friction" / "M.casadi") in msg and "missing" in msg
-    assert load_model("nominal", root=gen_copy).functions.keys() == set(CONTRACT)
+    assert load_model("nominal", root=gen_copy).functions.keys() == set(contract("nominal"))
 
 
 def test_loader_other_casadi_version(gen_copy):
@@ -593,10 +704,12 @@ def test_models_lists_each_model_with_its_parameters(capsys):
 
     assert main(["models", "--json"]) == 0
     items = {it["model"]: it for it in json.loads(capsys.readouterr().out)}
-    assert sorted(items) == sorted(MODELS)
+    assert sorted(items) == sorted(VARIANTS)
     for model, it in items.items():
         assert [p["name"] for p in it["parameters"]] == [str(s) for s in VARIANTS[model].parameters]
-        assert it["functions"] == [s.name for s in emit.SPECS]
+        assert it["functions"] == [s.name for s in emit.specs_for(VARIANTS[model])]
+        assert it["robots"] == VARIANTS[model].n_robots and it["wheels"] == list(VARIANTS[model].wheels)
+        assert (it["kinematic_law"] is None) == (VARIANTS[model].kinematic_law is None)
         assert Path(it["folder"]) == (GENERATED if model == "nominal" else GENERATED / model)
     assert {p["name"]: p["default"] for p in items["friction"]["parameters"]}["m1"] == 30.0
     for model, it in items.items():  # the listing is the manifest's declaration, nothing added
@@ -604,7 +717,8 @@ def test_models_lists_each_model_with_its_parameters(capsys):
     assert main(["models"]) == 0
     text = capsys.readouterr().out
     assert f"models in {GENERATED} (the checkout's generated/)" in text
-    assert "friction  (17 functions" in text
+    assert "friction  (2 robots, wheels 1r 1l 2r 2l; 19 functions" in text
+    assert "chain-3  (3 robots" in text and "simulate: not yet: the paper's kinematic law" in text
     lines = text.splitlines()
     for row in ("c1     = 0        N m s/rad  >= 0  viscous friction", "Im1    = 15.625   kg m^2     > 0   Robot 1",
                 "a1     = 0.3      m          >= 0  Robot 1"):
@@ -618,7 +732,7 @@ def test_models_names_a_damaged_model_and_lists_the_rest(gen_copy, monkeypatch, 
     monkeypatch.setenv("LINKEDFTC_GENERATED", str(gen_copy))
     assert main(["models"]) == 2
     res = capsys.readouterr()
-    assert "nominal  (17 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
+    assert "nominal  (2 robots, wheels 1r 1l 2r 2l; 19 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
     errors = res.err.strip().splitlines()
     assert len(errors) == 1 and str(gen_copy / "friction" / "manifest.json") in errors[0]
     assert errors[0].startswith("linkedftc models: error: ") and "corrupt manifest" in errors[0]

@@ -12,21 +12,22 @@ import json
 import numpy as np
 import pytest
 
-import linkedftc.simulation as simulate_module
-from linkedftc.closed_loop import N_NOISE, N_U
-from linkedftc.metrics import SETTLE_TIME, _time_on, law_segments, window_metrics
-from linkedftc.scenario import load_scenario, load_scenario_dict, true_pattern_at
-from linkedftc.simulation import InputStream, simulate
+import linkedftc.loop.simulation as simulate_module
+from linkedftc.loop.inputs import InputStream, loop_structure
+from linkedftc.loop.simulation import simulate
+from linkedftc.outputs.metrics import SETTLE_TIME, _time_on, law_segments, window_metrics
+from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict, true_pattern_at
 
 
 def _reference_inputs(sc, n: int) -> np.ndarray:
     """U of steps 0 .. n - 1 in one piece: one draw of the whole noise stream, scaled, and
     the true pattern of every step time (the formulas InputStream must reproduce)."""
-    U = np.empty((n, N_U))
+    st = loop_structure(sc)
+    U, n_noise = np.empty((n, st.n_u)), st.n_noise
     rng = np.random.default_rng(sc.noise.seed)
-    U[:, :N_NOISE] = rng.standard_normal((n, N_NOISE)) * np.asarray(sc.noise.std, dtype=float)
+    U[:, :n_noise] = rng.standard_normal((n, n_noise)) * np.asarray(sc.noise.std, dtype=float)
     sigmas = np.array([f.pattern.sigma for f in sc.failures], dtype=float)
-    U[:, N_NOISE:] = sigmas[true_pattern_at(sc, np.arange(n) * sc.dt)]
+    U[:, st.u_layout["sigma"]] = sigmas[true_pattern_at(sc, np.arange(n) * sc.dt)]
     return U
 
 
@@ -44,7 +45,7 @@ def test_chunks_of_any_size_equal_one_draw(make):
     n = round(sc.duration / sc.dt)
     ref = _reference_inputs(sc, n)
     stream, parts, i0 = InputStream(sc), [], 0
-    buffer = np.full((20000, N_U), np.nan)  # reused, as simulate does
+    buffer = np.full((20000, loop_structure(sc).n_u), np.nan)  # reused, as simulate does
     for size in (1, 7, 20000, 3, 20000, 20000, 20000, 20000, 20000):
         size = min(size, n - i0)
         if size <= 0:
@@ -79,8 +80,9 @@ def test_noise_free_stream_draws_nothing():
     state = stream.rng.bit_generator.state
     U = stream.next(0, 3000)
     assert stream.rng.bit_generator.state == state
-    assert not U[:, :N_NOISE].any()
-    assert np.array_equal(U[:, N_NOISE:], _reference_inputs(sc, 3000)[:, N_NOISE:])
+    n_noise = loop_structure(sc).n_noise
+    assert not U[:, :n_noise].any()
+    assert np.array_equal(U[:, n_noise:], _reference_inputs(sc, 3000)[:, n_noise:])
 
 
 class _SerialExecutor:
@@ -153,8 +155,9 @@ def _reference_window_metrics(res) -> list[dict]:
             w[f"max_abs_e_{name}"] = float(np.nanmax(np.abs(e)))
             w[f"rms_e_{name}"] = float(np.sqrt(np.nanmean(e**2)))
             w[f"final_e_{name}"] = float(e[-1])
-        tau = np.abs(res.tau[rows]) if rows.any() else np.full((1, 4), np.nan)
-        for j, wheel in enumerate(("1r", "1l", "2r", "2l")):
+        wheels = res.structure.chain.wheels
+        tau = np.abs(res.tau[rows]) if rows.any() else np.full((1, len(wheels)), np.nan)
+        for j, wheel in enumerate(wheels):
             w[f"peak_tau_{wheel}"] = float(np.nanmax(tau[:, j]))
         out.append(w)
     return out

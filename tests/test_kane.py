@@ -30,7 +30,7 @@ from conftest import random_parameters
 from linkedftc.derivation.model import eta as ETA
 from linkedftc.derivation.model import q as Q
 from linkedftc.derivation.model import tau as TAU
-from linkedftc.generated import load_model
+from linkedftc.model.generated import load_model
 
 N_STATES = 25
 RTOL = 1e-10

@@ -21,7 +21,7 @@ import pytest
 from conftest import random_parameters
 from scipy.integrate import solve_ivp
 
-from linkedftc.generated import load_model
+from linkedftc.model.generated import load_model
 
 TOL_ODE = dict(method="DOP853", rtol=1e-12, atol=1e-12)
 

@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 
 from linkedftc.errors import UsageError
-from linkedftc.generated import load_model, model_folder, read_manifest
-from linkedftc.patterns import HEALTHY, WHEELS, Pattern, compensability, parse_pattern
-from linkedftc.scenario import (
-    MONITOR_NAMES,
-    Failure,
+from linkedftc.model.generated import available_models, load_model, model_chain, model_folder, read_manifest
+from linkedftc.model.patterns import Pattern, compensability, noncompensable_reason, parse_pattern
+from linkedftc.scenarios.overrides import parse_override
+from linkedftc.scenarios.scenario import (
     Scenario,
     bank_index_of_failures,
     load_scenario,
@@ -22,9 +21,17 @@ from linkedftc.scenario import (
     shipped_scenarios,
     true_pattern_at,
 )
-from linkedftc.scenario_overrides import parse_override
+from linkedftc.scenarios.sections import MONITOR_NAMES, Failure
 
 SHIPPED = ("paper", "paper-noise-free", "intermittent", "circle")
+#: The wheels of the paper's model (nominal), as its manifest names them: the patterns below are the paper's.
+WHEELS = model_chain("nominal").wheels
+HEALTHY = Pattern.none_failed(WHEELS)
+#: Its measured signals (x, y, theta2, theta1, v2, omega1): the keys of [initial] and [noise].
+SIGNALS = model_chain("nominal").measured_signals
+#: The models a scenario can run (those with a kinematic law), and those it cannot.
+WITH_LAW = [m for m in available_models() if model_chain(m).kinematic_law]
+WITHOUT_LAW = [m for m in available_models() if not model_chain(m).kinematic_law]
 
 
 @pytest.fixture(scope="module")
@@ -39,43 +46,59 @@ def paper() -> Scenario:
     ("value", "label"),
     [("0111", "0111"), (" 1100 ", "1100"), ([0, 1, 1, 1], "0111"), ((1, 1, 0, 0), "1100"), ("1r", "0111"),
      ("1r,2l", "0110"), ("2L, 1R", "0110"), ("τ2r τ2l", "1100"), ("tau1l+tau2r", "1001"), ("none", "1111"),
-     ("healthy", "1111"), (Pattern((0, 1, 0, 1)), "0101")],
+     ("healthy", "1111"), (Pattern((0, 1, 0, 1), WHEELS), "0101")],
 )
 def test_parse_pattern_forms(value, label):
-    assert parse_pattern(value, "here").label == label
+    assert parse_pattern(value, "here", WHEELS).label == label
 
 
 @pytest.mark.parametrize("value", ["011", "01112", "1x", "1r,3l", "1r,1r", "", [0, 1, 1], [0, 1, 2, 1],
                                    [True, 1, 1, 1], [0.0, 1, 1, 1], 111, None, 1.5])
 def test_parse_pattern_rejects(value):
     with pytest.raises(UsageError, match=r"^scenario x\.toml: bank\[0\] = ") as exc:
-        parse_pattern(value, "scenario x.toml: bank[0]")
+        parse_pattern(value, "scenario x.toml: bank[0]", WHEELS)
     assert "\n" not in str(exc.value)
 
 
+def test_patterns_have_a_digit_per_wheel_of_their_model():
+    """A chain of three robots has six wheels: six digits, its own wheel names."""
+    wheels = model_chain("chain-3").wheels
+    assert len(wheels) == 6 and wheels[-1] not in WHEELS
+    assert parse_pattern(wheels[-1], "here", wheels).label == "111110"
+    assert parse_pattern(f"{wheels[0]},{wheels[-1]}", "here", wheels).label == "011110"
+    assert parse_pattern([1, 1, 0, 1, 1, 1], "here", wheels).failed == (wheels[2],)
+    assert parse_pattern("none", "here", wheels) == Pattern.none_failed(wheels)
+    for bad, says in (("0111", "4 digits, but the model has 6 wheels"), ([0, 1, 1, 1], "exactly 6 0/1 integers"),
+                      (wheels[-1], "unknown wheel")):
+        with pytest.raises(UsageError, match=re.escape(says)) as exc:
+            parse_pattern(bad, "here", wheels if bad != wheels[-1] else WHEELS)
+        assert "\n" not in str(exc.value)
+
+
 def test_pattern_properties():
-    p = Pattern((0, 1, 0, 1))
+    p = Pattern((0, 1, 0, 1), WHEELS)
     assert p.label == "0101" and str(p) == "0101"
-    assert p.failed == ("1r", "2r") and p.working == ("1l", "2l")
-    assert p.describe() == "τ1r, τ2r fail"
-    assert Pattern((0, 1, 1, 1)).describe() == "τ1r fails"
+    assert p.failed == (WHEELS[0], WHEELS[2]) and p.working == (WHEELS[1], WHEELS[3])
+    assert p.describe() == f"τ{WHEELS[0]}, τ{WHEELS[2]} fail"
+    assert Pattern((0, 1, 1, 1), WHEELS).describe() == f"τ{WHEELS[0]} fails"
     assert HEALTHY.describe() == "no failure" and HEALTHY.healthy and HEALTHY.failed == ()
-    assert Pattern.from_label("0101") == p and hash(Pattern.from_label("0101")) == hash(p)
-    assert WHEELS == ("1r", "1l", "2r", "2l")
+    assert Pattern.from_label("0101", WHEELS) == p and hash(Pattern.from_label("0101", WHEELS)) == hash(p)
     with pytest.raises(ValueError):
-        Pattern((0, 1, 2, 1))
+        Pattern((0, 1, 2, 1), WHEELS)
+    with pytest.raises(ValueError):
+        Pattern((0, 1, 1), WHEELS)
 
 
 def test_compensability_from_manifest():
     manifest = read_manifest(model_folder("nominal"))
     assert compensability(HEALTHY, manifest) == (2, "always", "")
-    rank, kind, singular = compensability(parse_pattern("0101", "x"), manifest)
+    rank, kind, singular = compensability(parse_pattern("0101", "x", WHEELS), manifest)
     assert (rank, kind) == (2, "generic") and "theta1 - theta2" in singular
-    assert compensability(parse_pattern("1r,1l", "x"), manifest)[:2] == (1, "never")
-    assert compensability(parse_pattern("0000", "x"), manifest)[:2] == (0, "never")
+    assert compensability(parse_pattern("1r,1l", "x", WHEELS), manifest)[:2] == (1, "never")
+    assert compensability(parse_pattern("0000", "x", WHEELS), manifest)[:2] == (0, "never")
     # Remark 1: compensable iff both Robot 1 motors are not failed and at least two motors work.
     for row in manifest["redundancy"]:
-        p = Pattern.from_label(row["sigma"])
+        p = Pattern.from_label(row["sigma"], WHEELS)
         ok = compensability(p, manifest)[1] != "never"
         assert ok == (p.sigma[:2] != (0, 0) and sum(p.sigma) >= 2 and p.label not in ("1000", "0100"))
 
@@ -108,7 +131,7 @@ def test_paper_is_section_4_1(paper):
     assert i.theta2 == pytest.approx(math.radians(10), abs=1e-15)
     assert [p.label for p in paper.bank] == ["1111", "0111", "0101", "0110", "1100"]
     assert paper.failures == tuple(Failure(100.0 * k, p) for k, p in enumerate(paper.bank))
-    assert paper.noise.std == (0.025,) * 6 and paper.noise.seed == 1
+    assert paper.noise.std == (0.025,) * len(SIGNALS) and paper.noise.seed == 1
     assert paper.monitor.name == "instantaneous" and paper.logging.interval == 0.01
 
 
@@ -164,8 +187,9 @@ def test_not_toml(tmp_path):
         ({"gains.k1": 2}, lambda s: s.gains.k1 == 2.0),
         ({"switching.gamma": np.float64(4.5)}, lambda s: s.switching.gamma == 4.5),
         ({"noise.seed": 7}, lambda s: s.noise.seed == 7),
-        ({"noise.std": 0.0}, lambda s: s.noise.std == (0.0,) * 6),
-        ({"noise.std.theta2": 0.1}, lambda s: s.noise.std == (0.025, 0.025, 0.1, 0.025, 0.025, 0.025)),
+        ({"noise.std": 0.0}, lambda s: s.noise.std == (0.0,) * len(SIGNALS)),
+        ({"noise.std.theta2": 0.1},
+         lambda s: s.noise.std == tuple(0.1 if k == "theta2" else 0.025 for k in SIGNALS)),
         ({"monitor.name": "memory", "monitor.lambda": 2},
          lambda s: (s.monitor.name, s.monitor.lam) == ("memory", 2)),
         ({"duration": 50}, lambda s: s.duration == 50.0),
@@ -272,7 +296,7 @@ def write(tmp_path, old: str, new: str) -> str:
     return path
 
 
-MODEL_NAMES = ("nominal", "friction")
+MODEL_NAMES = tuple(WITH_LAW)
 #: (model, parameter entry of its manifest) for every declared parameter.
 DECLARED = [(m, e) for m in MODEL_NAMES for e in read_manifest(model_folder(m))["parameter_info"]]
 
@@ -312,7 +336,8 @@ def test_parameter_out_of_bound_in_a_file_is_refused(tmp_path):
 def test_base_is_valid(tmp_path):
     s = load_scenario(write(tmp_path, "+", "\n"))
     assert s.parameters == tuple(parameter_defaults("nominal").values())
-    assert s.noise.std == (0.0,) * 6 and s.monitor.name == "instantaneous" and s.logging.interval == 0.01
+    assert s.noise.std == (0.0,) * len(SIGNALS) and s.monitor.name == "instantaneous"
+    assert s.logging.interval == 0.01
 
 
 CASES = [
@@ -402,7 +427,7 @@ CASES = [
     ("reference-kind", 'kind = "figure_eight"', 'kind = "eight"',
      ["[reference] kind = 'eight': unknown reference", "figure_eight, circle, line"]),
     ("model", 'name = "t"', 'name = "t"\nmodel = "frictionless"', ["model = 'frictionless': unknown model",
-                                                                  "nominal, friction"]),
+                                                                  "did you mean 'friction'", "massive-link"]),
     # the true failures
     ("failure-noncompensable", 'pattern = "0111"', 'pattern = "0011"',
      ["[[failures]][1] pattern = '0011': not compensable", "allow_noncompensable = true"]),
@@ -448,7 +473,7 @@ def test_noise_table_and_friction(tmp_path):
     path.write_text(path.read_text() + extra)
     s = load_scenario(path)
     assert s.parameter_dict()["c1"] == 0.5 and s.parameter_dict()["c2"] == 0.0
-    assert s.noise.std == (0.0, 0.0, 0.01, 0.0, 0.0, 0.0) and s.noise.seed == 4
+    assert s.noise.std == tuple(0.01 if k == "theta2" else 0.0 for k in SIGNALS) and s.noise.seed == 4
     assert load_scenario_dict(s.to_dict(), "x") == s
 
 
@@ -458,5 +483,74 @@ def test_monitor_registry():
 
 
 def test_monitor_names_match_the_loop():
-    monitors = pytest.importorskip("linkedftc.monitors")
+    monitors = pytest.importorskip("linkedftc.loop.monitors")
     assert set(MONITOR_NAMES) == set(monitors.MONITORS)
+
+
+# ----------------------------------------------------------------------------- any chain
+
+
+def test_noncompensable_reasons_come_from_the_redundancy_table():
+    """Every pattern that a model's table marks 'never' is refused with that table's rank; one
+    that it marks compensable is accepted, whatever wheels it lost (offset-hitch: 0011 works)."""
+    for model in available_models():
+        manifest, chain = read_manifest(model_folder(model)), model_chain(model)
+        for row in manifest["redundancy"]:
+            p = Pattern.from_label(row["sigma"], chain.wheels)
+            entry = compensability(p, manifest)
+            why = noncompensable_reason(p, entry, chain)
+            assert why.startswith(f"rank(B_bar sigma) = {row['rank']} < {len(chain.eta)}"), (model, why)
+            assert "\n" not in why and all(e in why for e in chain.eta) or not p.working
+    nominal = read_manifest(model_folder("nominal"))
+    p = Pattern.from_label("0011", WHEELS)
+    assert "both Robot 1 wheels failed" in noncompensable_reason(p, compensability(p, nominal), model_chain("nominal"))
+    hitch = read_manifest(model_folder("offset-hitch"))
+    assert compensability(Pattern.from_label("0011", model_chain("offset-hitch").wheels), hitch)[1] != "never"
+
+
+@pytest.mark.parametrize("model", WITHOUT_LAW)
+def test_a_model_without_a_kinematic_law_is_refused(paper, model):
+    """No scenario of a model whose manifest has no kinematic law: the manifest's reason and the
+    companion issue, in one line, before any run."""
+    reason = model_chain(model).kinematic_law_reason
+    with pytest.raises(UsageError) as exc:
+        paper.with_overrides({"model": model})
+    msg = str(exc.value)
+    assert f"model = '{model}'" in msg and reason in msg and "issue 9" in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize(("model", "key", "value"), [("friction-per-wheel", "c_1r", 0.1), ("massive-link", "m_L", 8.0)])
+def test_every_parameter_of_a_model_can_be_set(paper, model, key, value):
+    s = paper.with_overrides({f"parameters.{key}": value, "model": model})  # the model is applied first
+    assert s.parameter_dict()[key] == value and s.model == model
+    assert list(s.parameter_dict()) == list(load_model(model).parameters)
+    assert load_scenario_dict(s.to_dict(), "x") == s
+
+
+def test_a_negative_link_mass_is_refused(paper):
+    with pytest.raises(UsageError, match=re.escape("[parameters] m_L = -5: must be >= 0 (kg)")):
+        paper.with_overrides({"model": "massive-link", "parameters.m_L": -5})
+
+
+def test_initial_and_noise_keys_are_the_models_signals(paper):
+    """[initial] and [noise.std] take the measured signals of the scenario's model."""
+    for model in WITH_LAW:
+        s = paper.with_overrides({"model": model})
+        assert s.initial.signals == model_chain(model).measured_signals == s.noise.signals
+        assert s.initial.named() == paper.initial.named()
+
+
+def test_lemma_1_is_checked_for_every_link():
+    """A chain of three robots: the second link's jackknife at t = 0 is named too."""
+    from linkedftc.scenarios.sections import Initial, check_initial
+    from linkedftc.scenarios.tables import Table
+
+    chain = model_chain("chain-3")
+    start = dict.fromkeys(chain.measured_signals, 0.0)
+    t = Table({}, "[initial]", "x.toml")
+    check_initial(t, Initial(chain.measured_signals, tuple(start.values())), 0.0, chain)
+    start[chain.heading(3)] = 1.6
+    with pytest.raises(UsageError) as exc:
+        check_initial(t, Initial(chain.measured_signals, tuple(start.values())), 0.0, chain)
+    rear, front = chain.heading(3), chain.heading(2)
+    assert f"|{front}(0) - {rear}(0)| = 1.6 >= pi/2" in str(exc.value)

@@ -16,16 +16,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import linkedftc.compiled as compiled
-import linkedftc.simulation as simulate_module
-from linkedftc.compiled import CompiledLoop, VirtualMachineLoop, get_loop
-from linkedftc.monitors import MONITORS
-from linkedftc.result import CSV_COLUMNS
-from linkedftc.scenario import load_scenario, load_scenario_dict, shipped_scenarios, true_pattern_at
-from linkedftc.simulation import loop_structure, simulate
+import linkedftc.loop.compiled as compiled
+import linkedftc.loop.simulation as simulate_module
+from linkedftc.loop.compiled import CompiledLoop, VirtualMachineLoop, get_loop
+from linkedftc.loop.inputs import loop_structure
+from linkedftc.loop.monitors import MONITORS
+from linkedftc.loop.simulation import simulate
+from linkedftc.outputs.result import csv_columns
+from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict, shipped_scenarios, true_pattern_at
 
 ROOT = Path(__file__).resolve().parents[1]
 SEQUENCE = "1->2->3->4->5"
+#: The first columns of trajectory.csv of the paper's model (nominal), as README documents them.
+PAPER_COLUMNS = ("t", "x", "y", "theta2", "theta1", "v2", "omega1", "x_d", "y_d", "theta_d",
+                 "tau_1r", "tau_1l", "tau_2r", "tau_2l", "true_pattern", "active_law")
 
 
 def _numpy_loop_class():
@@ -309,8 +313,8 @@ def test_to_csv_contract(short_run, tmp_path):
     path = res.to_csv(tmp_path / "trajectory.csv")
     lines = path.read_text().splitlines()
     header = lines[0].split(",")
-    assert tuple(header[: len(CSV_COLUMNS)]) == CSV_COLUMNS
-    assert header == [*CSV_COLUMNS, "v2_c", "omega1_c", "J_1", "J_2"]
+    assert csv_columns(res.structure) == PAPER_COLUMNS
+    assert header == [*PAPER_COLUMNS, "v2_c", "omega1_c", "J_1", "J_2"]
     data = np.loadtxt(path, delimiter=",", skiprows=1)
     assert data.shape == (200, len(header))
     assert np.allclose(np.diff(data[:, 0]), 0.01)  # logged every 10 ms by default
@@ -323,7 +327,8 @@ def test_to_csv_contract(short_run, tmp_path):
     tp = data[:, ip]
     assert set(tp[t < 1.0]) == {1} and set(tp[(t >= 1.0) & (t < 1.5)]) == {2} and set(tp[t >= 1.5]) == {0}
     assert set(data[:, ia]) <= {1, 2}
-    np.testing.assert_allclose(data[:, 1:7], res.logs[:, 1:7], rtol=1e-11, atol=1e-12)
+    signals = slice(1, 1 + res.structure.n_noise)  # t, then the measured signals q, eta
+    np.testing.assert_allclose(data[:, signals], res.logs[:, signals], rtol=1e-11, atol=1e-12)
 
 
 def test_summary_is_json_and_complete(short_run):
@@ -345,10 +350,73 @@ def test_summary_is_json_and_complete(short_run):
 
 def test_the_log_layout_names_the_step_log_row():
     """One named layout of the log row: its groups, its column names and the step's output agree."""
-    from linkedftc.closed_loop import build_step
+    from linkedftc.loop.closed_loop import build_step
 
     st = loop_structure(load_scenario("paper"))
     assert build_step(st).size1_out("log") == len(st.log_names) == list(st.log_layout.values())[-1].stop
     for name, cols in st.log_groups:
         assert st.log_names[st.log_layout[name]] == list(cols)
     assert len(set(st.log_names)) == len(st.log_names)
+
+
+# ----------------------------------------------------------------------------- any chain
+
+
+@pytest.mark.parametrize("model", ["chain-3", "offset-hitch", "nominal"])
+def test_figures_draw_the_true_points_of_the_chain(model, rng):
+    """The points of Fig. 4 are the chain's (derivation/chain.py): H_i = P_{i+1} + d_i h(theta_{i+1}),
+    P_i = H_i + e_i h(theta_i), the wheels at P_i -+ b_i n(theta_i); every row in one call."""
+    from types import SimpleNamespace
+
+    from linkedftc.model.generated import model_chain
+    from linkedftc.outputs.plots import _draw_chain, chain_points, new_figure
+    from linkedftc.scenarios.scenario import parameter_defaults
+
+    chain, p = model_chain(model), parameter_defaults(model)
+    n = 40
+    Q = np.column_stack([rng.uniform(-5, 5, (n, 2)), rng.uniform(-0.7, 0.7, (n, chain.n_robots)).cumsum(axis=1)])
+    res = SimpleNamespace(structure=SimpleNamespace(chain=chain), q=Q, t=np.arange(n) * 0.1,
+                          scenario=SimpleNamespace(model=model, parameters=tuple(p.values())),
+                          column=lambda name: Q[:, chain.coordinates.index(name)])
+    pts = chain_points(res, np.arange(n))
+    assert set(pts) == set(chain.points) and all(v.shape == (n, 2) for v in pts.values())
+
+    def h(robot):
+        th = Q[:, chain.coordinates.index(chain.heading(robot))]
+        return np.column_stack([np.cos(th), np.sin(th)])
+
+    np.testing.assert_allclose(pts[chain.tracked_point], Q[:, :2], atol=1e-12)
+    for link in chain.links:
+        front, rear = link["front"], link["rear"]
+        hinge = pts[f"P{rear}"] + p[link["d"]] * h(rear)
+        np.testing.assert_allclose(pts[f"H{link['link']}"], hinge, atol=1e-12)
+        np.testing.assert_allclose(pts[f"P{front}"], hinge + p.get(link["e"], 0.0) * h(front), atol=1e-12)
+    for i, rp in enumerate(chain.robot_parameters, 1):
+        right, left = (pts[f"W{w}"] for w in chain.wheels_of(i))
+        np.testing.assert_allclose(np.hypot(*(right - left).T), 2 * p[rp["b"]], rtol=1e-12)
+    ax = new_figure().subplots()
+    _draw_chain(ax, res)
+    assert {f"Robot {i} (P{i})" for i in range(1, chain.n_robots + 1)} <= {ln.get_label() for ln in ax.lines}
+
+
+def test_a_structure_without_a_kinematic_law_builds_no_step():
+    from linkedftc.errors import UsageError
+    from linkedftc.loop.closed_loop import build_step
+    from linkedftc.loop.structure import LoopStructure
+    from linkedftc.model.generated import model_chain
+
+    chain = model_chain("chain-3")
+    st = LoopStructure("chain-3", ((1,) * len(chain.wheels),), "instantaneous", "figure_eight")
+    assert st.n_q == chain.n_robots + 2 and st.n_u == len(chain.measured_signals) + 2 * chain.n_robots
+    assert st.log_names[st.log_layout["q"]] == list(chain.coordinates)
+    assert st.x_layout["eta"] == slice(st.n_q, st.n_q + 2)
+    assert st.status_texts[2] == "|theta1 - theta2| reached pi/2 (link 1)"
+    assert st.status_texts[4] == "|theta2 - theta3| reached pi/2 (link 2)"
+    with pytest.raises(UsageError, match="model 'chain-3': no tracking law for this model: .* issue 9"):
+        build_step(st)
+
+
+def test_the_paper_model_keeps_its_status_texts():
+    st = loop_structure(load_scenario("paper"))
+    assert st.status_texts == {0: "ok", 1: "non-finite state", 2: "|theta1 - theta2| reached pi/2",
+                               3: "cos(e_theta) reached 0"}

@@ -7,7 +7,7 @@ import collections
 import numpy as np
 import pytest
 
-from linkedftc.sweep_engine import run_sweep
+from linkedftc.batch.engine import run_sweep
 
 pytestmark = pytest.mark.slow
 

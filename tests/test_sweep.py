@@ -10,6 +10,7 @@ import csv
 import json
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -23,11 +24,12 @@ import pytest
 from sweep_rows import TIMING, comparable, read_runs, write_file
 
 import linkedftc
+from linkedftc.batch.engine import SweepResult, run_sweep
+from linkedftc.batch.engine import sweep as sweep_api
+from linkedftc.batch.metrics import RUN_METRICS
+from linkedftc.batch.spec import load_sweep, sweep_from_dict
 from linkedftc.cli import main as cli_main
 from linkedftc.errors import UsageError
-from linkedftc.sweep_engine import SweepResult, run_sweep
-from linkedftc.sweep_engine import sweep as sweep_api
-from linkedftc.sweep_spec import RUN_METRICS, load_sweep, sweep_from_dict
 
 # 2 x 2 grid points x 2 noise seeds on the noisy paper scenario, 5 s each, a failure at 2 s.
 SMALL = """
@@ -212,15 +214,15 @@ BAD_SPECS = {
     "random log with low <= 0": ('[random]\nn = 3\n"gains.k4" = { low = 0.0, high = 2.0, log = true }\n',
                                  ["gains.k4", "log needs low > 0"]),
     "random without n": ('[random]\n"gains.k4" = { low = 1.0, high = 2.0 }\n', ["[random] n"]),
-    "unknown top-level key": ('[grdi]\n"gains.k4" = [1.0]\n', ["top level", "grdi", "did you mean 'grid'"]),
+    "unknown top-level key": ('[grdi]\n"gains.k4" = [1.0]\n', ["unknown key 'grdi'", "did you mean 'grid'"]),
     "unknown curves metric": ('[grid]\n"gains.k4" = [1.0, 2.0]\n[analysis]\ncurves = ["max_abs_eror"]\n',
                               ["curves", "max_abs_eror"]),
     "unknown heatmap metric": ('[grid]\n"gains.k1" = [1.0]\n"gains.k4" = [1.0]\n'
                                '[analysis]\nheatmap = { x = "gains.k1", y = "gains.k4", metric = "rms" }\n',
-                               ["heatmap.metric", "'rms'", "rms_error"]),
+                               ["[analysis.heatmap] metric = 'rms'", "rms_error"]),
     "heatmap axis not in grid": ('[grid]\n"gains.k1" = [1.0]\n"gains.k4" = [1.0]\n'
                                  '[analysis]\nheatmap = { x = "gains.k1", y = "gains.k2", metric = "max_abs_error" }\n',
-                                 ["heatmap.y", "'gains.k2' is not a [grid] field"]),
+                                 ["[analysis.heatmap] y = 'gains.k2': not a [grid] field"]),
     "invalid point": ('[grid]\n"gains.k1" = [1.0, -1.0]\n', ["point 1", "gains.k1 = -1.0", "must be > 0"]),
     "invalid [set] value": ('[set]\n"gains.k1" = -1.0\n[monte_carlo]\nseeds = 2\n', ["[set]", "must be > 0"]),
     "nothing varies": ('[set]\nduration = 5.0\n', ["nothing varies"]),
@@ -277,8 +279,8 @@ def small_local(small_spec, tmp_path_factory) -> SweepResult:
 
 
 def test_package_level_sweep_is_the_function():
-    import linkedftc.simulation  # noqa: F401 - what any use of the runtime does
-    import linkedftc.sweep_engine  # noqa: F401
+    import linkedftc.batch.engine  # noqa: F401
+    import linkedftc.loop.simulation  # noqa: F401 - what any use of the runtime does
 
     assert callable(linkedftc.sweep) and callable(linkedftc.simulate)
 
@@ -537,6 +539,18 @@ def test_a_diverging_run_is_recorded_and_the_sweep_goes_on(tmp_path):
         agg = {a["failures[1].pattern"]: a for a in csv.DictReader(fh)}
     assert agg["0011"]["n_diverged"] == "1" and agg["0111"]["n_diverged"] == "0"
     assert (res.folder / "curves_failures1_pattern.png").is_file()  # a non-numeric field still plots
+
+
+def test_a_sweep_over_the_parameters_of_its_model(tmp_path):
+    """[set] model = ... brings that model's parameters: a [grid] over one of them runs, and a
+    value across its bound is refused before any run."""
+    spec = _spec(set={"model": "massive-link", "duration": 1.0}, grid={"parameters.m_L": [2.0, 8.0]})
+    assert [sc.parameter_dict()["m_L"] for sc in spec.point_scenarios] == [2.0, 8.0]
+    res = run_sweep(spec, out=tmp_path / "out", workers=1, progress=False, plots=False)
+    rows = read_runs(res.folder)
+    assert [r["parameters.m_L"] for r in rows] == ["2.0", "8.0"] and {r["status"] for r in rows} == {"0"}
+    with pytest.raises(UsageError, match=re.escape("[parameters] m_L = -5.0: must be >= 0 (kg)")):
+        _spec(set={"model": "massive-link", "duration": 1.0}, grid={"parameters.m_L": [2.0, -5.0]})
 
 
 # ---------------------------------------------------------------------------- Dask

@@ -80,7 +80,7 @@ def test_sympy_is_only_an_extra(we):
 
 
 def test_venv_does_not_see_the_checkout(we):
-    code = ("import sys, linkedftc, linkedftc.generated as g, importlib.util as u; "
+    code = ("import sys, linkedftc, linkedftc.model.generated as g, importlib.util as u; "
             "print(linkedftc.__file__); print(g.generated_root()); print(g.running_from_checkout()); "
             f"print(u.find_spec('derivation')); print([p for p in sys.path if p.startswith({str(ROOT)!r})])")
     res = we.python(code, cwd=we.empty_folder("probe"))

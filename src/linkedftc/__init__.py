@@ -16,17 +16,17 @@ first use, so the command line starts fast and a Ctrl-C while it loads them is c
 __version__ = "0.1.0"
 
 #: public name -> the module that defines it.  The functions live in modules of other names
-#: (simulation, sweep_engine), so that no submodule import can ever rebind linkedftc.simulate
+#: (loop.simulation, batch.engine), so that no submodule import can ever rebind linkedftc.simulate
 #: or linkedftc.sweep.
 _LAZY = {
-    "SimulationResult": "result",
-    "Scenario": "scenario",
-    "load_scenario": "scenario",
-    "shipped_scenarios": "scenario",
-    "simulate": "simulation",
-    "SweepResult": "sweep_engine",
-    "sweep": "sweep_engine",
-    "load_sweep": "sweep_spec",
+    "SimulationResult": "outputs.result",
+    "Scenario": "scenarios.scenario",
+    "load_scenario": "scenarios.scenario",
+    "shipped_scenarios": "scenarios.scenario",
+    "simulate": "loop.simulation",
+    "SweepResult": "batch.engine",
+    "sweep": "batch.engine",
+    "load_sweep": "batch.spec",
 }
 
 __all__ = ["__version__", *sorted(_LAZY)]

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from ..errors import UsageError
-from ..generated import CHECKOUT_FOLDER, generated_root, is_installed_copy
+from ..model.generated import CHECKOUT_FOLDER, generated_root, is_installed_copy
 from ._derivation import import_derivation
 
 HELP = "derive the equations and (re)write generated/"
@@ -23,11 +23,13 @@ HELP = "derive the equations and (re)write generated/"
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", action="append", metavar="NAME",
-                   help="model variant to derive (repeatable; default: all)")
+                   help="model to derive (repeatable; default: all; `linkedftc models` lists them)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="folder to write (default: $LINKEDFTC_GENERATED, else the checkout's generated/)")
     p.add_argument("--force", action="store_true",
                    help="write into --out even if it holds other files (they are kept)")
+    p.add_argument("--timings", action="store_true",
+                   help="print the seconds each derivation step and the emission of each model take")
     p.add_argument("--check", action="store_true",
                    help="do not write: fail if --out is stale with respect to the derivation")
 
@@ -61,9 +63,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"{out} is up to date ({', '.join(models)}; {time.perf_counter() - t0:.1f} s)")
         return 0
     output = import_derivation("output")
+    derive = import_derivation("derive")
     try:
-        emit.write_generated(out, tuple(models), log=print, force=args.force)
+        emit.write_generated(out, tuple(models), log=print, force=args.force, timings=args.timings)
     except output.OutputError as exc:
         raise UsageError(str(exc)) from None
+    except (derive.DescriptionError, derive.DerivationError) as exc:
+        raise UsageError(f"{exc}; nothing was written (fix the description in derivation/model.py)") from None
     print(f"done in {time.perf_counter() - t0:.1f} s")
     return 0

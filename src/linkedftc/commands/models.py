@@ -13,16 +13,16 @@ import json
 import os
 import sys
 
-from .. import generated as gen
 from ..errors import GeneratedFilesError
+from ..model import generated as gen
 
 HELP = "list the generated models, their parameters and functions"
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true",
-                   help="print a JSON list of {model, folder, description, parameters (name, unit, "
-                        "default, bound, description), functions}")
+                   help="print a JSON list of {model, folder, description, robots, wheels, kinematic_law, "
+                        "kinematic_law_reason, parameters (name, unit, default, bound, description), functions}")
 
 
 def _origin(root) -> str:
@@ -36,10 +36,15 @@ def _origin(root) -> str:
 def describe(model: str, manifest: dict, folder) -> dict:
     """One model as the listing shows it: each parameter's name, unit, default, bound and
     description, as its manifest declares them."""
+    chain = manifest.get("chain", {})
     return {
         "model": model,
         "folder": str(folder),
         "description": str(manifest.get("description", "")),
+        "robots": chain.get("robots"),
+        "wheels": chain.get("wheels", []),
+        "kinematic_law": chain.get("kinematic_law"),
+        "kinematic_law_reason": chain.get("kinematic_law_reason", ""),
         "parameters": [{k: e[k] for k in ("name", "unit", "default", "bound", "description")}
                        for e in manifest["parameter_info"]],
         "functions": [f["name"] for f in manifest["functions"]],
@@ -69,9 +74,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"models in {root} ({_origin(root)}):")
         for it in items:
-            print(f"\n{it['model']}  ({len(it['functions'])} functions, folder {it['folder']})")
+            print(f"\n{it['model']}  ({it['robots']} robots, wheels {' '.join(it['wheels'])}; "
+                  f"{len(it['functions'])} functions, folder {it['folder']})")
             if it["description"]:
                 print(f"  {it['description']}")
+            law, why = it["kinematic_law"], it["kinematic_law_reason"]
+            print(f"  simulate: {'yes, with ' + why if law else 'not yet: ' + why}")
             print(f"  parameters ({len(it['parameters'])}; name = default unit, bound, meaning; "
                   "the default applies when a scenario leaves one out):")
             for p in it["parameters"]:

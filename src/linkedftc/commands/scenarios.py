@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..scenario import SCENARIO_DIR, shipped_scenarios
+from ..scenarios.scenario import SCENARIO_DIR, shipped_scenarios
 
 HELP = "list the shipped scenarios"
 

@@ -18,10 +18,10 @@ import sys
 import time
 from pathlib import Path
 
-from ..run_folder import RunFolder, new_run_folder
-from ..scenario import load_scenario
-from ..scenario_overrides import parse_override
-from ..simulation import check_run_size, simulate
+from ..loop.simulation import check_run_size, simulate
+from ..outputs.run_folder import RunFolder, new_run_folder
+from ..scenarios.overrides import parse_override
+from ..scenarios.scenario import load_scenario
 
 HELP = "simulate a scenario (a shipped name or a .toml file)"
 EXIT_DIVERGED = 3
@@ -33,7 +33,7 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, metavar="T", help="override the duration [s]")
     p.add_argument("--dt", type=float, metavar="DT", help="override the step [s]")
     p.add_argument("--seed", type=int, metavar="N", help="override the noise seed")
-    p.add_argument("--noise-std", type=float, metavar="S", help="override the noise std of all six signals")
+    p.add_argument("--noise-std", type=float, metavar="S", help="override the noise std of every measured signal")
     p.add_argument("--monitor", metavar="NAME", help="override the monitor (instantaneous, memory)")
     p.add_argument("--gamma", type=float, metavar="G", help="override the filter pole gamma of (59)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     with _output_folder(args, sc.name) as folder:  # refuses a bad --out now, before the run
         out = folder.out
         res = simulate(sc, progress=None if not args.quiet else False)
-        files = [out / f.name for f in res.write_into(folder.path, plots=not args.no_plots, mat=args.mat)]
+        files = res.save(folder, plots=not args.no_plots, mat=args.mat)
     if not args.quiet:
         print_summary(res, out, files)
     if res.status:

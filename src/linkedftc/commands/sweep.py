@@ -14,8 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..sweep_engine import SweepInterrupted, run_sweep
-from ..sweep_spec import MAX_RUNS, shipped_sweeps
+from ..batch.engine import SweepInterrupted, run_sweep
+from ..batch.spec import MAX_RUNS, shipped_sweeps
 
 HELP = "run a sweep spec (grid, random sampling, Monte Carlo) on all cores or a Dask cluster"
 

@@ -1,0 +1,121 @@
+"""Random admissible points and fast numerical evaluation for the model-independent checks.
+
+A point is a configuration q with every relative angle |theta_i - theta_{i+1}| < ANGLE
+(inside the admissible set |theta_i - theta_{i+1}| < pi/2), velocities eta, qdot, torques
+tau, reference signals and gains, and parameters drawn around their defaults and inside
+their bounds (:func:`random_parameters`).  Expressions are evaluated with ``lambdify``
+(common subexpressions shared, no simplification), vectorised over all points at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from .chain import ChainModel
+from .parameters import Parameter
+
+SEED = 20170627
+ANGLE = 1.4  # largest sampled |theta_i - theta_{i+1}| (rad); pi/2 is singular
+SPREAD = (0.5, 1.5)  # a parameter is drawn as default * U(SPREAD)
+ZERO_DEFAULT = (0.02, 0.2)  # ... or from U(ZERO_DEFAULT) when its default is 0 (+-, if 'real')
+
+
+def random_parameter(p: Parameter, rng: np.random.Generator, n: int) -> np.ndarray:
+    """``n`` values of ``p`` around its default, inside its bound."""
+    if p.default:
+        return p.default * rng.uniform(*SPREAD, n)
+    v = rng.uniform(*ZERO_DEFAULT, n)
+    return v * rng.choice((-1.0, 1.0), n) if p.bound == "real" else v
+
+
+def random_parameters(model: ChainModel, rng: np.random.Generator, n: int) -> np.ndarray:
+    """Parameter values, shape (len(p), n), in the order of the model's p."""
+    return np.array([random_parameter(p, rng, n) for p in model.declarations]).reshape(-1, n)
+
+
+def default_parameters(model: ChainModel, n: int) -> np.ndarray:
+    return np.repeat(np.array([[p.default] for p in model.declarations], dtype=float), n, axis=1)
+
+
+def random_configurations(model: ChainModel, rng: np.random.Generator, n: int,
+                          angle: float = ANGLE) -> np.ndarray:
+    """q = [x, y, theta_N, ..., theta_1], shape (N + 2, n), each |theta_i - theta_{i+1}| < angle."""
+    N = model.n_robots
+    q = np.empty((N + 2, n))
+    q[:2] = rng.normal(0.0, 2.0, (2, n))
+    q[2] = rng.uniform(-np.pi, np.pi, n)  # theta_N
+    for k in range(3, N + 2):  # theta_{N-1}, ..., theta_1
+        q[k] = q[k - 1] + rng.uniform(-angle, angle, n)
+    return q
+
+
+def relative_angles(model: ChainModel, q: np.ndarray) -> np.ndarray:
+    """phi_i = theta_i - theta_{i+1}, i = 1..N-1, shape (N - 1, n) (q holds theta_N first)."""
+    return (q[3:] - q[2:-1])[::-1]
+
+
+def configurations_at(model: ChainModel, phis: np.ndarray, theta_N: float = 0.3) -> np.ndarray:
+    """q (x = y = 0) with the relative angles ``phis`` (shape (N - 1, n), phi_1 first)."""
+    phis = np.asarray(phis, float).reshape(model.n_robots - 1, -1)
+    q = np.zeros((model.n_robots + 2, phis.shape[1]))
+    q[2] = theta_N
+    for k, phi in zip(range(3, model.n_robots + 2), phis[::-1], strict=True):  # theta_{N-1} .. theta_1
+        q[k] = q[k - 1] + phi
+    return q
+
+
+@dataclass
+class Sample:
+    """Values of every input group of the emitted functions at ``n`` random points."""
+
+    n: int
+    values: dict[str, np.ndarray]  # group name (q, qdot, eta, tau, ref, k, p) -> (size, n)
+
+    def __getitem__(self, group: str) -> np.ndarray:
+        return self.values[group]
+
+
+def sample(model: ChainModel, n: int, rng: np.random.Generator) -> Sample:
+    """Random points for every input group (see emit.input_symbols)."""
+    q = random_configurations(model, rng, n)
+    thN = q[2]
+    ref = np.vstack([q[0] + rng.normal(0, 0.5, n), q[1] + rng.normal(0, 0.5, n),
+                     thN + rng.uniform(-1.2, 1.2, n), rng.uniform(0.3, 2.0, n), rng.normal(0, 0.5, (5, n))])
+    return Sample(n, {
+        "q": q, "qdot": rng.normal(0.0, 1.0, (len(model.q), n)), "eta": rng.normal(0.0, 1.0, (2, n)),
+        "tau": rng.normal(0.0, 5.0, (len(model.wheels), n)), "ref": ref, "k": rng.uniform(0.2, 2.0, (3, n)),
+        "p": random_parameters(model, rng, n),
+    })
+
+
+class Numeric:
+    """A SymPy matrix as a vectorised NumPy function of groups of symbols.
+
+    ``Numeric(expr, [q_symbols, p_symbols])(q, p)`` with q of shape (len, n) gives an array of
+    shape (n, rows, cols).  The expression is not simplified; lambdify shares its common
+    subexpressions.
+    """
+
+    def __init__(self, expr, groups: list):
+        m = expr if isinstance(expr, sp.MatrixBase) else sp.Matrix([expr])
+        self.shape = m.shape
+        self.groups = [list(g) for g in groups]
+        self.f = sp.lambdify(self.groups, list(m), "numpy", cse=True)
+
+    def __call__(self, *values: np.ndarray) -> np.ndarray:
+        n = np.asarray(values[0]).shape[-1]
+        flat = np.empty((self.shape[0] * self.shape[1], n))
+        for i, v in enumerate(self.f(*values)):
+            flat[i] = v  # a constant entry broadcasts
+        return flat.T.reshape(n, *self.shape)
+
+
+def rel_err(a: np.ndarray, b: np.ndarray, floor: float = 1e-12) -> float:
+    """max over points (first axis) of ||a - b|| / max(||a||, ||b||, floor)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    axes = tuple(range(1, a.ndim))
+    norm = lambda v: np.sqrt(np.sum(v**2, axis=axes))  # noqa: E731
+    return float(np.max(norm(a - b) / np.maximum(np.maximum(norm(a), norm(b)), floor)))

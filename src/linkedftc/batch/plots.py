@@ -1,0 +1,103 @@
+"""Sweep figures: a heat map of a metric over two grid fields, and metric-vs-field curves
+with the 5-95 % percentile band over the Monte Carlo seeds.  Each figure is written to a
+temporary file and renamed, so an interrupted sweep never leaves half a PNG."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..outputs.plots import new_figure
+from .metrics import cell_number, is_number_text
+
+
+def _numeric(values) -> bool:
+    return all(is_number_text(v) for v in values)
+
+
+def heatmap(spec, agg: list[dict], folder: Path) -> Path | None:
+    hm = spec.heatmap
+    if not hm:
+        return None
+    xs, ys = spec.grid[hm["x"]], spec.grid[hm["y"]]
+    metric = f"{hm['metric']}_mean"
+    Z = np.full((len(ys), len(xs)), np.nan)
+    for a in agg:
+        try:
+            i, j = ys.index(_cast(a[hm["y"]], ys)), xs.index(_cast(a[hm["x"]], xs))
+        except ValueError:
+            continue
+        # several points share (x, y) when other fields vary too: show the mean over them
+        Z[i, j] = np.nanmean([Z[i, j], cell_number(a[metric])]) if np.isfinite(Z[i, j]) else cell_number(a[metric])
+    fig = new_figure(figsize=(6.5, 5), layout="constrained")
+    ax = fig.subplots()
+    im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+    ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            if np.isfinite(Z[i, j]):
+                ax.text(j, i, f"{Z[i, j]:.3g}", ha="center", va="center", fontsize=7,
+                        color="w" if Z[i, j] < np.nanmean(Z) else "k")
+    ax.set_xlabel(hm["x"])
+    ax.set_ylabel(hm["y"])
+    fig.colorbar(im, ax=ax, label=f"mean {hm['metric']}")
+    fig.suptitle(f"{hm['metric']} over {hm['x']} and {hm['y']} — {spec.source}", fontsize=10)
+    path = folder / f"heatmap_{hm['metric']}.png"
+    _save(fig, path)
+    return path
+
+
+def _cast(v, values):
+    if isinstance(values[0], str):
+        return str(v)
+    return type(values[0])(float(v))
+
+
+def curves(spec, rows: list[dict], folder: Path) -> list[Path]:
+    """For each varied field: each metric's median and 5-95 % band against that field."""
+    out = []
+    fields = [f for f in spec.varied if f != "noise.seed"]
+    for f in fields:
+        values = sorted({r[f] for r in rows}, key=lambda v: float(v) if is_number_text(v) else str(v))
+        if len(values) < 2:
+            continue
+        numeric = _numeric(values)
+        fig = new_figure(figsize=(7, 2.6 * len(spec.curves)), layout="constrained")
+        axes = np.atleast_1d(fig.subplots(len(spec.curves), 1, sharex=True))
+        x = np.array([float(v) for v in values]) if numeric else np.arange(len(values))
+        for ax, m in zip(axes, spec.curves, strict=True):
+            stats = []
+            for v in values:
+                ok = [r for r in rows if r[f] == v and cell_number(r.get("status")) >= 0]
+                vals = np.array([cell_number(r.get(m)) for r in ok])
+                vals = vals[np.isfinite(vals)]
+                stats.append(np.percentile(vals, (5, 50, 95)) if vals.size else (np.nan,) * 3)
+            lo, med, hi = np.array(stats).T
+            ax.fill_between(x, lo, hi, alpha=0.25, color="C0", label="5-95 % of runs")
+            ax.plot(x, med, "o-", color="C0", ms=3, label="median")
+            ax.set_ylabel(m)
+            ax.grid(alpha=0.3)
+        axes[0].legend(loc="best", fontsize=8)
+        if not numeric:
+            axes[-1].set_xticks(x, [str(v) for v in values])
+        axes[-1].set_xlabel(f)
+        fig.suptitle(f"metrics against {f} — {spec.source}", fontsize=10)
+        path = folder / f"curves_{f.replace('.', '_').replace('[', '').replace(']', '')}.png"
+        _save(fig, path)
+        out.append(path)
+    return out
+
+
+def _save(fig, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    fig.savefig(tmp, dpi=110, format="png")
+    os.replace(tmp, path)
+
+
+def plot_sweep(spec, rows: list[dict], agg: list[dict], folder: Path) -> list[Path]:
+    paths = curves(spec, rows, folder)
+    hm = heatmap(spec, agg, folder)
+    return paths + ([hm] if hm else [])

@@ -1,0 +1,371 @@
+"""Sweep specifications: a base scenario and the fields to vary (Remark 4's gain study, Monte Carlo).
+
+A spec is a TOML file, read strictly::
+
+    base = "paper"                       # a shipped scenario or a .toml path (relative to the spec)
+    description = "..."
+    [set]                                # overrides applied to every run
+    "monitor.name" = "memory"
+    [grid]                               # the Cartesian product of these values
+    "gains.k1" = [0.5, 1.0, 2.0]
+    "gains.k4" = { start = 1.0, stop = 5.0, num = 5 }      # or { start, stop, step }
+    [random]                             # random points, drawn with their own seed
+    n = 20
+    seed = 0
+    "switching.gamma" = { low = 1.0, high = 10.0, log = true }
+    [monte_carlo]                        # every point, once per noise seed
+    seeds = 100                          # noise.seed = seed_start .. seed_start + seeds - 1
+    seed_start = 1
+    [analysis]
+    success_time = 5.0                   # s: a window is identified if its true law is held by then
+    heatmap = { x = "gains.k1", y = "gains.k4", metric = "max_abs_error" }
+    curves = ["max_abs_error", "identification_rate"]
+
+Field names are the scenario's own dotted keys (``gains.k1``, ``noise.seed``,
+``failures[1].time``): one vocabulary for scenarios and sweeps.  Every mistake is refused
+before any run starts, with the key and the fix: the spec is read by the scenarios' own
+:class:`~linkedftc.scenarios.tables.Table` (unknown keys with the one probably meant, typed
+values), and each field's values are checked as overrides of the base scenario.
+
+Size: the number of runs (grid sizes x random draws x Monte Carlo seeds) is computed from
+the spec's sizes before any point is built, and a spec of more than :data:`MAX_RUNS` runs is
+refused with the number it asks for (``--max-runs N`` raises the limit).
+
+Duplicate points run once: a value listed twice in one grid field (``[1.0, 2.0, 1.0]``, or
+``1`` and ``1.0``) is kept at its first place, and a random draw equal to an earlier one is
+dropped; each drop is reported in :attr:`SweepSpec.notices` (the sweep prints them).  So two
+runs of a sweep never do the same thing, and every run id has one row.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UsageError
+from ..loop.simulation import check_run_size
+from ..scenarios.overrides import STRUCTURAL_KEYS, apply_override, valid_keys
+from ..scenarios.scenario import Scenario, load_scenario
+from ..scenarios.tables import Table, is_number, suggest
+from .metrics import RUN_METRICS
+
+#: Largest number of runs a spec may ask for without ``--max-runs`` (about 3 h of 500-s runs on
+#: 2 cores at 10 runs/s; a larger study is usually a mistake in a range's step or num).
+MAX_RUNS = 100_000
+TOP_KEYS = ("base", "description", "set", "grid", "random", "monte_carlo", "analysis")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    run_id: int
+    point_id: int
+    overrides: dict = field(hash=False)
+
+    @property
+    def key(self) -> str:
+        """A fingerprint of what the run does (checked on --resume)."""
+        return hashlib.sha256(json.dumps(self.overrides, sort_keys=True).encode()).hexdigest()[:12]
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    source: str
+    base_name: str
+    base: Scenario = field(repr=False)
+    description: str
+    fixed: dict
+    grid: dict  # field -> list of values
+    random: dict  # field -> (low, high, log)
+    n_random: int
+    random_seed: int
+    seeds: tuple[int, ...]  # Monte Carlo noise seeds (empty: none)
+    success_time: float
+    heatmap: dict | None
+    curves: tuple[str, ...]
+    raw: dict = field(repr=False)
+    base_dir: Path = Path(".")  # where a relative base path is looked up (the spec's folder)
+    #: The validated scenario of each parameter point (filled while loading; seeds excluded).
+    point_scenarios: list = field(default_factory=list, repr=False, compare=False)
+    #: One line per duplicate point dropped while loading (see the module docstring).
+    notices: list = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def varied(self) -> list[str]:
+        """The fields that change from run to run, in column order."""
+        out = list(self.grid) + [k for k in self.random if k not in self.grid]
+        if self.seeds:
+            out.append("noise.seed")
+        return out
+
+    def points(self) -> list[dict]:
+        """Parameter points (without the Monte Carlo seed), in a fixed order."""
+        grid_points = [dict(zip(self.grid, combo, strict=True)) for combo in itertools.product(*self.grid.values())]
+        if not self.random:
+            return grid_points
+        return [{**g, **r} for g in grid_points for r in self.draws()]
+
+    def draws(self) -> list[dict]:
+        """The random points, each once (a draw equal to an earlier one is dropped)."""
+        rng = np.random.default_rng(self.random_seed)
+        draws, seen = [], set()
+        for _ in range(self.n_random):
+            d = {}
+            for k, (lo, hi, log) in self.random.items():
+                d[k] = float(math.exp(rng.uniform(math.log(lo), math.log(hi)))) if log else float(rng.uniform(lo, hi))
+            if tuple(d.values()) not in seen:
+                seen.add(tuple(d.values()))
+                draws.append(d)
+        return draws
+
+    def runs(self) -> list[RunSpec]:
+        out = []
+        for pid, point in enumerate(self.points()):
+            for seed in self.seeds or (None,):
+                ov = {**self.fixed, **point, **({"noise.seed": seed} if seed is not None else {})}
+                out.append(RunSpec(len(out), pid, ov))
+        return out
+
+    def fingerprint(self) -> str:
+        """The spec and its base scenario (a base .toml edited between a run and its resume counts)."""
+        payload = {"spec": self.raw, "base": self.base.to_dict()}
+        return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _same(v) -> tuple:
+    """What makes two grid values the same point: 1 and 1.0 are, True and 1 are not."""
+    return ("n", float(v)) if is_number(v) else (type(v).__name__, json.dumps(v, sort_keys=True, default=str))
+
+
+def _unique(grid: Table, key: str, values: list, notices: list) -> list:
+    out, seen = [], set()
+    for v in values:
+        if _same(v) in seen:
+            notices.append(f"{grid.origin}: [grid] \"{key}\" lists {v!r} more than once; it runs once")
+            continue
+        seen.add(_same(v))
+        out.append(v)
+    return out
+
+
+@dataclass(frozen=True)
+class Range:
+    """A [grid] range ``{ start, stop, num }`` (``num`` values, both ends included) or
+    ``{ start, stop, step }`` (from start while not past stop); counted without building it."""
+
+    start: float
+    stop: float
+    num: int | None = None
+    step: float | None = None
+
+    @property
+    def count(self) -> int:
+        if self.num is not None:
+            return self.num
+        n = (self.stop - self.start) / self.step
+        return int(math.floor(n + 1e-9)) + 1 if math.isfinite(n) else 1 << 62
+
+    def values(self) -> list[float]:
+        if self.num is not None:
+            return [float(v) for v in np.linspace(self.start, self.stop, self.num)]
+        return [self.start + i * self.step for i in range(self.count)]
+
+
+def _grid_entry(grid: Table, key: str) -> list | Range:
+    """One [grid] field: a list of values, a :class:`Range`, or a single value."""
+    value = grid.data[key]
+    if isinstance(value, list):
+        if not value:
+            raise grid.fail(f'"{key}"', "empty list; give at least one value, e.g. [0.5, 1.0]")
+        return value
+    if not isinstance(value, dict):
+        return [value]
+    r = grid.child(value, f'[grid] "{key}"', ("start", "stop", "num", "step"))
+    a, b = r.number("start", example=1.0), r.number("stop", example=5.0)
+    if ("num" in r.data) == ("step" in r.data):
+        raise r.fail_whole("give exactly one of num or step, e.g. { start = 1.0, stop = 5.0, num = 5 }")
+    if "num" in r.data:
+        return Range(a, b, num=r.integer("num", ge=1, example=5))
+    step = r.number("step", example=1.0)
+    if step == 0 or (b - a) / step < 0:
+        raise r.fail("step", f"does not lead from start = {a} to stop = {b}; e.g. step = {(b - a) / 4 or 1.0:g}", step)
+    return Range(a, b, step=step)
+
+
+def _random_range(rnd: Table, key: str) -> tuple[float, float, bool]:
+    """One [random] field: ``{ low, high }`` drawn uniformly, or in log with ``log = true``."""
+    r = rnd.child(rnd.data[key], f'[random] "{key}"', ("low", "high", "log"))
+    lo, hi, log = r.number("low", example=1.0), r.number("high", example=2.0), r.boolean("log", False)
+    if not lo < hi or (log and lo <= 0):
+        why = " (log needs low > 0)" if log else ""
+        raise r.fail_whole(f"invalid range low = {lo}, high = {hi}{why}; e.g. {{ low = 1.0, high = 2.0 }}")
+    return lo, hi, log
+
+
+def _check_size(top: Table, sizes: dict, n_random: int, n_seeds: int, max_runs: int) -> None:
+    parts = [f"{n} {k}" for k, n in sizes.items()] + [f"{n_random} random draws"] * bool(n_random)
+    parts += [f"{n_seeds} seeds"] * bool(n_seeds)
+    total = math.prod(sizes.values()) * max(n_random, 1) * max(n_seeds, 1)
+    if total > max_runs:
+        raise top.fail_whole(f"{' x '.join(parts)} = {total:,} runs, more than the limit of {max_runs:,}; make the "
+                             f"grid coarser or split the study, or allow it with --max-runs {total}")
+
+
+def _check_field(t: Table, key: str, value, base_dict: dict) -> None:
+    """Apply one override to a copy of the base: unknown keys and bad shapes surface here."""
+    valid = valid_keys(base_dict)
+    if key not in valid and key not in STRUCTURAL_KEYS:
+        raise t.unknown(key, valid, "a field is a dotted key of the base scenario, e.g. gains.k1, noise.seed "
+                                    "or failures[1].time")
+    try:
+        apply_override(json.loads(json.dumps(base_dict)), key, value)
+    except UsageError as exc:
+        raise t.fail(f'"{key}"', str(exc)) from None
+
+
+def _read_heatmap(an: Table, grid: dict) -> dict | None:
+    """[analysis] heatmap = { x, y, metric }: two [grid] fields and a run metric; by default the
+    first two grid fields and max_abs_error."""
+    if "heatmap" not in an.data:
+        return {"x": list(grid)[0], "y": list(grid)[1], "metric": "max_abs_error"} if len(grid) >= 2 else None
+    h = an.child(an.data["heatmap"], "[analysis.heatmap]", ("x", "y", "metric"))
+    out = {k: h.string(k, example=e) for k, e in (("x", '"gains.k1"'), ("y", '"gains.k4"'),
+                                                   ("metric", '"max_abs_error"'))}
+    for axis in ("x", "y"):
+        if out[axis] not in grid:
+            raise h.fail(axis, f"not a [grid] field{suggest(out[axis], grid)}; [grid] fields: "
+                               f"{', '.join(grid) or 'none'}", out[axis])
+    if out["metric"] not in RUN_METRICS:
+        raise h.fail("metric", f"unknown metric{suggest(out['metric'], RUN_METRICS)}; known: "
+                               f"{', '.join(RUN_METRICS)}", out["metric"])
+    return out
+
+
+def _read_curves(an: Table) -> tuple[str, ...]:
+    curves = an.get("curves", ["max_abs_error", "identification_rate"])
+    if not isinstance(curves, list) or not all(isinstance(c, str) for c in curves):
+        raise an.fail("curves", 'must be an array of metric names, e.g. curves = ["max_abs_error"]', curves)
+    for c in curves:
+        if c not in RUN_METRICS:
+            raise an.fail("curves", f"unknown metric '{c}'{suggest(c, RUN_METRICS)}; known: {', '.join(RUN_METRICS)}",
+                          curves)
+    return tuple(curves)
+
+
+SWEEP_DIR = Path(__file__).resolve().parent / "sweeps"
+
+
+def shipped_sweeps() -> dict[str, str]:
+    """Name -> description of the sweep specs shipped in ``linkedftc/batch/sweeps/``."""
+    out = {}
+    for p in sorted(SWEEP_DIR.glob("*.toml")):
+        out[p.stem] = str(tomllib.loads(p.read_text()).get("description", ""))
+    return out
+
+
+def load_sweep(path: str | Path, max_runs: int = MAX_RUNS, log=None) -> SweepSpec:
+    """A sweep spec from a .toml path, or a shipped one by name (``paper-gains``)."""
+    path = Path(path)
+    if not path.is_file() and (SWEEP_DIR / f"{path}.toml").is_file() and path.suffix != ".toml":
+        path = SWEEP_DIR / f"{path}.toml"
+    if not path.is_file():
+        raise UsageError(f"sweep spec {path}: no such file; shipped specs: {', '.join(shipped_sweeps())}")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"sweep spec {path}: not valid TOML ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"sweep spec {path}: cannot read it ({exc})") from None
+    return sweep_from_dict(raw, path.name, base_dir=path.parent, max_runs=max_runs, log=log)
+
+
+def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path("."), max_runs: int = MAX_RUNS,
+                    log=None) -> SweepSpec:
+    """Validate a TOML-shaped spec; ``log(line)``, if given, hears how long checking many points takes."""
+    top = Table(raw, "", source, TOP_KEYS, kind="sweep")
+    base_name = top.string("base", example='"paper"')
+    description = top.string("description", "", example='"what this study shows"')
+    candidate = base_dir / base_name
+    base = load_scenario(candidate if base_name.endswith(".toml") and candidate.is_file() else base_name)
+    base_dict = base.to_dict()
+    fixed, grid_t, rnd = top.table("set"), top.table("grid"), top.table("random")
+    mc = top.table("monte_carlo", ("seeds", "seed_start"))
+    an = top.table("analysis", ("success_time", "heatmap", "curves"))
+    # [set] in the order of Scenario.with_overrides (a model first: then its parameters are keys),
+    # each field checked on the base with the fields before it set; [grid] and [random] on the result.
+    for k, v in sorted(fixed.data.items(), key=lambda kv: kv[0] not in STRUCTURAL_KEYS):
+        _check_field(fixed, k, v, base_dict)
+        apply_override(base_dict, k, v)
+
+    fields = [k for k in rnd.data if k not in ("n", "seed")]
+    n_random = rnd.integer("n", ge=1, example=20) if fields else 0
+    rnd.integer("n", 0, ge=0, example=20)  # typed even where there is nothing to draw
+    random_seed = rnd.integer("seed", 0, ge=0, example=0)
+    if both := [k for k in fields if k in grid_t.data]:
+        raise rnd.fail(f'"{both[0]}"', "is also a [grid] field; vary it in one place")
+    n_seeds = mc.integer("seeds", 0, ge=0, example=100)
+    start = mc.integer("seed_start", 1, ge=0, example=1)
+    entries = {k: _grid_entry(grid_t, k) for k in grid_t.data}
+    _check_size(top, {k: e.count if isinstance(e, Range) else len(e) for k, e in entries.items()}, n_random,
+                n_seeds, max_runs)
+
+    notices: list[str] = []
+    grid = {k: _unique(grid_t, k, e.values() if isinstance(e, Range) else e, notices) for k, e in entries.items()}
+    for k, vals in grid.items():
+        for v in vals:
+            _check_field(grid_t, k, v, base_dict)
+    ranges = {}
+    for k in fields:
+        ranges[k] = _random_range(rnd, k)
+        for v in ranges[k][:2]:
+            _check_field(rnd, k, v, base_dict)
+    if n_seeds and ("noise.seed" in grid or "noise.seed" in ranges):
+        raise mc.fail("seeds", "noise.seed is also varied in [grid] or [random]; vary it in one place", n_seeds)
+    success_time = an.number("success_time", 5.0, gt=0, example=5.0, unit="s")
+    spec = SweepSpec(source, base_name, base, description, dict(fixed.data), grid, ranges, n_random, random_seed,
+                     tuple(range(start, start + n_seeds)), success_time, _read_heatmap(an, grid), _read_curves(an),
+                     raw, Path(base_dir).resolve())
+    if not grid and not ranges and not spec.seeds:
+        raise top.fail_whole("nothing varies: give a [grid], [random] or [monte_carlo] table")
+    spec.notices.extend(notices)
+    if spec.random and (dropped := spec.n_random - len(spec.draws())):
+        spec.notices.append(f"{top.origin}: [random] drew {dropped} point(s) twice; each runs once")
+    _validate_points(spec, log)
+    return spec
+
+
+#: Points checked before the time of checking them all is estimated and told (see _validate_points).
+ESTIMATE_AFTER = 50
+
+
+def _validate_points(spec: SweepSpec, log=None) -> None:
+    """Build each distinct parameter point's scenario once (seeds never make one invalid), and
+    refuse a point whose single run would not fit a run's memory limit (a worker holds its log).
+
+    Checking takes milliseconds per point (the reference is sampled over the duration); when
+    all points would take more than a few seconds, ``log`` hears the estimate once.
+    """
+
+    points = spec.points()
+    t0 = time.perf_counter()
+    for i, point in enumerate(points):
+        if i == ESTIMATE_AFTER and log is not None:
+            eta = (time.perf_counter() - t0) / i * (len(points) - i)
+            if eta > 5:
+                log(f"sweep {spec.source}: checking {len(points):,} parameter points before the first run "
+                    f"(about {eta:.0f} s more)")
+        try:
+            sc = spec.base.with_overrides({**spec.fixed, **point})
+            check_run_size(sc)
+            spec.point_scenarios.append(sc)
+        except UsageError as exc:
+            shown = ", ".join(f"{k} = {v!r}" for k, v in point.items())
+            where = f"point {i} ({shown})" if point else "[set]"  # no grid/random: only [set] can be at fault
+            raise UsageError(f"sweep {spec.source}: {where}: {exc}") from None

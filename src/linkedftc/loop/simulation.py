@@ -1,0 +1,193 @@
+"""Run a scenario through the compiled closed loop: ``simulate(scenario) -> SimulationResult``.
+
+The time loop runs in C (see :mod:`linkedftc.loop.compiled`) in chunks of ``CHUNK_STEPS`` steps,
+so a progress line can move on long runs; Python only prepares each chunk's inputs (sensor
+noise and the true failure pattern, filled by a thread while the loop runs the previous
+chunk) and collects the logged rows and switching events.
+
+The logged rows are kept in memory, so a run whose log would exceed ``max_run_bytes()``
+(2 GiB by default, ``LINKEDFTC_MAX_RUN_GB`` to change it) is refused before any work, with
+the size it would need and how to bring it under the limit (:func:`check_run_size`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from .. import __version__
+from ..errors import UsageError
+from ..outputs.result import SimulationResult
+from .compiled import get_loop
+from .inputs import InputStream, initial_state, loop_structure, pack_parameters
+
+#: Steps per call into the C loop (about 15 ms of work each on this machine).
+CHUNK_STEPS = 20_000
+#: Default limit of the memory a run's results may take (see :func:`run_bytes`).
+MAX_RUN_GB = 2.0
+
+
+def max_run_bytes() -> int:
+    """The memory limit of one run: ``LINKEDFTC_MAX_RUN_GB`` (GiB) or :data:`MAX_RUN_GB`."""
+    text = os.environ.get("LINKEDFTC_MAX_RUN_GB")
+    if text is None:
+        return int(MAX_RUN_GB * 2**30)
+    try:
+        gb = float(text)
+    except ValueError:
+        gb = float("nan")
+    if not gb > 0 or not math.isfinite(gb):
+        raise UsageError(f"LINKEDFTC_MAX_RUN_GB = {text!r}: must be a positive number of GiB, e.g. 8")
+    return int(gb * 2**30)
+
+
+def _bytes_per_second(sc, n_log: int) -> float:
+    """Memory per simulated second: each logged row twice (the log, then the table written
+    from it) plus its true-pattern cell, and one switching event (16 B) per T_min at most."""
+    return (2 * n_log + 1) * 8 / sc.logging.interval + 16 / sc.switching.T_min
+
+
+def run_bytes(sc) -> int:
+    """An upper estimate of the memory that the results of a run of ``sc`` take."""
+    return math.ceil(_bytes_per_second(sc, len(loop_structure(sc).log_names)) * sc.duration)
+
+
+def check_run_size(sc) -> None:
+    """Refuse, before any work, a run whose results would not fit :func:`max_run_bytes`."""
+    need, limit = run_bytes(sc), max_run_bytes()
+    if need <= limit:
+        return
+    n_log = len(loop_structure(sc).log_names)
+    longest = limit / _bytes_per_second(sc, n_log)
+    fix = f"shorten the duration to at most {_short(longest)} s"
+    room = limit - 16 / sc.switching.T_min * sc.duration  # what is left for the rows
+    if room > 0:
+        interval = math.ceil((2 * n_log + 1) * 8 * sc.duration / room / sc.dt) * sc.dt
+        fix += f" or log less often (logging.interval = {_short(interval)} s or more)"
+    raise UsageError(f"duration = {sc.duration:g} s would need about {_size(need)} of memory for the logged rows "
+                     f"({n_log} values every {sc.logging.interval:g} s), above the limit of {_size(limit)} "
+                     f"(LINKEDFTC_MAX_RUN_GB); {fix}")
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    raise AssertionError  # pragma: no cover
+
+
+def _short(x: float) -> str:
+    return f"{x:.6g}"
+
+
+class Progress:
+    """How far a run is, on stderr.  ``mode`` "bar": a bar redrawn in place (a terminal);
+    "lines": a plain line at each further tenth of the run, or every ``EVERY_S`` seconds, for
+    a log file or a pipe, which cannot redraw; silent for the first ``QUIET_S`` seconds, so
+    that short runs (and the captured output of tests) get no lines at all; None: nothing."""
+
+    QUIET_S = 5.0
+    EVERY_S = 60.0
+
+    def __init__(self, total: int, mode: str | None, dt: float = 0.0, stream=None, clock=time.perf_counter):
+        self.total, self.mode, self.dt, self.clock = total, mode, dt, clock
+        self.stream = stream
+        self.t0 = clock()
+        self.last_tenth, self.last_line = 0, self.t0
+        self.drawn = False
+
+    def update(self, done: int) -> None:
+        if self.mode is None:
+            return
+        now, frac = self.clock(), done / self.total
+        elapsed = now - self.t0
+        eta = elapsed * (1 - frac) / max(frac, 1e-9)
+        out = self.stream or sys.stderr
+        if self.mode == "bar":
+            bar = "#" * int(30 * frac)
+            print(f"\r  [{bar:<30}] {100 * frac:5.1f}%  ETA {eta:5.1f} s", end="", file=out, flush=True)
+            self.drawn = True
+            return
+        tenth = int(10 * frac + 1e-9)
+        if elapsed < self.QUIET_S:
+            self.last_tenth = tenth  # the first line comes at the first tenth after the quiet time
+            return
+        if done >= self.total:
+            return
+        if tenth > self.last_tenth or now - self.last_line >= self.EVERY_S:
+            self.last_tenth, self.last_line = tenth, now
+            print(f"linkedftc: {100 * frac:.0f}% of the run ({done * self.dt:.6g} of {self.total * self.dt:.6g} s "
+                  f"simulated), {elapsed:.0f} s elapsed, about {eta:.0f} s left", file=out, flush=True)
+
+    def close(self) -> None:
+        if self.drawn:
+            print(file=self.stream or sys.stderr)
+            self.drawn = False
+
+
+def _progress_mode(progress) -> str | None:
+    """``simulate``'s ``progress``: None -> a bar on a terminal, else lines; True/False; a mode."""
+    if progress is None:
+        return "bar" if sys.stderr.isatty() else "lines"
+    if progress in ("bar", "lines"):
+        return progress
+    return "bar" if progress else None
+
+
+def simulate(sc, progress: bool | str | None = None, loop=None) -> SimulationResult:
+    """Simulate scenario ``sc`` (a :class:`linkedftc.scenarios.scenario.Scenario`).
+
+    ``progress``: None (a bar on a terminal, occasional lines elsewhere), True, False, "bar" or
+    "lines".  ``loop``: a loop of ``loop_structure(sc)`` (default: :func:`get_loop`'s).  A run
+    that diverges returns normally, with ``status`` != 0 (see ``LoopStructure.status_texts``) and the
+    rows up to then; ``t_fail`` is the time of the state that tripped a geometric stop, or of
+    the last finite state before the step that produced a non-finite one.
+    """
+    t_start = time.perf_counter()
+    check_run_size(sc)
+    st = loop_structure(sc)
+    loop = loop or get_loop(st)
+    n_steps = int(round(sc.duration / sc.dt))
+    log_every = max(1, int(round(sc.logging.interval / sc.dt)))
+    P, stream = pack_parameters(sc, st), InputStream(sc)
+    # Two input buffers: the C loop (which releases the GIL) runs a chunk from one while a
+    # thread fills the other with the next chunk's inputs, in step order (docs/choices.md).
+    size = min(CHUNK_STEPS, n_steps)
+    buffers, which = (np.empty((size, st.n_u)), np.empty((size, st.n_u))), 0
+    U = stream.fill(buffers[0], 0)
+    x = initial_state(sc, st, U[0, :st.n_noise])
+    n_log = len(st.log_names)
+    logs, events, done, status = [], [], 0, 0
+    bar = Progress(n_steps, _progress_mode(progress), sc.dt)
+    loop_time = 0.0  # time inside the compiled loop only (the "simulation core")
+    try:
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="linkedftc-inputs") as pool:
+            while True:
+                after = done + len(U)  # the first step of the next chunk
+                ahead = None
+                if after < n_steps:
+                    spare = buffers[1 - which][:min(CHUNK_STEPS, n_steps - after)]
+                    ahead = pool.submit(stream.fill, spare, after)
+                t0 = time.perf_counter()
+                x, k, status, chunk_logs, chunk_events = loop.run(x, P, U, done, sc.dt, log_every, n_log)
+                loop_time += time.perf_counter() - t0
+                logs.append(chunk_logs)
+                events.append(chunk_events)
+                done += k
+                bar.update(done)
+                if status or ahead is None:  # without a stop, the loop runs the whole chunk
+                    break
+                U, which = ahead.result(), 1 - which
+    finally:
+        bar.close()  # also on Ctrl-C: the next line starts on a line of its own
+    return SimulationResult.from_run(
+        scenario=sc, structure=st, logs=np.vstack(logs), events=np.vstack(events), steps=done,
+        status=status, status_text=st.status_texts[status], t_fail=done * sc.dt if status else None,
+        wall_time=time.perf_counter() - t_start, loop_time=loop_time, backend=loop.backend, version=__version__,
+    )

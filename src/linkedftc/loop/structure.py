@@ -1,0 +1,168 @@
+"""The layouts of the compiled closed loop, named once: the numeric input P, the per-step
+input U, the state X, the log row and the status codes — each sized and named from the
+model's manifest (:class:`~linkedftc.model.chain.Chain`), for any chain.
+
+:func:`linkedftc.loop.closed_loop.build_step` composes the step on these layouts;
+:mod:`.inputs` packs P, U and X(0) along them; :mod:`linkedftc.outputs.result` names the
+columns of a run's table with them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+from ..model.chain import Chain
+from ..model.generated import model_chain, model_manifest
+from .monitors import MONITORS
+from .reference import N_REF_INPUTS
+
+#: The gains of the paper's law: k1, k2, k3 of the kinematic law (46), k4 of the dynamic laws (52).
+LAW_GAINS = ("k1", "k2", "k3", "k4")
+#: The reference signals logged with the state: the position and heading to track (22).
+LOGGED_REFERENCE = ("x_d", "y_d", "theta_d")
+#: Why a run stopped (``LoopStructure.status_texts``): 1 a non-finite state, 2 the jackknife of
+#: link 1, 3 the heading of the tracked robot, 4, 5, ... the jackknife of links 2, 3, ...
+STATUS_NON_FINITE, STATUS_JACKKNIFE, STATUS_HEADING = 1, 2, 3
+
+
+@dataclass(frozen=True)
+class LoopStructure:
+    """What shapes the compiled code (everything else is a numeric input).  Every size and name
+    of the state, inputs and log comes from the model's manifest (:attr:`chain`)."""
+
+    model: str
+    bank: tuple[tuple[int, ...], ...]  # the laws' patterns: constants, so zeros simplify
+    monitor: str
+    reference: str
+    noisy: bool = True
+    #: What the filters (59) see inside a step: "continuous" — the measured signals follow the
+    #: RK4 stages (true stage state + the step's noise sample); "sampled" — the measurement of
+    #: the step's start is held over the step, as a digital controller would hold it.
+    filter_inputs: str = "continuous"
+
+    @cached_property
+    def chain(self) -> Chain:
+        return model_chain(self.model)
+
+    @property
+    def n_laws(self) -> int:
+        return len(self.bank)
+
+    @property
+    def n_p(self) -> int:
+        return len(model_manifest(self.model)["parameters"])
+
+    @property
+    def n_q(self) -> int:
+        return len(self.chain.coordinates)
+
+    @property
+    def n_eta(self) -> int:
+        return len(self.chain.eta)
+
+    @property
+    def n_wheels(self) -> int:
+        return len(self.chain.wheels)
+
+    # --- the P input ------------------------------------------------------------------
+    @property
+    def p_layout(self) -> dict[str, slice]:
+        return _layout([("p", self.n_p), ("k", len(LAW_GAINS)), ("gamma", 1), ("T_min", 1), ("dt", 1),
+                        ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS)])
+
+    @property
+    def n_P(self) -> int:
+        return list(self.p_layout.values())[-1].stop
+
+    # --- the per-step input U -----------------------------------------------------------
+    @property
+    def measured_signals(self) -> tuple[str, ...]:
+        """The measured signals (q then eta), in the order of the noise inputs and of a
+        scenario's [initial] and [noise]."""
+        return self.chain.measured_signals
+
+    @property
+    def u_layout(self) -> dict[str, slice]:
+        """U: the noise on each measured signal (q, then eta), then the true pattern's sigma."""
+        return _layout([("n_q", self.n_q), ("n_eta", self.n_eta), ("sigma", self.n_wheels)])
+
+    @property
+    def n_noise(self) -> int:
+        return len(self.measured_signals)
+
+    @property
+    def n_u(self) -> int:
+        return self.n_noise + self.n_wheels
+
+    # --- the state X --------------------------------------------------------------------
+    @property
+    def n_mu(self) -> int:
+        return MONITORS[self.monitor].n_states
+
+    @property
+    def x_layout(self) -> dict[str, slice]:
+        """X: the plant (q, eta), the filters (59) and monitor states of each law — the part that
+        one RK4 step integrates — then the active law and the time since the last switch."""
+        N, n_eta = self.n_laws, self.n_eta
+        return _layout([("q", self.n_q), ("eta", n_eta), ("eta_hat", n_eta * N), ("mu", self.n_mu * N),
+                        ("active", 1), ("since", 1)])
+
+    @property
+    def n_X(self) -> int:
+        return list(self.x_layout.values())[-1].stop
+
+    # --- the log row --------------------------------------------------------------------
+    @cached_property
+    def log_groups(self) -> list[tuple[str, tuple[str, ...]]]:
+        """The log row (the order of ``build_step``'s ``log``): each group and its columns."""
+        c = self.chain
+        return [("t", ("t",)), ("q", c.coordinates), ("eta", c.eta), ("ref", LOGGED_REFERENCE),
+                ("tau", c.torques), ("active_law", ("active_law",)), ("eta_c", tuple(f"{e}_c" for e in c.eta)),
+                ("J", tuple(f"J_{k + 1}" for k in range(self.n_laws)))]
+
+    @cached_property
+    def log_layout(self) -> dict[str, slice]:
+        return _layout([(name, len(cols)) for name, cols in self.log_groups])
+
+    @cached_property
+    def log_names(self) -> list[str]:
+        return [c for _, cols in self.log_groups for c in cols]
+
+    @cached_property
+    def log_units(self) -> dict[str, str]:
+        """The unit of each logged column (J_k: the monitor's cost (63), in the units of |eta_tilde|^2)."""
+        c = self.chain
+        units = {"t": "s", **c.signal_units, "active_law": "index in the bank (1-based)"}
+        units.update(zip(LOGGED_REFERENCE, (units[c.coordinates[0]], units[c.coordinates[1]],
+                                            units[c.tracked_heading]), strict=True))
+        units.update(dict.fromkeys(c.torques, "N m"))
+        units.update((f"{e}_c", u) for e, u in zip(c.eta, c.eta_units, strict=True))
+        cost = "cost (63): " + " + ".join(f"({u})^2" for u in c.eta_units)
+        units.update((f"J_{k + 1}", cost) for k in range(self.n_laws))
+        return units
+
+    # --- the stops ----------------------------------------------------------------------
+    @property
+    def status_texts(self) -> dict[int, str]:
+        """Status code of a run -> what stopped it (0: nothing)."""
+        c = self.chain
+        out = {0: "ok", STATUS_NON_FINITE: "non-finite state", STATUS_HEADING: "cos(e_theta) reached 0"}
+        for link, front, rear in c.link_headings:
+            where = f" (link {link})" if len(c.links) > 1 else ""
+            out[jackknife_status(link)] = f"|{front} - {rear}| reached pi/2{where}"
+        return dict(sorted(out.items()))
+
+
+def jackknife_status(link: int) -> int:
+    """The status code of the jackknife stop of ``link``: 2 for link 1, then 4, 5, ..."""
+    return STATUS_JACKKNIFE if link == 1 else STATUS_HEADING + link - 1
+
+
+def _layout(sizes: list[tuple[str, int]]) -> dict[str, slice]:
+    """Consecutive named slices of a flat vector."""
+    out, i = {}, 0
+    for name, n in sizes:
+        out[name] = slice(i, i + n)
+        i += n
+    return out

@@ -1,0 +1,3 @@
+"""What one run leaves: :class:`~.result.SimulationResult` with its writers, the run folder
+written whole or not at all (:mod:`.run_folder`), the per-window metrics (:mod:`.metrics`) and
+the paper's figures (:mod:`.plots`)."""

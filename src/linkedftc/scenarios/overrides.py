@@ -1,0 +1,118 @@
+"""Dotted-key overrides of a scenario, in the TOML vocabulary of its file.
+
+``gains.k1``, ``switching.gamma``, ``noise.std`` (or ``noise.std.theta2``), ``monitor.name``,
+``duration``, ``failures[1].time`` (0-based), ``bank[0]``, ``reference.Ax``,
+``parameters.m1``, ``initial.y`` ...: every key that the scenario's :meth:`to_dict` holds,
+tables and arrays included (``gains``, ``failures``).  The values are validated afterwards
+exactly as if they had been written in the file.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+
+from ..errors import UsageError
+from ..loop.monitors import MONITORS
+from ..loop.reference import REFERENCES
+from ..model.generated import available_models, model_chain, model_manifest
+from .tables import suggest
+
+_INDEX = re.compile(r"\[(\d+)\]")
+#: Keys applied before the others: each resets what depends on it (the model its parameters
+#: and measured signals, a reference kind its parameters, a monitor its constants).
+STRUCTURAL_KEYS = ("model", "reference.kind", "monitor.name")
+
+
+def valid_keys(data: dict) -> list[str]:
+    """Every dotted key of a scenario dict: tables, arrays, their items and leaves."""
+    out: list[str] = []
+
+    def walk(prefix: str, value: object) -> None:
+        if prefix:
+            out.append(prefix)
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(f"{prefix}.{k}" if prefix else str(k), v)
+        elif isinstance(value, list):
+            for i, v in enumerate(value):
+                walk(f"{prefix}[{i}]", v)
+
+    walk("", data)
+    out += [k for k in (f"noise.std.{s}" for s in _signals(data)) if k not in out]
+    return out
+
+
+def _signals(data: dict) -> tuple[str, ...]:
+    """The measured signals of the scenario's model (none for a model that does not exist)."""
+    model = data.get("model")
+    return model_chain(model).measured_signals if isinstance(model, str) and model in available_models() else ()
+
+
+def _parts(key: str) -> list[str | int]:
+    parts: list[str | int] = []
+    for segment in key.split("."):
+        parts.append(segment.split("[", 1)[0])
+        parts += [int(i) for i in _INDEX.findall(segment)]
+    return parts
+
+
+def apply_override(data: dict, key: str, value: object) -> None:
+    """Set ``key`` (dotted) to ``value`` in the TOML-shaped ``data``, in place."""
+    if key == "model":
+        data["model"] = value
+        if isinstance(value, str) and value in available_models():
+            # Keep the values the new model shares; the others take its manifest's defaults (and
+            # so become keys that later overrides may set); so for the measured signals of
+            # [initial] and [noise.std] (default 0).
+            old = data["parameters"]
+            data["parameters"] = {e["name"]: old.get(e["name"], e["default"])
+                                  for e in model_manifest(value)["parameter_info"]}
+            signals = model_chain(value).measured_signals
+            data["initial"] = {k: data.get("initial", {}).get(k, 0.0) for k in signals}
+            std = data.get("noise", {}).get("std")
+            if isinstance(std, dict):
+                data["noise"]["std"] = {k: std.get(k, 0.0) for k in signals}
+        return
+    if key == "reference.kind":
+        if value != data["reference"]["kind"]:
+            kind = REFERENCES.get(value) if isinstance(value, str) else None
+            defaults = dict(zip(kind.parameters, kind.defaults, strict=True)) if kind else {}
+            data["reference"] = {"kind": value, **defaults}
+        return
+    if key == "monitor.name":
+        # A new monitor starts from its own defaults (as a new reference kind does).
+        if value != data.get("monitor", {}).get("name"):
+            kind = MONITORS.get(value) if isinstance(value, str) else None
+            data["monitor"] = {"name": value, **(kind.defaults if kind else {})}
+        return
+    valid = valid_keys(data)
+    if key not in valid:
+        shape = {_INDEX.sub("[0]", k): k.split("[", 1)[0] for k in valid if "[" in k}
+        array = shape.get(_INDEX.sub("[0]", key))
+        if array is not None:
+            n = len(data[array])
+            raise UsageError(f"override '{key}': index out of range; {array} has {n} entries "
+                             f"({array}[0] .. {array}[{n - 1}])")
+        raise UsageError(f"override '{key}': unknown key{suggest(key, valid)}")
+    parts = _parts(key)
+    if parts[:2] == ["noise", "std"] and len(parts) == 3 and not isinstance(data["noise"]["std"], dict):
+        data["noise"]["std"] = dict.fromkeys(_signals(data), data["noise"]["std"])
+    node = data
+    for p in parts[:-1]:
+        node = node[p]
+    node[parts[-1]] = value
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``"gains.k1=2"`` -> ``("gains.k1", 2)``: the value is read as a TOML value
+    (``2``, ``0.5``, ``true``, ``"0111"``, ``[0, 1, 1, 1]``), else taken as a bare string
+    (``monitor.name=memory``).  Quote patterns: ``bank[0]="0111"``."""
+    key, sep, raw = text.partition("=")
+    key, raw = key.strip(), raw.strip()
+    if not sep or not key:
+        raise UsageError(f"override {text!r}: expected KEY=VALUE, e.g. gains.k1=2 or failures[1].time=50")
+    try:
+        return key, tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return key, raw

@@ -1,0 +1,250 @@
+"""Scenarios: TOML files read strictly (``tomllib``) into typed, frozen dataclasses.
+
+A scenario fixes everything one closed-loop run needs: the model and its parameters p, the
+reference (22)-(24), the gains k1..k4 of (46) and (52), the reconstruction filter pole gamma
+(59), the waiting time T_min between switchings (Remark 5), the cost monitor (63), the
+initial state, the bank of failure patterns sigma_(k) the controller covers (one control law
+(52) each), the true failure schedule sigma(t) (19)-(20), sensor noise and logging.
+
+Shipped scenarios live in ``linkedftc/scenarios/*.toml``; ``load_scenario("paper")`` loads
+one, ``load_scenario("my.toml")`` a file.  :meth:`Scenario.with_overrides` changes single
+values with dotted keys in the TOML vocabulary (``"gains.k1"``, ``"failures[1].time"``).
+The tables ([gains], [reference], ...) and their readers are in :mod:`.sections`, the strict
+reading of one table in :mod:`.tables`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UsageError
+from ..model.generated import available_models, model_chain, model_manifest
+from ..model.patterns import Pattern
+from .overrides import STRUCTURAL_KEYS, apply_override
+from .sections import (
+    GAIN_KEYS,
+    Failure,
+    Gains,
+    Initial,
+    Logging,
+    Monitor,
+    Noise,
+    Reference,
+    Switching,
+    check_initial,
+    check_reference,
+    read_bank,
+    read_failures,
+    read_gains,
+    read_initial,
+    read_logging,
+    read_monitor,
+    read_noise,
+    read_parameters,
+    read_reference,
+    read_switching,
+)
+from .tables import Table, suggest
+
+#: The shipped scenarios: the *.toml files of this package's folder.
+SCENARIO_DIR = Path(__file__).parent
+#: The keys of a scenario file's top level (its tables included).
+TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank",
+            "parameters", "reference", "gains", "switching", "monitor", "initial", "noise", "logging",
+            "failures")
+#: A scenario name: it names the run folder, so only characters safe in any file name.
+NAME_PUNCTUATION = ". _ - +"
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,99}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """One closed-loop run, as validated by :func:`load_scenario_dict` (the constructor does not
+    validate).  ``parameters`` is p in the order of the model's manifest; ``bank`` holds the
+    sigma_(k), k = 1..N, of the control laws (52); ``failures`` is the true sigma(t) (19)-(20),
+    piecewise constant from each entry's time to the next."""
+
+    name: str
+    description: str
+    model: str = "nominal"
+    duration: float
+    dt: float
+    parameters: tuple[float, ...]
+    reference: Reference
+    gains: Gains
+    switching: Switching
+    monitor: Monitor = field(default_factory=Monitor)
+    initial: Initial
+    bank: tuple[Pattern, ...]
+    failures: tuple[Failure, ...]
+    allow_noncompensable: bool = False
+    noise: Noise
+    logging: Logging = field(default_factory=Logging)
+
+    def parameter_dict(self) -> dict[str, float]:
+        """``{"a1": 0.3, ...}`` in the model's p order."""
+        return dict(zip(model_manifest(self.model)["parameters"], self.parameters, strict=True))
+
+    def to_dict(self) -> dict:
+        """A TOML-shaped plain dict (every key written) that :func:`load_scenario_dict` reads back."""
+        m, n = self.monitor, self.noise
+        return {
+            "name": self.name, "description": self.description, "model": self.model,
+            "duration": self.duration, "dt": self.dt, "allow_noncompensable": self.allow_noncompensable,
+            "bank": [p.label for p in self.bank],
+            "parameters": self.parameter_dict(),
+            "reference": {"kind": self.reference.kind, **self.reference.named()},
+            "gains": vars(self.gains).copy(),
+            "switching": vars(self.switching).copy(),
+            "monitor": {"name": m.name, "c1": m.c1, "c2": m.c2, "lambda": m.lam,
+                        "hysteresis_factor": m.hysteresis_factor, "hysteresis_margin": m.hysteresis_margin},
+            "initial": self.initial.named(),
+            "noise": {"std": n.named(), "seed": n.seed},
+            "logging": {"interval": self.logging.interval},
+            "failures": [{"time": f.time, "pattern": f.pattern.label} for f in self.failures],
+        }
+
+    def with_overrides(self, overrides: Mapping[str, object]) -> Scenario:
+        """A validated copy with dotted-key overrides, e.g. ``{"gains.k1": 2, "failures[1].time": 50}``.
+
+        ``model``, ``reference.kind`` and ``monitor.name`` are applied first: a new model drops
+        the parameters it does not have (missing ones take their defaults), a new reference
+        kind starts from that kind's default parameters, a new monitor from its defaults.
+        """
+
+        data = self.to_dict()
+        order = sorted(overrides.items(), key=lambda kv: kv[0] not in STRUCTURAL_KEYS)
+        for key, value in order:
+            apply_override(data, key, value)
+        return load_scenario_dict(data, f"{self.name} (with overrides)")
+
+
+# ---------------------------------------------------------------------------- loading
+
+
+def shipped_scenarios() -> dict[str, str]:
+    """Shipped scenario name -> its description."""
+    out = {}
+    for path in sorted(SCENARIO_DIR.glob("*.toml")):
+        out[path.stem] = tomllib.loads(path.read_text(encoding="utf-8")).get("description", "")
+    return out
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A shipped scenario by name (``"paper"``) or a scenario file (``"runs/my.toml"``)."""
+    text = str(name_or_path)
+    if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
+        path, source = Path(name_or_path), text
+    else:
+        path, source = SCENARIO_DIR / f"{text}.toml", f"{text}.toml"
+        if not path.is_file():
+            raise UsageError(f"unknown scenario '{text}'{suggest(text, shipped_scenarios())}; shipped: "
+                             f"{', '.join(shipped_scenarios())} (or give a path to a .toml file)")
+    try:
+        raw = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UsageError(f"scenario file {source}: not found (shipped scenarios: "
+                         f"{', '.join(shipped_scenarios())})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"scenario file {source}: cannot read it ({exc})") from None
+    try:
+        data = tomllib.loads(raw)
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"scenario {source}: not valid TOML ({exc})") from None
+    data.setdefault("name", path.stem)
+    return load_scenario_dict(data, source)
+
+
+def load_scenario_dict(data: dict, source: str) -> Scenario:
+    """Validate a TOML-shaped dict (as :func:`tomllib.loads` returns) into a :class:`Scenario`."""
+    top = Table(data, "", source, TOP_KEYS)
+    name = top.string("name", example='"my-run"')
+    _check_name(top, name)
+    description = top.string("description", "")
+    model = top.string("model", "nominal", example='"nominal"')
+    if model not in (models := available_models()):
+        raise top.fail("model", f"unknown model{suggest(model, models)}; available: {', '.join(models)}", model)
+    manifest, chain = model_manifest(model), model_chain(model)
+    if (why := chain.law_problem()) is not None:
+        runnable = [m for m in models if model_chain(m).kinematic_law]
+        raise top.fail("model", f"{why}; models with a law: {', '.join(runnable)}", model)
+    duration = top.number("duration", gt=0, example=500.0, unit="s")
+    dt = top.number("dt", gt=0, example=0.001, unit="s")
+    _check_whole_steps(top, duration, dt)
+    allow = top.boolean("allow_noncompensable", False)
+
+    parameters = read_parameters(top.table("parameters", manifest["parameters"]), manifest["parameter_info"])
+    reference = read_reference(top.table("reference", required=True, example=' with kind = "figure_eight"'))
+    gains = read_gains(top.table("gains", GAIN_KEYS, required=True))
+    switching = read_switching(top.table("switching", ("gamma", "T_min"), required=True))
+    if dt > switching.T_min:
+        raise top.fail("dt", f"larger than [switching] T_min = {switching.T_min!r}; set dt <= T_min "
+                             f"(e.g. dt = {switching.T_min / 10:g})", dt)
+    monitor = read_monitor(top.table("monitor", ("name", "c1", "c2", "lambda", "hysteresis_factor",
+                                                  "hysteresis_margin")))
+    i = top.table("initial", chain.measured_signals)
+    initial = read_initial(i, chain)
+    noise = read_noise(top.table("noise", ("std", "seed")), chain)
+    logging = read_logging(top.table("logging", ("interval",)), dt)
+
+    theta_d0 = check_reference(top, reference, duration, dt)
+    check_initial(i, initial, theta_d0, chain)
+    bank = read_bank(top, manifest, chain)
+    failures = read_failures(top, manifest, chain, allow)
+    return Scenario(name=name, description=description, model=model, duration=duration, dt=dt,
+                    parameters=parameters, reference=reference, gains=gains, switching=switching,
+                    monitor=monitor, initial=initial, bank=bank, failures=failures,
+                    allow_noncompensable=allow, noise=noise, logging=logging)
+
+
+def _check_name(top: Table, name: str) -> None:
+    """The name becomes a folder name (runs/<name>-<time>): refuse what could leave runs/ or
+    trouble a shell or another file system (``/``, ``..``, spaces, control characters)."""
+    if not NAME_PATTERN.fullmatch(name) or ".." in name:
+        raise top.fail("name", f"may hold only letters, digits and {NAME_PUNCTUATION} (it names the run folder), "
+                               "start with a letter or digit, hold no '..' and be at most 100 characters; "
+                               'e.g. name = "my-run"', name)
+
+
+def _check_whole_steps(top: Table, duration: float, dt: float) -> None:
+    """A run is a whole number of steps: refuse a duration that would be rounded (or be no step)."""
+    steps = duration / dt
+    if steps < 1 - 1e-9:
+        raise top.fail("duration", f"shorter than one step dt = {dt!r} s; e.g. duration = {dt:g} or more", duration)
+    if abs(steps - round(steps)) > 1e-9 * steps:
+        lo, hi = math.floor(steps), math.ceil(steps)
+        raise top.fail("duration", f"not a whole number of steps dt = {dt!r} s ({steps:.6g} steps); nearest valid "
+                                   f"durations: {lo * dt:.12g} s or {hi * dt:.12g} s", duration)
+
+
+def parameter_defaults(model: str = "nominal") -> dict[str, float]:
+    """``{"a1": 0.3, ...}``: the default of each parameter of ``model``, from its manifest."""
+    return {e["name"]: e["default"] for e in model_manifest(model)["parameter_info"]}
+
+
+# ---------------------------------------------------------------------------- queries
+
+
+def true_pattern_at(scenario: Scenario, times: np.ndarray) -> np.ndarray:
+    """For each time, the 0-based index into ``scenario.failures`` of the pattern in force.
+
+    A failure at T holds for t >= T (Section 4.1: "100 s <= t < 200 s"); T is matched with a
+    tolerance of 1e-9 max(1, T) so that the round-off of k*dt never delays it by one step.
+    """
+    starts = np.array([f.time for f in scenario.failures])
+    starts = starts - 1e-9 * np.maximum(1.0, np.abs(starts))
+    idx = np.searchsorted(starts, np.asarray(times, dtype=float), side="right") - 1
+    return np.clip(idx, 0, None).astype(int)
+
+
+def bank_index_of_failures(scenario: Scenario) -> tuple[int, ...]:
+    """For each failure, the 1-based index k of its pattern sigma_(k) in the bank; 0 if absent."""
+    return tuple(scenario.bank.index(f.pattern) + 1 if f.pattern in scenario.bank else 0
+                 for f in scenario.failures)
