@@ -115,9 +115,14 @@ def test_scenarios_and_models(we):
     res = we.run("models", "--json", cwd=here)
     assert res.returncode == 0, res.stderr
     items = {it["model"]: it for it in json.loads(res.stdout)}
-    assert sorted(items) == ["friction", "nominal"]
+    from linkedftc.derivation import emit
+    from linkedftc.derivation.model import MODELS
+
+    assert sorted(items) == sorted(MODELS), "the wheel ships every model of the checkout"
     assert Path(items["nominal"]["folder"]).is_relative_to(we.venv)
-    assert len(items["nominal"]["parameters"]) == 11 and len(items["friction"]["functions"]) == 17
+    for name, it in items.items():
+        assert [p["name"] for p in it["parameters"]] == [p.name for p in MODELS[name].declarations]
+        assert it["functions"] == emit.function_names(name)
     assert "installed with linkedftc" in we.run("models", cwd=here).stdout
     assert sorted(p.name for p in here.iterdir()) == []
 
