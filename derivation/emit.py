@@ -238,11 +238,18 @@ def chain_info(model: ChainModel) -> dict:
         "torques": [str(s) for s in model.tau],
         "points": point_names(model),
         "tracked_point": f"P{model.n_robots}",
-        "robot_parameters": [{"robot": i, "a": rb.a.name, "b": rb.b.name, "r": rb.r.name, "m": rb.m.name,
+        "torque_unit": "N m",
+        # Per robot: its heading in q, its wheels (right, left) in tau, its named points and
+        # which parameter is which; per link: its hinge point and parameters.
+        "robot_parameters": [{"robot": i, "heading": str(model.theta[i - 1]),
+                              "wheels": list(model.wheels[2 * i - 2: 2 * i]),
+                              "axle_point": f"P{i}", "centre_point": f"C{i}",
+                              "wheel_points": [f"W{w}" for w in model.wheels[2 * i - 2: 2 * i]],
+                              "a": rb.a.name, "b": rb.b.name, "r": rb.r.name, "m": rb.m.name,
                               "Im": rb.Im.name, "friction": [name(c) for c in rb.friction]}
                              for i, rb in enumerate(model.robots, 1)],
-        "links": [{"link": i, "front": i, "rear": i + 1, "d": lk.d.name, "e": name(lk.e), "mass": name(lk.mass),
-                   "inertia": name(lk.inertia)} for i, lk in enumerate(model.links, 1)],
+        "links": [{"link": i, "front": i, "rear": i + 1, "hinge_point": f"H{i}", "d": lk.d.name, "e": name(lk.e),
+                   "mass": name(lk.mass), "inertia": name(lk.inertia)} for i, lk in enumerate(model.links, 1)],
         "kinematic_law": model.kinematic_law,
         "kinematic_law_reason": model.kinematic_law_reason,
     }

@@ -136,7 +136,7 @@ class LoopStructure:
         units = {"t": "s", **c.signal_units, "active_law": "index in the bank (1-based)"}
         units.update(zip(LOGGED_REFERENCE, (units[c.coordinates[0]], units[c.coordinates[1]],
                                             units[c.tracked_heading]), strict=True))
-        units.update(dict.fromkeys(c.torques, "N m"))
+        units.update(dict.fromkeys(c.torques, c.torque_unit))
         units.update((f"{e}_c", u) for e, u in zip(c.eta, c.eta_units, strict=True))
         cost = "cost (63): " + " + ".join(f"({u})^2" for u in c.eta_units)
         units.update((f"J_{k + 1}", cost) for k in range(self.n_laws))

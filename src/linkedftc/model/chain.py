@@ -35,6 +35,7 @@ class Chain:
     tracked_point: str
     kinematic_law: str | None
     kinematic_law_reason: str
+    torque_unit: str
     robot_parameters: tuple[dict, ...] = field(repr=False, compare=False)
     links: tuple[dict, ...] = field(repr=False, compare=False)
 
@@ -43,16 +44,20 @@ class Chain:
         c = manifest["chain"]
         return cls(str(manifest.get("model", "?")), c["robots"], *(tuple(c[k]) for k in _LISTS[:6]),
                    tuple(manifest["measured_signals"]), tuple(c["points"]), c["tracked_point"], c["kinematic_law"],
-                   c["kinematic_law_reason"], tuple(c["robot_parameters"]), tuple(c["links"]))
+                   c["kinematic_law_reason"], c["torque_unit"], tuple(c["robot_parameters"]), tuple(c["links"]))
 
     @property
     def signal_units(self) -> dict[str, str]:
         """The unit of each measured signal."""
         return dict(zip(self.measured_signals, self.coordinate_units + self.eta_units, strict=True))
 
+    def robot(self, robot: int) -> dict:
+        """Robot ``robot``'s entry of the manifest (heading, wheels, points, parameters)."""
+        return self.robot_parameters[robot - 1]
+
     def heading(self, robot: int) -> str:
-        """The name of robot ``robot``'s heading theta_i in q = [x, y, theta_N, ..., theta_1]."""
-        return self.coordinates[2 + self.n_robots - robot]
+        """The name of robot ``robot``'s heading theta_i in q."""
+        return self.robot(robot)["heading"]
 
     @property
     def tracked_heading(self) -> str:
@@ -61,8 +66,11 @@ class Chain:
 
     def wheels_of(self, robot: int) -> tuple[str, ...]:
         """Robot ``robot``'s wheels (right, left), as sigma names them."""
-        k = len(self.wheels) // self.n_robots
-        return self.wheels[k * (robot - 1): k * robot]
+        return tuple(self.robot(robot)["wheels"])
+
+    def hinge_point(self, link: int) -> str:
+        """The name of link ``link``'s hinge H_i in the points."""
+        return self.links[link - 1]["hinge_point"]
 
     @property
     def link_headings(self) -> tuple[tuple[int, str, str], ...]:
@@ -103,11 +111,23 @@ def chain_problem(m: dict) -> str | None:
         return f"'chain' tracked_point {c.get('tracked_point')!r} is not one of its points"
     if c.get("kinematic_law") not in ("paper", None) or not isinstance(c.get("kinematic_law_reason"), str):
         return "'chain' kinematic_law must be \"paper\" or null, with a kinematic_law_reason string"
+    if not isinstance(c.get("torque_unit"), str):
+        return "'chain' torque_unit must be a string (the unit of tau)"
     robots, links = c.get("robot_parameters"), c.get("links")
     if not (isinstance(robots, list) and len(robots) == n and all(isinstance(r, dict) for r in robots)):
         return f"'chain' robot_parameters must hold one entry per robot ({n})"
+    points, headings = set(c["points"]), c["coordinates"][2:]
+    for i, r in enumerate(robots, 1):
+        named = [r.get("axle_point"), r.get("centre_point"), *(r.get("wheel_points") or [None])]
+        if r.get("heading") not in headings or not _names(r.get("wheels"), 2) \
+                or not set(r["wheels"]) <= set(c["wheels"]) or not all(p in points for p in named):
+            return (f"'chain' robot_parameters[{i}] needs its heading (one of the coordinates), its two wheels "
+                    "and its axle_point, centre_point and wheel_points (names of 'points')")
+    if sorted(r["heading"] for r in robots) != sorted(headings) or \
+            sorted(w for r in robots for w in r["wheels"]) != sorted(c["wheels"]):
+        return "'chain' robot_parameters must share out the headings and the wheels, each to one robot"
     if not (isinstance(links, list) and len(links) == n - 1 and all(
             isinstance(k, dict) and k.get("link") == i and k.get("front") == i and k.get("rear") == i + 1
-            for i, k in enumerate(links, 1))):
-        return f"'chain' links must hold {n - 1} entries {{link: i, front: i, rear: i + 1}}"
+            and k.get("hinge_point") in points for i, k in enumerate(links, 1))):
+        return f"'chain' links must hold {n - 1} entries {{link: i, front: i, rear: i + 1, hinge_point}}"
     return None

@@ -89,20 +89,22 @@ def _draw_chain(ax, res) -> None:
                 ax.plot([pts[a][j, 0], pts[b][j, 0]], [pts[a][j, 1], pts[b][j, 1]], **kw)
 
     for i in range(chain.n_robots, 0, -1):
-        P = f"P{i}"
+        robot = chain.robot(i)
+        P = robot["axle_point"]
         if i == chain.n_robots:  # the tracked point, at every logged row
             ax.plot(res.column(chain.coordinates[0]), res.column(chain.coordinates[1]), "C0-", lw=1.0,
                     label=f"Robot {i} ({P})")
         elif P in pts:
             style = f"C{(chain.n_robots - i - 1) % 7 + 3}-."
             ax.plot(pts[P][:, 0], pts[P][:, 1], style, lw=0.8, label=f"Robot {i} ({P})")
-        right, left = (f"W{w}" for w in chain.wheels_of(i))
+        right, left = robot["wheel_points"]
         segment(right, left, color="0.25", lw=1.4)
-        segment(P, f"C{i}", color="0.25", lw=0.8)
+        segment(P, robot["centre_point"], color="0.25", lw=0.8)
     for link, _, _ in chain.link_headings:
-        segment(f"H{link}", f"P{link + 1}", color="C1", lw=0.8)
-        if f"H{link}" in pts:
-            ax.plot(pts[f"H{link}"][poses, 0], pts[f"H{link}"][poses, 1], "o", color="C1", ms=2.5)
+        hinge = chain.hinge_point(link)
+        segment(hinge, chain.robot(link + 1)["axle_point"], color="C1", lw=0.8)
+        if hinge in pts:
+            ax.plot(pts[hinge][poses, 0], pts[hinge][poses, 1], "o", color="C1", ms=2.5)
 
 
 def _poses(path: np.ndarray, every: np.ndarray) -> list[int]:
