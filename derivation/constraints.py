@@ -67,7 +67,7 @@ def check_annihilation(A: sp.Matrix, S: sp.Matrix, model: ChainModel = NOMINAL) 
     """(14): S^T A^T = 0 and A S = 0; symbolically for short chains, else at random points."""
     if model.n_robots <= 2:
         return is_zero(S.T * A.T, model) and is_zero(A * S, model)
-    return _numerically_zero(A * S, model)
+    return numerically_zero(A * S, model)
 
 
 def check_degrees_of_freedom(A: sp.Matrix, S: sp.Matrix, model: ChainModel) -> None:
@@ -95,7 +95,7 @@ def _random_points(model: ChainModel, n: int, seed: int = 20170627):
         yield subs
 
 
-def _numerically_zero(expr: sp.Matrix, model: ChainModel, tol: float = 1e-9) -> bool:
+def numerically_zero(expr: sp.Matrix, model: ChainModel, tol: float = 1e-9) -> bool:
     return all(abs(complex(v)) < tol for subs in _random_points(model, 8) for v in expr.subs(subs).evalf())
 
 

@@ -10,11 +10,11 @@ import sympy as sp
 
 from .chain import ChainModel, DescriptionError
 from .constraints import (
-    _numerically_zero,
     check_annihilation,
     check_degrees_of_freedom,
     constraint_matrix,
     kinematic_matrix,
+    numerically_zero,
 )
 from .kinematic import kinematic_controller
 from .lagrange import dynamics
@@ -105,7 +105,7 @@ def check_identities(dv: Derived) -> None:
         raise DerivationError("T_alpha12 is not 0 (Appendix C)")
     M1 = dv["M1bar"]
     asym = simplify_relative(M1 - M1.T, model)
-    if not asym.is_zero_matrix and not _numerically_zero(asym, model):
+    if not asym.is_zero_matrix and not numerically_zero(asym, model):
         raise DerivationError(f"model {model.name!r}: M1bar is not symmetric")
 
 

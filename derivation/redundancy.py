@@ -158,11 +158,9 @@ def _starts(minors: np.ndarray, rho: np.ndarray, grid: np.ndarray, size: int) ->
         sign = np.sign(minors[:, k]).reshape(shape)
         change = sign == 0
         for ax in range(len(shape)):
-            flip = np.diff(sign, axis=ax) != 0
-            pad = [(0, 0)] * len(shape)
+            flip = np.diff(sign, axis=ax) != 0  # between grid points i and i + 1: mark both
             change |= np.pad(flip, [(0, 1) if a == ax else (0, 0) for a in range(len(shape))])
             change |= np.pad(flip, [(1, 0) if a == ax else (0, 0) for a in range(len(shape))])
-            del pad
         near_all &= maximum_filter(change, size=3, mode="nearest")
     inner = np.all(np.abs(grid) <= ADMISSIBLE - EDGE, axis=1)
     return [i for i in np.argsort(rho) if near_all.ravel()[i] and inner[i]]
