@@ -302,3 +302,42 @@ def test_other_unraisable_exceptions_are_reported_as_usual(monkeypatch):
                              err_msg=None)
     cli._redeliver_interrupts(report)
     assert seen == [report]
+
+
+def test_a_ctrl_c_that_third_party_code_swallows_still_ends_the_command(monkeypatch, capsys):
+    """NumPy's lazy import of numpy.random clears a KeyboardInterrupt raised inside it: the
+    remembered SIGINT ends the command anyway, before anything is reported as done."""
+    def run(args):
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            pass  # as the third-party code does
+        print("finished")
+        return 0
+
+    monkeypatch.setattr("linkedftc.commands.scenarios.run", run)
+    assert cli.main(["scenarios"]) == 130
+    assert capsys.readouterr().err == "linkedftc scenarios: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the watch is over
+    monkeypatch.setattr("linkedftc.commands.scenarios.run", lambda args: 0)
+    assert cli.main(["scenarios"]) == 0  # the next command starts with nothing remembered
+
+
+EXEC_INTERRUPT = textwrap.dedent("""
+    import linkedftc.cli as cli
+
+    def main():
+        try:
+            exec("raise KeyboardInterrupt")  # a Ctrl-C inside a namedtuple's or dataclass's exec
+        except KeyboardInterrupt:
+            return 130
+    cli.main = main
+    raise SystemExit(cli.console_main())
+""")
+
+
+def test_an_interrupt_inside_exec_of_a_string_still_exits_130_under_dash_m(tmp_path):
+    (tmp_path / "exec_interrupt.py").write_text(EXEC_INTERRUPT, encoding="utf-8")
+    proc = subprocess.run([sys.executable, "-m", "exec_interrupt"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=60, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert proc.returncode == 130, proc  # CPython alone would kill itself with SIGINT: -2

@@ -13,6 +13,7 @@ stop the run: the rest of the messages are dropped, the results are still writte
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import sys
@@ -20,6 +21,7 @@ from typing import TYPE_CHECKING
 
 from . import __version__
 from .errors import LinkedFTCError
+from .interrupts import raise_if_interrupted, watching_interrupts
 
 if TYPE_CHECKING:
     import argparse
@@ -145,36 +147,50 @@ def os_error_line(exc: OSError, who: str, args) -> tuple[int, str] | None:
     return code, f"{who}: error: {where}{exc.strerror or os.strerror(exc.errno)}; {fix}"
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
-    who, args = _command_of(argv), None
+@contextlib.contextmanager
+def _command_guards():
+    """While a command runs: a stderr that forgives a reader who left, interrupts redelivered
+    from finalizers, and every Ctrl-C remembered (:mod:`linkedftc.interrupts`)."""
     real_stderr, real_hook = sys.stderr, sys.unraisablehook
     sys.stderr, sys.unraisablehook = _ForgivingStderr(real_stderr), _redeliver_interrupts
     try:
-        parser = build_parser()  # imports the commands, and with them NumPy and CasADi
-        args = parser.parse_args(argv)
-        who = f"linkedftc {args.command}"
-        return int(args._run(args) or 0)
-    except LinkedFTCError as exc:
-        print(f"{who}: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print(f"{who}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # e.g. `linkedftc verify | head`: the reader left; nothing to report
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    except Exception as exc:
-        if _interrupt_inside(exc):  # Ctrl-C inside a C extension surfaces as, e.g., SystemError
-            print(f"{who}: interrupted", file=sys.stderr)
-            return 130
-        known = os_error_line(exc, who, args) if isinstance(exc, OSError) else None
-        if known is None:
-            raise
-        print(known[1], file=sys.stderr)
-        return known[0]
+        with watching_interrupts():
+            yield
     finally:
         sys.stderr, sys.unraisablehook = real_stderr, real_hook
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    who, args = _command_of(argv), None
+    with _command_guards():
+        try:
+            parser = build_parser()  # imports the commands, and with them NumPy and CasADi
+            raise_if_interrupted()  # a Ctrl-C that an import swallowed ends the program here
+            args = parser.parse_args(argv)
+            who = f"linkedftc {args.command}"
+            code = int(args._run(args) or 0)
+            if code == 0:  # a command that stopped on the Ctrl-C itself (sweep) has said so
+                raise_if_interrupted()  # one swallowed on its way: the program still says it stopped
+            return code
+        except LinkedFTCError as exc:
+            print(f"{who}: error: {exc}", file=sys.stderr)
+            return exc.exit_code
+        except KeyboardInterrupt:
+            print(f"{who}: interrupted", file=sys.stderr)
+            return 130
+        except BrokenPipeError:  # e.g. `linkedftc verify | head`: the reader left; nothing to report
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
+        except Exception as exc:
+            if _interrupt_inside(exc):  # Ctrl-C inside a C extension surfaces as, e.g., SystemError
+                print(f"{who}: interrupted", file=sys.stderr)
+                return 130
+            known = os_error_line(exc, who, args) if isinstance(exc, OSError) else None
+            if known is None:
+                raise
+            print(known[1], file=sys.stderr)
+            return known[0]
 
 
 def console_main() -> int:
@@ -184,6 +200,11 @@ def console_main() -> int:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A KeyboardInterrupt that ended code run by exec/eval of a string (namedtuple and
+    # dataclasses build their methods so) sets CPython's "unhandled Ctrl-C" flag even when it is
+    # caught later, and under ``python -m`` the interpreter then kills itself with SIGINT
+    # instead of exiting with ``code``.  Every exec of a string clears that flag first.
+    exec("pass")  # noqa: S102
     return code
 
 

@@ -5,6 +5,13 @@ Between two steps that must happen together (two renames that swap folders, the 
 worker and its first line, which makes it ignore SIGINT) it would leave a half-done state, or
 a traceback printed by a child or by an at-fork hook; :func:`deferred_interrupts` holds the
 signals back for such a block, and they arrive right after it.
+
+A Ctrl-C can also be lost: raised inside third-party code that swallows it (NumPy imports
+``numpy.random`` lazily, and a KeyboardInterrupt raised inside that import's C part is cleared
+there), the program would run on and exit 0.  :func:`watching_interrupts` remembers every
+SIGINT the main thread receives, and :func:`raise_if_interrupted` raises it again at the
+points where the program must not go on past one: after the imports, between chunks of the
+time loop, before results are moved into place, before the exit code is returned.
 """
 
 from __future__ import annotations
@@ -15,6 +22,36 @@ import threading
 
 #: The signals that end a run from outside: Ctrl-C and a polite kill.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+_seen = False  # a SIGINT arrived while watching_interrupts() was active
+
+
+def _remember_and_raise(signum, frame):
+    global _seen
+    _seen = True
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def watching_interrupts():
+    """Ctrl-C raises KeyboardInterrupt as usual and is also remembered (main thread only)."""
+    global _seen
+    _seen = False
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, _remember_and_raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def raise_if_interrupted() -> None:
+    """Raise KeyboardInterrupt if a Ctrl-C arrived and was swallowed on its way (see above)."""
+    if _seen:
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
@@ -48,6 +85,8 @@ class FirstInterrupt:
 
     @staticmethod
     def _handler(signum, frame):
+        global _seen
+        _seen = True
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         raise KeyboardInterrupt
 

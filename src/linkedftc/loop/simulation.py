@@ -22,6 +22,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import UsageError
+from ..interrupts import raise_if_interrupted
 from ..outputs.result import SimulationResult
 from .compiled import get_loop
 from .inputs import InputStream, initial_state, loop_structure, pack_parameters
@@ -181,6 +182,7 @@ def simulate(sc, progress: bool | str | None = None, loop=None) -> SimulationRes
                 events.append(chunk_events)
                 done += k
                 bar.update(done)
+                raise_if_interrupted()  # a Ctrl-C that was swallowed (linkedftc.interrupts)
                 if status or ahead is None:  # without a stop, the loop runs the whole chunk
                     break
                 U, which = ahead.result(), 1 - which

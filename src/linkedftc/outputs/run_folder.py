@@ -30,7 +30,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import LinkedFTCError, UsageError
-from ..interrupts import deferred_interrupts
+from ..interrupts import deferred_interrupts, raise_if_interrupted
 from ..locks import FileLock
 
 #: The marker file of a folder that linkedftc wrote.
@@ -167,6 +167,7 @@ class RunFolder:
         return False
 
     def _commit(self) -> None:
+        raise_if_interrupted()  # results of a run the user stopped are never moved into place
         try:
             with deferred_interrupts():
                 if not self.out.exists():
