@@ -4,7 +4,8 @@
 
 Measures, on this machine and in this process, best of REPEATS:
 * the simulation core (time inside the compiled loop) on the paper scenario, 500 s, dt = 1 ms,
-  5 laws, noise on; targets >= 1.5 M steps/s;
+  5 laws, noise on; targets >= 1.5 M steps/s; and on chain-3 (three robots, the flat law, 5 laws,
+  noise on), target >= 0.5 M steps/s;
 * the work of `simulate` outside the C loop (the time of the whole call minus the loop's:
   inputs, metrics), as a share of the loop's time, median of REPEATS runs; target <= 10 %;
   and, for information, the CPU time of the inputs (noise draws, true pattern) that a thread
@@ -109,11 +110,12 @@ def main() -> int:
     print(f"{'measure':<60} {'value':>10} {'target':>8}")
     rows = []
     results = {}
-    for name in ("paper", "paper-noise-free"):
+    targets = {"paper": ">= 1.5", "chain-3": ">= 0.5"}  # chain-3: three robots, flat law (issue 9)
+    for name in ("paper", "paper-noise-free", "chain-3"):
         res, results[name + " outside"] = compiled_steps_per_s(name)
         results[name] = res
-        target = ">= 1.5" if name == "paper" else ""
-        rows.append((f"compiled core, {name} (500 s, 5 laws) [M steps/s]", res.steps_per_second / 1e6, target))
+        rows.append((f"compiled core, {name} (500 s, 5 laws) [M steps/s]", res.steps_per_second / 1e6,
+                     targets.get(name, "")))
     for name in ("paper", "paper-noise-free"):
         rows.append((f"simulate outside the C loop / loop time, {name} [%]", 100 * results[name + " outside"],
                      "<= 10" if name == "paper" else ""))

@@ -22,6 +22,7 @@ from .model import MODELS
 from .reduced import along_kinematics, reduced_dynamics
 from .redundancy import redundancy_table
 from .symbolic import simplify_relative
+from .tracking_laws import tracking_laws
 
 
 class DerivationError(RuntimeError):
@@ -36,6 +37,8 @@ class Derived:
     exprs: dict[str, sp.Matrix] = field(repr=False)
     redundancy: list = field(repr=False)
     timings: dict[str, float] = field(default_factory=dict, repr=False, compare=False)
+    #: The tracking laws other than the paper's (tracking_laws.py), by name.
+    laws: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __getitem__(self, name: str) -> sp.Matrix:
         return self.exprs[name]
@@ -70,12 +73,15 @@ def derive(model: ChainModel | str = "nominal", check: bool = True,
     ex.update(step("reduced dynamics (18)", lambda: reduced_dynamics(ex["M"], ex["E"], ex["B"], ex["S"], model)))
     if model.kinematic_law == "paper":
         ex.update(step("kinematic law (46)", lambda: kinematic_controller(ex["S"])))
+    laws = step("tracking laws (issue 9)", lambda: tracking_laws(model))
+    for law in laws.values():
+        ex.update({f"{law.name}_{role}": e for role, e in law.exprs.items()})
     eta = model.eta
     ex["kinetic_energy"] = sp.Matrix([sp.Rational(1, 2) * (eta.T * ex["M1bar"] * eta)[0]])
     ex["wheel_speed"] = along_kinematics(ex["B"].T * model.qdot, ex["S"], model)
     ex["points"] = step("points", lambda: point_matrix(model))
     table = step("redundancy (21)", lambda: redundancy_table(ex["Bbar"], model))
-    derived = Derived(model, ex, table, timings)
+    derived = Derived(model, ex, table, timings, laws)
     if check:
         step("identities", lambda: check_identities(derived))
     return derived

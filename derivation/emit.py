@@ -26,6 +26,7 @@ from . import output
 from .chain import ChainModel
 from .derive import Derived, derive, point_names  # noqa: F401 - output.write_models derives through emit.derive
 from .to_casadi import to_sx
+from .tracking_laws import law_names
 
 HERE = Path(__file__).resolve().parent
 REGENERATE = "make generate"
@@ -39,6 +40,7 @@ class FunctionSpec:
     doc: str
     solve_with: str | None = None  # emit solve(Derived[solve_with], output) instead
     from_z: bool = False  # build on the z coordinates' SX (see f_eta_on_z)
+    law: str | None = None  # a tracking law's function: its xi, ref and k (tracking_laws.py)
 
 
 SPECS: tuple[FunctionSpec, ...] = (
@@ -68,9 +70,29 @@ SPECS: tuple[FunctionSpec, ...] = (
 LAW_FUNCTIONS = frozenset({"T_alpha", "f_alpha", "eta_c", "eta_c_dot", "z", "f_eta"})
 
 
+#: What each tracking law other than the paper's emits (role -> inputs, what it is).
+LAW_ROLES: dict[str, tuple[tuple[str, ...], str]] = {
+    "eta_c": (("q", "xi", "ref", "k", "p"), "kinematic control law: eta_c"),
+    "xi_dot": (("q", "xi", "ref", "k", "p"), "rates of the law's own states xi"),
+    "eta_c_dot": (("q", "eta", "xi", "ref", "k", "p"), "exact time derivative of eta_c along the measured eta"),
+    "output": (("q", "k", "p"), "the tracked point (x, y)"),
+    "ideal": (("ref", "p"), "[q; xi] when the tracked point follows the reference exactly"),
+}
+#: The roles each law has (a law without states has no xi_dot; ideal only where it is algebraic).
+LAW_FUNCTION_ROLES = {"flat": ("eta_c", "xi_dot", "eta_c_dot", "output", "ideal"),
+                      "lookahead": ("eta_c", "eta_c_dot", "output")}
+
+
+def law_specs(model: ChainModel) -> tuple[FunctionSpec, ...]:
+    return tuple(FunctionSpec(f"{law}_{role}", LAW_ROLES[role][0], f"{law}_{role}", f"{law} law: {LAW_ROLES[role][1]}",
+                              law=law)
+                 for law in law_names(model) if law != "paper" for role in LAW_FUNCTION_ROLES[law])
+
+
 def specs_for(model: ChainModel) -> tuple[FunctionSpec, ...]:
-    """The functions emitted for ``model``: the law's only where ``model.kinematic_law``."""
-    return tuple(s for s in SPECS if model.kinematic_law or s.name not in LAW_FUNCTIONS)
+    """The functions emitted for ``model``: the paper law's only where ``model.kinematic_law``,
+    then those of its other tracking laws."""
+    return tuple(s for s in SPECS if model.kinematic_law or s.name not in LAW_FUNCTIONS) + law_specs(model)
 
 
 def function_names(model: str) -> list[str]:
@@ -85,8 +107,17 @@ def input_symbols(model: ChainModel) -> dict[str, sp.Matrix]:
     }
 
 
-def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
+def spec_symbols(spec: FunctionSpec, dv: Derived) -> dict[str, sp.Matrix]:
+    """The symbols of each input of ``spec``: a tracking law's xi, ref (its order) and k are its own."""
     syms = input_symbols(dv.model)
+    if spec.law:
+        law = dv.laws[spec.law]
+        syms |= {"xi": law.xi, "ref": law.ref, "k": law.gains}
+    return syms
+
+
+def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
+    syms = spec_symbols(spec, dv)
     sx_in = {n: ca.SX.sym(n, syms[n].rows) for n in spec.inputs}
     bindings = {s: sx_in[n][i] for n in spec.inputs for i, s in enumerate(syms[n])}
     if spec.from_z:
@@ -203,6 +234,9 @@ def emit_model(dv: Derived, folder: Path) -> dict:
         "parameter_info": [p.info() for p in dv.model.declarations],
         "functions": functions,
         "chain": chain_info(dv.model),
+        # The tracking laws, the default first (tracking_laws.py): the runtime reads sizes,
+        # names and functions from here.
+        "kinematic_laws": laws_info(dv),
         # The signals a scenario's [initial] and [noise] name: q, then eta.
         "measured_signals": [str(s) for s in (*dv.model.q, *dv.model.eta)],
         # Actuation redundancy (21) for all 2^(2N) patterns; sigma digits in the order of chain.wheels.
@@ -253,6 +287,29 @@ def chain_info(model: ChainModel) -> dict:
         "kinematic_law": model.kinematic_law,
         "kinematic_law_reason": model.kinematic_law_reason,
     }
+
+
+def laws_info(dv: Derived) -> list[dict]:
+    """Per law: its functions by role, gains, states, reference order and tracked point."""
+    model, out = dv.model, []
+    for name in law_names(model):
+        if name == "paper":
+            out.append({"name": "paper", "doc": "the paper's backstepping law (25)-(46) with the cross term "
+                        "-T_alpha^T f_eta of (52)", "functions": {"eta_c": "eta_c", "eta_c_dot": "eta_c_dot",
+                                                                  "T_alpha": "T_alpha", "f_eta": "f_eta"},
+                        "gains": [str(k) for k in mdl.gains], "states": [], "ref_order": 2,
+                        "tracked_point": f"P{model.n_robots}", "tracked_heading": str(model.theta[-1]),
+                        "cross_term": True,
+                        "gain_doc": "k1, k2, k3 > 0 of (46)", "equations": "(25)-(46)"})
+            continue
+        law = dv.laws[name]
+        out.append({"name": name, "doc": law.doc,
+                    "functions": {role: f"{name}_{role}" for role in LAW_FUNCTION_ROLES[name]},
+                    "gains": [str(k) for k in law.gains], "states": [str(x) for x in law.xi],
+                    "ref_order": law.ref_order, "tracked_point": law.tracked_point,
+                    "tracked_heading": str(law.tracked_heading), "cross_term": False,
+                    "gain_doc": law.gain_doc, "equations": law.equations})
+    return out
 
 
 def model_folder(out: Path, model: str) -> Path:

@@ -113,6 +113,14 @@ _c1 = friction("c1", what="each wheel of Robot 1")
 _c2 = friction("c2", what="each wheel of Robot 2")
 _per_wheel = {w: friction(f"c_{w}", what=f"wheel {w}") for w in ("1r", "1l", "2r", "2l")}
 
+def _chain(n: int, description: str) -> ChainModel:
+    """n of the paper's robots, links of 1.7 m hinged on the axles (d1 .. d_{n-1})."""
+    return ChainModel(f"chain-{n}", description, robots=tuple(robot(i) for i in range(1, n + 1)),
+                      links=tuple(Link(d=Parameter(f"d{i}", "m", 1.7, "positive",
+                                                   f"length of link {i}, from P{i + 1} to the hinge on Robot {i}"))
+                                  for i in range(1, n)))
+
+
 #: Every shipped model.  ``nominal`` is the paper's; its p order is a public contract.
 MODELS: dict[str, ChainModel] = {
     m.name: m
@@ -134,15 +142,15 @@ MODELS: dict[str, ChainModel] = {
                                inertia=Parameter("I_L", "kg m^2", 5.0 * 1.7**2 / 12, "nonnegative",
                                                  "moment of inertia of the link about its middle")),)),
         ChainModel("offset-hitch", "The paper's chain with the hinge e = 0.2 m behind Robot 1's axle midpoint "
-                   "(an off-axle hitch); the paper's kinematic law does not apply.",
+                   "(an off-axle hitch); the paper's kinematic law does not apply, and tracking P2 is unstable in "
+                   "forward motion (zero_dynamics.py): the look-ahead law tracks a point ahead of Robot 1.",
                    robots=(robot(1), robot(2)),
                    links=(Link(d=PAPER_LINK.d, e=Parameter("e", "m", 0.2, "real",
                                                            "hinge offset: the hinge lies e behind P1")),)),
-        ChainModel("chain-3", "Three of the paper's robots in a chain, both links d = 1.7 m, hinges on the axles.",
-                   robots=(robot(1), robot(2), robot(3)),
-                   links=tuple(Link(d=Parameter(f"d{i}", "m", 1.7, "positive",
-                                                f"length of link {i}, from P{i + 1} to the hinge on Robot {i}"))
-                               for i in (1, 2))),
+        ChainModel("single", "One of the paper's robots alone (N = 1): a 2WD robot, no link.",
+                   robots=(robot(1),), links=()),
+        _chain(3, "Three of the paper's robots in a chain, both links d = 1.7 m, hinges on the axles."),
+        _chain(4, "Four of the paper's robots in a chain, the three links d = 1.7 m, hinges on the axles."),
     )
 }
 

@@ -11,8 +11,10 @@ For the paper's chain (two robots, on-axle hinge) the singular set is solved in 
 as values of tan(theta1 - theta2) in the parameters.  For every other chain it is
 characterised numerically at the default parameters: the rank measure
 rho = sigma_2 / sigma_1 of Bbar sigma is sampled on a grid of the admissible relative angles
-and each local minimum refined; rho < RANK_TOL is a singular configuration.  The manifest
-records which method gave each entry; it never holds a complex or infinite value.
+and each local minimum refined; rho < RANK_TOL is a singular configuration.  Bbar is evaluated
+on the grid once, as the 2x2 minors of its column pairs, from which each pattern's rho and the
+sign changes of its minors follow; the local searches evaluate one point with plain floats.  The
+manifest records which method gave each entry; it never holds a complex or infinite value.
 """
 
 from __future__ import annotations
@@ -91,32 +93,97 @@ def redundancy_table(Bbar: sp.Matrix, model: ChainModel = NOMINAL) -> list[Patte
 
 
 # --- numeric characterisation -------------------------------------------------------------------
-def _numeric_table(Bbar: sp.Matrix, model: ChainModel, patterns) -> list[PatternRank]:
-    n_rel = model.n_robots - 1
-    defaults = {p.symbol: p.default for p in model.declarations}
-    rel = model.relative(Bbar).subs(defaults)
-    args = [*model.phi, model.theta[-1]]
-    entries = [sp.lambdify(args, e, "numpy") for e in rel]
+class _Sampled:
+    """Bbar at the default parameters, evaluated once on the grid of relative angles (theta_N =
+    0.3; Bbar does not depend on it) and kept as the 2x2 minor of every pair of its columns, so that
+    a pattern's rho and the sign changes of its minors are a selection of columns, not a new
+    evaluation; at one point of a local search, a plain-float function shares its common
+    subexpressions (about 100x faster than NumPy on one point)."""
 
-    def matrices(angles: np.ndarray) -> np.ndarray:
-        """Bbar at the default parameters for each row of relative angles: (points, 2, 2N)."""
+    def __init__(self, Bbar: sp.Matrix, model: ChainModel):
+        defaults = {p.symbol: sp.sympify(p.default) for p in model.declarations}
+        rel = model.relative(Bbar.xreplace(defaults))  # the same as .subs(defaults), 20x faster
+        args = [*model.phi, model.theta[-1]]
+        self.n = rel.shape[1]
+        self._entries = [sp.lambdify(args, e, "numpy") for e in rel]
+        self._point = sp.lambdify(args, list(rel), "math", cse=True)
+        n_rel = model.n_robots - 1
+        self.size = GRID.get(n_rel, 21)
+        axis = np.linspace(-ADMISSIBLE, ADMISSIBLE, self.size)
+        self.grid = np.array(list(itertools.product(axis, repeat=n_rel))) if n_rel else np.zeros((1, 0))
+        self.pairs = list(itertools.combinations(range(self.n), 2))
+        m = self.matrices(self.grid)
+        x, y = m[:, 0, :], m[:, 1, :]
+        self._xx, self._yy, self._xy = x * x, y * y, x * y
+        self._minors = np.stack([x[:, i] * y[:, j] - x[:, j] * y[:, i] for i, j in self.pairs], axis=1)
+        self._near = _near_sign_changes(self._minors, (self.size,) * n_rel) if n_rel else None
+
+    def matrices(self, angles: np.ndarray) -> np.ndarray:
+        """Bbar for each row of relative angles: (points, 2, 2N)."""
         angles = np.atleast_2d(angles)
-        cols = [angles[:, j] for j in range(n_rel)] + [np.full(len(angles), 0.3)]
-        vals = [np.broadcast_to(np.asarray(f(*cols), dtype=float), (len(angles),)) for f in entries]
-        return np.stack(vals, axis=1).reshape(len(angles), *rel.shape)
+        cols = [angles[:, j] for j in range(angles.shape[1])] + [np.full(len(angles), 0.3)]
+        vals = [np.broadcast_to(np.asarray(f(*cols), dtype=float), (len(angles),)) for f in self._entries]
+        return np.stack(vals, axis=1).reshape(len(angles), 2, self.n)
 
-    size = GRID.get(n_rel, 21)
-    axis = np.linspace(-ADMISSIBLE, ADMISSIBLE, size)
-    grid = np.array(list(itertools.product(axis, repeat=n_rel))) if n_rel else np.zeros((1, 0))
-    mats = matrices(grid)
-    mirror = _mirror_symmetric(matrices, model)
+    def _pairs_of(self, cols: list[int]) -> list[int]:
+        return [k for k, (i, j) in enumerate(self.pairs) if i in cols and j in cols]
+
+    def grid_rho(self, cols: list[int]) -> np.ndarray:
+        """rho of Bbar sigma (``cols``: the healthy wheels) at every grid point."""
+        det = np.sum(self._minors[:, self._pairs_of(cols)] ** 2, axis=1)
+        a, c, b = (np.sum(v[:, cols], axis=1) for v in (self._xx, self._yy, self._xy))
+        return _rho_of(a, b, c, det)
+
+    def near_all(self, cols: list[int]) -> np.ndarray:
+        """The grid points within one grid step of a sign change of every minor of Bbar sigma."""
+        return np.all(self._near[self._pairs_of(cols)], axis=0)
+
+    def rank_of(self, cols: list[int]):
+        """rho of Bbar sigma at one point of relative angles, as a function of it."""
+        n, pairs = self.n, [self.pairs[k] for k in self._pairs_of(cols)]
+
+        def rho(angles) -> float:
+            v = self._point(*angles, 0.3)
+            x, y = v[:n], v[n:]
+            det = sum((x[i] * y[j] - x[j] * y[i]) ** 2 for i, j in pairs)
+            a, c, b = sum(x[j] * x[j] for j in cols), sum(y[j] * y[j] for j in cols), sum(x[j] * y[j] for j in cols)
+            return _rho_of(a, b, c, det)
+        return rho
+
+
+def _rho_of(a, b, c, det):
+    """rho = sigma_2 / sigma_1 of a 2 x k matrix (floats or arrays) from its Gram matrix
+    [[a, b], [b, c]] and det = a c - b^2 given as the sum of its squared 2x2 minors (Cauchy-Binet;
+    a c - b^2 itself cancels near rank 1): sigma_1^2 = (a + c + sqrt((a - c)^2 + 4 b^2)) / 2,
+    sigma_2^2 = det / sigma_1^2 (rho = 0 for a zero matrix)."""
+    s1sq = (a + c + ((a - c) ** 2 + 4 * b * b) ** 0.5) / 2
+    return det**0.5 / (s1sq + 1e-300)
+
+
+def _near_sign_changes(minors: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """For each minor (a column of ``minors``), the grid points within one grid step of a sign change."""
+    near = np.empty(minors.shape[::-1], dtype=bool)
+    for k in range(minors.shape[1]):
+        sign = np.sign(minors[:, k]).reshape(shape)
+        change = sign == 0
+        for ax in range(len(shape)):
+            flip = np.diff(sign, axis=ax) != 0  # between grid points i and i + 1: mark both
+            change |= np.pad(flip, [(0, 1) if a == ax else (0, 0) for a in range(len(shape))])
+            change |= np.pad(flip, [(1, 0) if a == ax else (0, 0) for a in range(len(shape))])
+        near[k] = maximum_filter(change, size=3, mode="nearest").ravel()
+    return near
+
+
+def _numeric_table(Bbar: sp.Matrix, model: ChainModel, patterns) -> list[PatternRank]:
+    bbar = _Sampled(Bbar, model)
+    mirror = _mirror_symmetric(bbar.matrices, model)
     out: dict[tuple[int, ...], PatternRank] = {}
     for sigma in patterns:
         image = _mirror(sigma)
         if mirror and image in out:  # the mirror image of a pattern done: its singular set, reflected
             out[sigma] = _reflected(out[image], sigma, model)
         else:
-            out[sigma] = _numeric_rank(model, sigma, grid, size, mats, matrices)
+            out[sigma] = _numeric_rank(model, sigma, bbar)
     return [out[s] for s in patterns]
 
 
@@ -143,52 +210,30 @@ def _reflected(rank: PatternRank, sigma: tuple[int, ...], model: ChainModel) -> 
     return _generic(sigma, sorted(points, key=_order), model, rank.method, total=rank.total_points)
 
 
-def _rho(m: np.ndarray) -> np.ndarray:
-    s = np.linalg.svd(m, compute_uv=False)
-    return s[..., -1] / np.maximum(s[..., 0], 1e-300)
-
-
-def _starts(minors: np.ndarray, rho: np.ndarray, grid: np.ndarray, size: int) -> list[int]:
+def _starts(near_all: np.ndarray, rho: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """Where the local searches start: grid points inside the EDGE margin that lie within one
     grid step of a sign change of every 2x2 minor (rank < 2 needs all of them to vanish), the
     lowest rho first."""
-    shape = (size,) * grid.shape[1]
-    near_all = np.ones(shape, dtype=bool)
-    for k in range(minors.shape[1]):
-        sign = np.sign(minors[:, k]).reshape(shape)
-        change = sign == 0
-        for ax in range(len(shape)):
-            flip = np.diff(sign, axis=ax) != 0  # between grid points i and i + 1: mark both
-            change |= np.pad(flip, [(0, 1) if a == ax else (0, 0) for a in range(len(shape))])
-            change |= np.pad(flip, [(1, 0) if a == ax else (0, 0) for a in range(len(shape))])
-        near_all &= maximum_filter(change, size=3, mode="nearest")
     inner = np.all(np.abs(grid) <= ADMISSIBLE - EDGE, axis=1)
-    return [i for i in np.argsort(rho) if near_all.ravel()[i] and inner[i]]
+    order = np.argsort(rho, kind="stable")
+    return order[(near_all & inner)[order]]
 
 
-def _minors(m: np.ndarray) -> np.ndarray:
-    """Every 2x2 minor of each (2, k) matrix, each over its columns' norms: (points, k(k-1)/2)."""
-    out = []
-    for i, j in itertools.combinations(range(m.shape[2]), 2):
-        det = m[:, 0, i] * m[:, 1, j] - m[:, 0, j] * m[:, 1, i]
-        out.append(det / np.maximum(np.linalg.norm(m[:, :, i], axis=1) * np.linalg.norm(m[:, :, j], axis=1), 1e-300))
-    return np.stack(out, axis=1)
-
-
-def _numeric_rank(model, sigma, grid, size, mats, matrices) -> PatternRank:
+def _numeric_rank(model, sigma, bbar: _Sampled) -> PatternRank:
     kw = {"wheels": model.wheels, "method": "numeric (default parameters)"}
+    grid = bbar.grid
     cols = [j for j, s in enumerate(sigma) if s]
     if len(cols) < 2:
         return PatternRank(tuple(sigma), len(cols) and 1, "never", "everywhere", **kw)
-    rho = _rho(mats[:, :, cols])
+    rho = bbar.grid_rho(cols)
     if np.max(rho) < RANK_TOL:
         return PatternRank(tuple(sigma), 1, "never", "everywhere", **kw)
     if grid.shape[1] == 0:
         return PatternRank(tuple(sigma), 2, "always", "", **kw)
-    rank_of = lambda a: _rho(matrices(a)[:, :, cols])[0]  # noqa: E731
-    step = 2 * ADMISSIBLE / (size - 1)
+    rank_of = bbar.rank_of(cols)
+    step = 2 * ADMISSIBLE / (bbar.size - 1)
     points: list[tuple[float, ...]] = []
-    for i in _starts(_minors(mats[:, :, cols]), rho, grid, size)[:MAX_STARTS]:
+    for i in _starts(bbar.near_all(cols), rho, grid)[:MAX_STARTS]:
         if any(_near(grid[i], p, 2 * step) for p in points):  # already on a found point or line
             continue
         # The nearest singular point: rho plus a small pull to the start, so that the search

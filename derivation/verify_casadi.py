@@ -13,7 +13,7 @@ import numpy as np
 
 from . import emit
 from .verify_checks import Record
-from .verify_points import Numeric, Sample, rel_err
+from .verify_points import Numeric, Sample, law_inputs, rel_err
 
 RTOL = 1e-9  # ||casadi - sympy|| <= RTOL * max(||casadi||, ||sympy||, 1) at every point
 
@@ -26,7 +26,7 @@ def _casadi_values(f, inputs: list[np.ndarray], n: int) -> np.ndarray:
 
 
 def _sympy_values(spec: emit.FunctionSpec, dv, inputs: list[np.ndarray]) -> np.ndarray:
-    syms = emit.input_symbols(dv.model)
+    syms = emit.spec_symbols(spec, dv)
     groups = [syms[name] for name in spec.inputs]
     value = Numeric(dv[spec.output], groups)(*inputs)
     if spec.solve_with:
@@ -56,7 +56,8 @@ def casadi_records(dv, pts: Sample, root=None) -> Iterator[Record]:
                  f"{len(have)} functions in {gen.folder}; emit writes {len(want)}"
                  + ("" if sorted(want) == sorted(have) else
                     f"; missing {sorted(set(want) - set(have))}, extra {sorted(set(have) - set(want))}") + note)
-    specs = {s.name: s for s in emit.SPECS}
+    specs = {s.name: s for s in emit.specs_for(dv.model)}
+    rng = np.random.default_rng(9)  # the tracking laws' own inputs (xi, ref of their order, k)
     for fname in have:
         spec = specs.get(fname)
         if spec is None:
@@ -64,12 +65,13 @@ def casadi_records(dv, pts: Sample, root=None) -> Iterator[Record]:
                          f"{fname} is not a function emit knows; regenerate with `make generate`")
             continue
         f = gen[fname]
-        inputs = [pts[i] for i in spec.inputs]
+        values = pts.values | (law_inputs(emit.spec_symbols(spec, dv), pts.values, rng) if spec.law else {})
+        inputs = [values[i] for i in spec.inputs]
         if [f.name_in(i) for i in range(f.n_in())] != list(spec.inputs) or any(
-                f.size1_in(i) != pts[n].shape[0] for i, n in enumerate(spec.inputs)):
+                f.size1_in(i) != values[n].shape[0] for i, n in enumerate(spec.inputs)):
             yield Record(f"casadi-{fname}", f"{fname}: generated = derived", "failed",
                          f"inputs {[(f.name_in(i), f.size1_in(i)) for i in range(f.n_in())]} differ from "
-                         f"emit's {[(n, pts[n].shape[0]) for n in spec.inputs]}; regenerate with `make generate`")
+                         f"emit's {[(n, values[n].shape[0]) for n in spec.inputs]}; regenerate with `make generate`")
             continue
         ca_val = _casadi_values(f, inputs, pts.n)
         sp_val = _sympy_values(spec, dv, inputs)

@@ -91,6 +91,25 @@ def sample(model: ChainModel, n: int, rng: np.random.Generator) -> Sample:
     })
 
 
+def law_inputs(groups: dict, base: dict, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Values for a tracking law's own inputs (``groups``: xi, ref, k symbols of the law) at the
+    points of ``base`` (arrays of shape (size,) or (size, n)): ref keeps base's first five signals
+    (x_d, y_d, theta_d, v_d, omega_d) and adds random derivatives; xi_1 (= v_N) stays in [0.3, 2]
+    away from 0, where the flat law is regular; the gains are positive."""
+    tail = np.asarray(base["q"]).shape[1:]
+    out = {}
+    n_ref = len(groups["ref"])
+    extra = rng.normal(0.0, 0.5, (max(n_ref - 5, 0), *tail))
+    out["ref"] = np.concatenate([np.asarray(base["ref"])[:min(5, n_ref)], extra])
+    n_xi = len(groups["xi"])
+    xi = rng.normal(0.0, 0.5, (n_xi, *tail))
+    if n_xi:
+        xi[0] = rng.uniform(0.3, 2.0, tail) * rng.choice([-1.0, 1.0], tail)
+    out["xi"] = xi
+    out["k"] = rng.uniform(0.2, 2.0, (len(groups["k"]), *tail))
+    return out
+
+
 class Numeric:
     """A SymPy matrix as a vectorised NumPy function of groups of symbols.
 

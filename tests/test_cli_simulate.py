@@ -234,9 +234,16 @@ BAD = {
                              ("[parameters] c2 = -0.1: must be >= 0 (N m s/rad); e.g. c2 = 0.0",)),
     "link-mass-below-bound": (None, ("paper", "--set", "model=massive-link", "--set", "parameters.m_L=-5"),
                               ("[parameters] m_L = -5: must be >= 0 (kg); e.g. m_L = 5.0",)),
-    **{f"no-law-{m}": (None, ("paper", "--set", f"model={m}"),
-                       (f"model = '{m}'", model_chain(m).kinematic_law_reason, "issue 9"))
-       for m in available_models() if not model_chain(m).kinematic_law},
+    "law-of-another-model": (None, ("offset-hitch", "--set", "controller.kinematic=paper"),
+                             ("[controller] kinematic = 'paper'", "not a tracking law of model 'offset-hitch'",
+                              "lookahead")),
+    "flat-gains-not-hurwitz": (None, ("chain-3-noise-free", "--set", "gains.kappa3=-1"),
+                               ("kappa3 = -1", "not Hurwitz", "pole = 1.0")),
+    "reference-too-tight": (None, ("chain-3-noise-free", "--set", "reference.kind=circle", "--set",
+                                   "reference.radius=0.25"),
+                            ("the chain cannot follow it", "link 2", "choose a wider or faster reference")),
+    "single-robot-failure": (None, ("single", "--set", 'failures[0].pattern="01"'),
+                             ("not compensable", "allow_noncompensable")),
 }
 
 
@@ -285,13 +292,12 @@ def test_other_models_run_end_to_end(cli, tmp_path, model, key, value):
     assert abs(w["final_e_x"]) < abs(w["max_abs_e_x"])  # it tracks
 
 
-@pytest.mark.parametrize("model", [m for m in available_models() if not model_chain(m).kinematic_law])
-def test_a_sweep_of_a_model_without_a_law_is_refused(cli, tmp_path, model):
+def test_a_sweep_with_a_law_its_model_lacks_is_refused(cli, tmp_path):
     spec = tmp_path / "s.toml"
-    spec.write_text(f'base = "paper-noise-free"\ndescription = "x"\n[set]\nmodel = "{model}"\n'
-                    '[grid]\n"gains.k1" = [1.0, 2.0]\n')
+    spec.write_text('base = "offset-hitch-noise-free"\ndescription = "x"\n'
+                    '[grid]\n"controller.kinematic" = ["lookahead", "flat"]\n')
     proc = cli("sweep", spec, "--out", tmp_path / "out", "--quiet")
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and model_chain(model).kinematic_law_reason in lines[0] and "issue 9" in lines[0]
+    assert len(lines) == 1 and "not a tracking law of model 'offset-hitch'" in lines[0], lines
     assert not (tmp_path / "out").exists()

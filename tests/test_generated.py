@@ -27,6 +27,7 @@ from scipy.integrate import solve_ivp
 
 from linkedftc.derivation import emit, output
 from linkedftc.derivation.model import MODELS as VARIANTS
+from linkedftc.derivation.verify_points import law_inputs
 from linkedftc.errors import GeneratedFilesError
 from linkedftc.model.generated import available_models, generated_root, is_installed_copy, load_model, regenerate_hint
 
@@ -69,7 +70,21 @@ def contract(model: str) -> dict[str, tuple[tuple[tuple[str, int], ...], tuple[i
         "wheel_speed": ((("q", n), ("eta", 2), ("p", n_p)), (w, 1)),
         "points": ((("q", n), ("p", n_p)), (2, 4 * m.n_robots + m.n_robots - 1)),
     }
-    return base | (law if m.kinematic_law else {})
+    N = m.n_robots
+    flat = {  # the flat law of every on-axle chain (tracking_laws.py): N integrators, ref order N + 1
+        "flat_eta_c": ((("q", n), ("xi", N), ("ref", 5 + 2 * (N + 1)), ("k", N + 1), ("p", n_p)), (2, 1)),
+        "flat_xi_dot": ((("q", n), ("xi", N), ("ref", 5 + 2 * (N + 1)), ("k", N + 1), ("p", n_p)), (N, 1)),
+        "flat_eta_c_dot": ((("q", n), ("eta", 2), ("xi", N), ("ref", 5 + 2 * (N + 1)), ("k", N + 1), ("p", n_p)),
+                           (2, 1)),
+        "flat_output": ((("q", n), ("k", N + 1), ("p", n_p)), (2, 1)),
+        "flat_ideal": ((("ref", 5 + 2 * (N + 1)), ("p", n_p)), (n + N, 1)),
+    }
+    lookahead = {  # the offset hitch's look-ahead law: no states, the paper's nine signals, k = [kappa0, ell]
+        "lookahead_eta_c": ((("q", n), ("xi", 0), ("ref", 9), ("k", 2), ("p", n_p)), (2, 1)),
+        "lookahead_eta_c_dot": ((("q", n), ("eta", 2), ("xi", 0), ("ref", 9), ("k", 2), ("p", n_p)), (2, 1)),
+        "lookahead_output": ((("q", n), ("k", 2), ("p", n_p)), (2, 1)),
+    }
+    return base | (law if m.kinematic_law else {}) | (flat if m.on_axle else lookahead if N == 2 else {})
 
 
 def contract_inputs(name: str, model: str) -> list[tuple[str, int]]:
@@ -212,11 +227,11 @@ def test_nominal_functions_equal_the_previous_release(loaded, rng):
 @pytest.mark.parametrize("model", MODELS)
 def test_functions_agree_with_sympy(model, loaded, derived, rng):
     dv = derived(model)
-    syms = emit.input_symbols(dv.model)
     specs = emit.specs_for(dv.model)
     shapes = {n: c[1] for n, c in contract(model).items()}
     lambdified = {}
     for spec in specs:
+        syms = emit.spec_symbols(spec, dv)  # a tracking law's xi, ref and k are its own
         args = [syms[n] for n in spec.inputs]
         if spec.solve_with:
             lhs = sp.lambdify(args, dv[spec.solve_with], "numpy")
@@ -226,8 +241,9 @@ def test_functions_agree_with_sympy(model, loaded, derived, rng):
             lambdified[spec.name] = sp.lambdify(args, dv[spec.output], "numpy")
     worst = dict.fromkeys(lambdified, 0.0)
     for _ in range(N_POINTS):
-        point = random_inputs(rng, model)
+        base = random_inputs(rng, model)
         for spec in specs:
+            point = base | (law_inputs(emit.spec_symbols(spec, dv), base, rng) if spec.law else {})
             args = [point[n] for n in spec.inputs]
             want = np.array(lambdified[spec.name](*args), dtype=float).reshape(shapes[spec.name])
             got = call(loaded[model][spec.name], *args)
@@ -390,8 +406,13 @@ def test_c_code_compiles_and_agrees(model, compiler, loaded, tmp_path, rng):
     for name in names:
         ext, f = ca.external(name, str(lib)), loaded[model][name]
         assert [ext.name_in(i) for i in range(ext.n_in())] == [f.name_in(i) for i in range(f.n_in())]
+        groups = {"xi": f.size1_in("xi") if "xi" in f.name_in() else 0,
+                  "ref": f.size1_in("ref") if "ref" in f.name_in() else 9,
+                  "k": f.size1_in("k") if "k" in f.name_in() else 3}
         for _ in range(10):
             pt = random_inputs(rng, model)
+            if name.startswith(("flat_", "lookahead_")):  # a tracking law's own xi, ref and k
+                pt |= law_inputs({g: range(n) for g, n in groups.items()}, pt, rng)
             args = [pt[n] for n, _ in contract(model)[name][0]]
             worst = max(worst, rel_err(call(ext, *args), call(f, *args)))
     assert worst <= 1e-12
@@ -725,8 +746,9 @@ def test_models_lists_each_model_with_its_parameters(capsys):
     assert main(["models"]) == 0
     text = capsys.readouterr().out
     assert f"models in {GENERATED} (the checkout's generated/)" in text
-    assert "friction  (2 robots, wheels 1r 1l 2r 2l; 19 functions" in text
-    assert "chain-3  (3 robots" in text and "simulate: not yet: the paper's kinematic law" in text
+    assert "friction  (2 robots, wheels 1r 1l 2r 2l; 24 functions" in text
+    assert "chain-3  (3 robots" in text and 'simulate: [controller] kinematic = "flat": tracks P3' in text
+    assert 'simulate: [controller] kinematic = "paper" (default): tracks P2; gains k1, k2, k3, k4' in text
     lines = text.splitlines()
     for row in ("c1     = 0        N m s/rad  >= 0  viscous friction", "Im1    = 15.625   kg m^2     > 0   Robot 1",
                 "a1     = 0.3      m          >= 0  Robot 1"):
@@ -740,7 +762,7 @@ def test_models_names_a_damaged_model_and_lists_the_rest(gen_copy, monkeypatch, 
     monkeypatch.setenv("LINKEDFTC_GENERATED", str(gen_copy))
     assert main(["models"]) == 2
     res = capsys.readouterr()
-    assert "nominal  (2 robots, wheels 1r 1l 2r 2l; 19 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
+    assert "nominal  (2 robots, wheels 1r 1l 2r 2l; 24 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
     errors = res.err.strip().splitlines()
     assert len(errors) == 1 and str(gen_copy / "friction" / "manifest.json") in errors[0]
     assert errors[0].startswith("linkedftc models: error: ") and "corrupt manifest" in errors[0]

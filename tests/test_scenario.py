@@ -29,9 +29,8 @@ WHEELS = model_chain("nominal").wheels
 HEALTHY = Pattern.none_failed(WHEELS)
 #: Its measured signals (x, y, theta2, theta1, v2, omega1): the keys of [initial] and [noise].
 SIGNALS = model_chain("nominal").measured_signals
-#: The models a scenario can run (those with a kinematic law), and those it cannot.
-WITH_LAW = [m for m in available_models() if model_chain(m).kinematic_law]
-WITHOUT_LAW = [m for m in available_models() if not model_chain(m).kinematic_law]
+#: The models that run the paper's scenario as it is written (their default law is the paper's (46)).
+WITH_LAW = [m for m in available_models() if model_chain(m).law().is_paper]
 
 
 @pytest.fixture(scope="module")
@@ -508,15 +507,25 @@ def test_noncompensable_reasons_come_from_the_redundancy_table():
     assert compensability(Pattern.from_label("0011", model_chain("offset-hitch").wheels), hitch)[1] != "never"
 
 
-@pytest.mark.parametrize("model", WITHOUT_LAW)
-def test_a_model_without_a_kinematic_law_is_refused(paper, model):
-    """No scenario of a model whose manifest has no kinematic law: the manifest's reason and the
-    companion issue, in one line, before any run."""
-    reason = model_chain(model).kinematic_law_reason
+def test_a_model_without_a_tracking_law_is_refused(paper, monkeypatch):
+    """No scenario of a model whose manifest lists no tracking law (none is shipped: every chain
+    has one since issue 9): the reason, in one line, before any run."""
+    import dataclasses
+
+    import linkedftc.scenarios.scenario as scenario_module
+
+    real = scenario_module.model_chain
+
+    def without_laws(model):
+        chain = real(model)
+        return dataclasses.replace(chain, laws=()) if model == "chain-3" else chain
+
+    monkeypatch.setattr(scenario_module, "model_chain", without_laws)
     with pytest.raises(UsageError) as exc:
-        paper.with_overrides({"model": model})
+        load_scenario("chain-3")
     msg = str(exc.value)
-    assert f"model = '{model}'" in msg and reason in msg and "issue 9" in msg and "\n" not in msg
+    assert "model = 'chain-3'" in msg and "no tracking law for this model" in msg and "\n" not in msg
+    assert "models with a law: " in msg and "nominal" in msg
 
 
 @pytest.mark.parametrize(("model", "key", "value"), [("friction-per-wheel", "c_1r", 0.1), ("massive-link", "m_L", 8.0)])

@@ -399,21 +399,35 @@ def test_figures_draw_the_true_points_of_the_chain(model, rng):
     assert {f"Robot {i} (P{i})" for i in range(1, chain.n_robots + 1)} <= {ln.get_label() for ln in ax.lines}
 
 
-def test_a_structure_without_a_kinematic_law_builds_no_step():
-    from linkedftc.errors import UsageError
+def test_the_structure_of_a_chain_of_three_holds_the_flat_law_s_states():
     from linkedftc.loop.closed_loop import build_step
     from linkedftc.loop.structure import LoopStructure
     from linkedftc.model.generated import model_chain
 
     chain = model_chain("chain-3")
     st = LoopStructure("chain-3", ((1,) * len(chain.wheels),), "instantaneous", "figure_eight")
+    assert st.tracking_law.name == "flat" and st.n_xi == 3  # the model's default law
     assert st.n_q == chain.n_robots + 2 and st.n_u == len(chain.measured_signals) + 2 * chain.n_robots
     assert st.log_names[st.log_layout["q"]] == list(chain.coordinates)
     assert st.x_layout["eta"] == slice(st.n_q, st.n_q + 2)
+    assert list(st.x_layout)[-3:] == ["xi", "active", "since"]  # loop.c reads active at n_X - 2
+    assert st.p_layout["k"].stop - st.p_layout["k"].start == 5  # kappa0..kappa3, k4
     assert st.status_texts[2] == "|theta1 - theta2| reached pi/2 (link 1)"
     assert st.status_texts[4] == "|theta2 - theta3| reached pi/2 (link 2)"
-    with pytest.raises(UsageError, match="model 'chain-3': no tracking law for this model: .* issue 9"):
-        build_step(st)
+    f = build_step(st)
+    assert f.size1_in("X") == st.n_X and f.size1_out("log") == len(st.log_names)
+
+
+def test_a_structure_without_a_tracking_law_builds_no_step(monkeypatch):
+    import dataclasses
+
+    import linkedftc.loop.closed_loop as closed_loop
+    from linkedftc.errors import UsageError
+
+    real = closed_loop.model_chain
+    monkeypatch.setattr(closed_loop, "model_chain", lambda m: dataclasses.replace(real(m), laws=()))
+    with pytest.raises(UsageError, match="model 'chain-3': no tracking law for this model"):
+        closed_loop.check_law("chain-3")
 
 
 def test_the_paper_model_keeps_its_status_texts():

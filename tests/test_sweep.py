@@ -253,7 +253,7 @@ def test_bad_spec_is_refused_before_any_run(case, tmp_path, capsys):
 
 
 def test_unreadable_specs_are_refused(tmp_path):
-    with pytest.raises(UsageError, match="no such file; shipped specs: paper-gains"):
+    with pytest.raises(UsageError, match="no such file; shipped specs: chain-3-monte-carlo, paper-gains"):
         load_sweep(tmp_path / "absent.toml")
     with pytest.raises(UsageError, match="not valid TOML"):
         load_sweep(write_file(tmp_path, "broken.toml", "base = \n"))

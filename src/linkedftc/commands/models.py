@@ -22,7 +22,8 @@ HELP = "list the generated models, their parameters and functions"
 def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true",
                    help="print a JSON list of {model, folder, description, robots, wheels, kinematic_law, "
-                        "kinematic_law_reason, parameters (name, unit, default, bound, description), functions}")
+                        "kinematic_law_reason, tracking_laws (name, doc, gains, states, tracked_point), "
+                        "parameters (name, unit, default, bound, description), functions}")
 
 
 def _origin(root) -> str:
@@ -45,6 +46,8 @@ def describe(model: str, manifest: dict, folder) -> dict:
         "wheels": chain.get("wheels", []),
         "kinematic_law": chain.get("kinematic_law"),
         "kinematic_law_reason": chain.get("kinematic_law_reason", ""),
+        "tracking_laws": [{k: e.get(k) for k in ("name", "doc", "gains", "states", "tracked_point")}
+                          for e in manifest.get("kinematic_laws", [])],
         "parameters": [{k: e[k] for k in ("name", "unit", "default", "bound", "description")}
                        for e in manifest["parameter_info"]],
         "functions": [f["name"] for f in manifest["functions"]],
@@ -78,8 +81,14 @@ def run(args: argparse.Namespace) -> int:
                   f"{len(it['functions'])} functions, folder {it['folder']})")
             if it["description"]:
                 print(f"  {it['description']}")
-            law, why = it["kinematic_law"], it["kinematic_law_reason"]
-            print(f"  simulate: {'yes, with ' + why if law else 'not yet: ' + why}")
+            laws = it["tracking_laws"]
+            if not laws:
+                print(f"  simulate: no: {it['kinematic_law_reason']}")
+            for i, law in enumerate(laws):
+                default = " (default)" if i == 0 and len(laws) > 1 else ""
+                gains = ", ".join([*law["gains"], "k4"])
+                print(f"  simulate: [controller] kinematic = \"{law['name']}\"{default}: tracks "
+                      f"{law['tracked_point']}; gains {gains}")
             print(f"  parameters ({len(it['parameters'])}; name = default unit, bound, meaning; "
                   "the default applies when a scenario leaves one out):")
             for p in it["parameters"]:

@@ -14,6 +14,7 @@ half-written, and a folder being replaced stays as it was).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -69,10 +70,10 @@ def print_summary(res, out: Path, files: list[Path]) -> None:
           + f"; {res.steps} steps in {res.loop_time:.2f} s ({res.steps_per_second / 1e6:.2f} M steps/s, {res.backend})")
     print(f"dominant switching sequence {res.dominant_sequence}; {len(res.events)} switches")
     print(f"{'window':>6} {'true':>5} {'law':>4} {'on true':>8} {'hold [s]':>9} {'max|ex|':>9} {'max|ey|':>9}"
-          f" {'max|eth|':>9} {'final e':>9}")
+          f" {'max|eth|':>9} {'final |e|':>9}")
     for w in res.windows:
         hold = "-" if w["time_to_hold_true_law"] is None else f"{w['time_to_hold_true_law']:.3f}"
-        fin = max(abs(w["final_e_x"]), abs(w["final_e_y"]), abs(w["final_e_theta"]))
+        fin = math.hypot(w["final_e_x"], w["final_e_y"])  # the tracked point's distance to the reference
         print(f"{w['window']:>6} {w['true_pattern']:>5} {w['dominant_law']!s:>4} {100 * w['share_on_true_law']:7.1f}%"
               f" {hold:>9} {w['max_abs_e_x']:9.2e} {w['max_abs_e_y']:9.2e} {w['max_abs_e_theta']:9.2e} {fin:9.2e}")
     print(f"wrote {len(files)} files to {out}")

@@ -33,10 +33,13 @@ computed), which makes a step markedly cheaper.
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 
 from ..errors import UsageError
 from ..model.generated import load_model, model_chain
+from ..model.laws import Law
 from .monitors import MONITORS
 from .reference import REF_NAMES, reference_signals
 from .structure import LOGGED_REFERENCE, STATUS_HEADING, LoopStructure, jackknife_status
@@ -70,6 +73,29 @@ def _split(v: ca.SX, n: int, k: int) -> list[ca.SX]:
     return [v[n * j: n * (j + 1)] for j in range(k)]
 
 
+def kinematic_law(f, law: Law, q_m, eta_m, xi, ref, k, p, dt):
+    """(eta_c, eta_c_dot, (T_alpha, f_eta) of (52)'s cross term or None, xi at the next step) of ``law``.
+
+    The paper's law (46) has no states and its cross term; every other law has none of that
+    term.  The flat law's states are N integrators, xi_dot = [xi_2, ..., xi_N, u]
+    (derivation/flat_law.py): with u held over the step, as the torques are, the chain of
+    integrators is advanced exactly, xi_k(t + dt) = sum_j xi_{k+j} dt^j / j! + u dt^(N-k+1) / (N-k+1)!.
+    """
+    fn = law.functions
+    if law.is_paper:  # in the order the paper's runs have always built it
+        eta_c, eta_c_dot = f["eta_c"](q_m, ref, k, p), f["eta_c_dot"](q_m, eta_m, ref, k, p)
+        return eta_c, eta_c_dot, (f["T_alpha"](q_m, ref, p), f["f_eta"](q_m, ref, k, p)), ca.SX(0, 1)
+    eta_c = f[fn["eta_c"]](q_m, xi, ref, k, p)
+    eta_c_dot = f[fn["eta_c_dot"]](q_m, eta_m, xi, ref, k, p)
+    n = xi.numel()
+    if n == 0:
+        return eta_c, eta_c_dot, None, ca.SX(0, 1)
+    u = f[fn["xi_dot"]](q_m, xi, ref, k, p)[n - 1]
+    chain = [*ca.vertsplit(xi), u]
+    xi_next = [sum(chain[i + j] * dt**j / math.factorial(j) for j in range(n - i + 1)) for i in range(n)]
+    return eta_c, eta_c_dot, None, ca.vertcat(*xi_next)
+
+
 def check_law(model: str) -> None:
     """Refuse a model that no tracking law can run (the paper's law (25)-(52) needs two robots
     and an on-axle hinge), with its manifest's reason."""
@@ -98,7 +124,11 @@ def build_step(st: LoopStructure) -> ca.Function:
     else:
         noise_q, noise_eta = ca.SX.zeros(n_q), ca.SX.zeros(n_eta)
     sigma_true = ca.diag(U[UL["sigma"]])
-    ref = reference_signals(st.reference, t, P[L["ref"]])
+    law = st.tracking_law
+    if law.is_paper:
+        ref = reference_signals(st.reference, t, P[L["ref"]])
+    else:
+        ref = reference_signals(st.reference, t, P[L["ref"]], order=max(law.ref_order, 2))
     q_m, eta_m = q + noise_q, eta + noise_eta
 
     # (63)-(65): costs, arg-min and the waiting time.
@@ -112,21 +142,23 @@ def build_step(st: LoopStructure) -> ca.Function:
                           J_best * (1 + h_factor) + h_margin < J_active)
     new_active = ca.if_else(switch, best, active)
 
-    # Kinematic law (46) (its gains k1..k3, as many as the generated eta_c takes) and the
-    # dynamic laws (52) (the gain after them, k4).
-    n_kin = f["eta_c"].size1_in("k")
+    # The kinematic law (its gains first, as many as the manifest names) and the dynamic laws
+    # (52) (the gain after them, k4).
+    n_kin = len(law.gains)
     k_kin, k4 = gains[:n_kin], gains[n_kin]
-    eta_c = f["eta_c"](q_m, ref, k_kin, p)
-    eta_c_dot = f["eta_c_dot"](q_m, eta_m, ref, k_kin, p)
-    T_alpha = f["T_alpha"](q_m, ref, p)
-    f_eta = f["f_eta"](q_m, ref, k_kin, p)
+    xi = X[XL["xi"]]
+    eta_c, eta_c_dot, cross, xi_next = kinematic_law(f, law, q_m, eta_m, xi, ref, k_kin, p, dt)
 
     def filter_terms(qq, ee):
         M1inv = inverse(f["M1bar"](qq, p))
         return M1inv, -M1inv @ (f["M2bar"](qq, ee, p) @ ee + f["Ebar"](qq, ee, p)), M1inv @ f["Bbar"](qq, p)
 
     M1inv, F0, G = filter_terms(q_m, eta_m)
-    v = -k4 * (eta_m - eta_c) - T_alpha.T @ f_eta - F0 + eta_c_dot
+    if cross is not None:
+        T_alpha, f_eta = cross
+        v = -k4 * (eta_m - eta_c) - T_alpha.T @ f_eta - F0 + eta_c_dot
+    else:  # an input-output linearising law: no Lyapunov cross term (tracking_laws.py)
+        v = -k4 * (eta_m - eta_c) - F0 + eta_c_dot
     laws = [right_inverse(G @ s) @ v for s in sigmas]
     u = _select(new_active, laws)
     tau = sigma_true @ u  # (19)
@@ -153,7 +185,7 @@ def build_step(st: LoopStructure) -> ca.Function:
     k3_ = rhs(Z + dt / 2 * k2_)
     k4_ = rhs(Z + dt * k3_)
     Z_next = Z + dt / 6 * (k1_ + 2 * k2_ + 2 * k3_ + k4_)
-    X_next = ca.vertcat(Z_next, new_active, ca.if_else(switch, dt, since + dt))
+    X_next = ca.vertcat(Z_next, xi_next, new_active, ca.if_else(switch, dt, since + dt))
 
     # The geometric stops, on the state at the start of the step: the jackknife of each link
     # (Lemma 1: |theta_i - theta_{i+1}| < pi/2) and the heading error of the tracked robot
@@ -162,10 +194,11 @@ def build_step(st: LoopStructure) -> ca.Function:
     # of it, such as s - s != 0, to a constant.
     at = {name: q[i] for i, name in enumerate(chain.coordinates)}
     theta_d = ref[REF_NAMES.index("theta_d")]
-    status = ca.if_else(ca.cos(at[chain.tracked_heading] - theta_d) <= 0, STATUS_HEADING, 0)
+    status = ca.if_else(ca.cos(at[law.tracked_heading] - theta_d) <= 0, STATUS_HEADING, 0)
     for link, front, rear in reversed(chain.link_headings):
         status = ca.if_else(ca.fabs(at[front] - at[rear]) >= ca.pi / 2, jackknife_status(link), status)
     logged_ref = [ref[REF_NAMES.index(name)] for name in LOGGED_REFERENCE]
-    log = ca.vertcat(t, q, eta, *logged_ref, tau, new_active + 1, eta_c, *J)
+    own = [] if chain.tracks_q(law) else [f[law.functions["output"]](q, k_kin, p)]
+    log = ca.vertcat(t, q, eta, *logged_ref, *own, tau, new_active + 1, eta_c, *J)
     return ca.Function("lf_step", [X, P, t, U], [X_next, log, ca.vertcat(status, switch)],
                        ["X", "P", "t", "U"], ["X_next", "log", "flags"], {"cse": True})

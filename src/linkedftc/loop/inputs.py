@@ -11,13 +11,14 @@ import math
 import numpy as np
 
 from ..scenarios.scenario import true_pattern_at
-from .reference import reference_inputs
+from .reference import evaluate, reference_inputs
 from .structure import LoopStructure
 
 
 def loop_structure(sc) -> LoopStructure:
     noisy = any(s > 0 for s in sc.noise.std)
-    return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy)
+    return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy,
+                         law=sc.law)
 
 
 def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
@@ -113,4 +114,9 @@ def initial_state(sc, st: LoopStructure, noise0: np.ndarray) -> np.ndarray:
         X[XL["mu"]] = sum(s**2 for s in sc.noise.std[UL["n_eta"]]) / sc.monitor.lam
     X[XL["active"]] = 0
     X[XL["since"]] = sc.switching.T_min  # a first switch is allowed at once
+    if st.n_xi:
+        # The flat law's integrators start on the reference, xi(0) = [v_d, v_d_dot, ...](0), where
+        # its decoupling matrix is regular (v_N != 0), not at the measured v_N(0) (0 at rest).
+        signals = evaluate(sc.reference.kind, sc.reference.params, [0.0], order=max(st.n_xi, 2))[0]
+        X[XL["xi"]] = signals[3:3 + 2 * st.n_xi:2]
     return X

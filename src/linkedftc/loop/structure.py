@@ -14,6 +14,7 @@ from functools import cached_property
 
 from ..model.chain import Chain
 from ..model.generated import model_chain, model_manifest
+from ..model.laws import Law
 from .monitors import MONITORS
 from .reference import N_REF_INPUTS
 
@@ -21,6 +22,8 @@ from .reference import N_REF_INPUTS
 LAW_GAINS = ("k1", "k2", "k3", "k4")
 #: The reference signals logged with the state: the position and heading to track (22).
 LOGGED_REFERENCE = ("x_d", "y_d", "theta_d")
+#: The columns of the tracked point where a law tracks another point than P_N = (x, y).
+TRACKED_OUTPUT = ("x_tracked", "y_tracked")
 #: Why a run stopped (``LoopStructure.status_texts``): 1 a non-finite state, 2 the jackknife of
 #: link 1, 3 the heading of the tracked robot, 4, 5, ... the jackknife of links 2, 3, ...
 STATUS_NON_FINITE, STATUS_JACKKNIFE, STATUS_HEADING = 1, 2, 3
@@ -40,10 +43,21 @@ class LoopStructure:
     #: RK4 stages (true stage state + the step's noise sample); "sampled" — the measurement of
     #: the step's start is held over the step, as a digital controller would hold it.
     filter_inputs: str = "continuous"
+    #: The kinematic tracking law (the manifest's kinematic_laws); None: the model's default.
+    law: str | None = None
 
     @cached_property
     def chain(self) -> Chain:
         return model_chain(self.model)
+
+    @cached_property
+    def tracking_law(self) -> Law:
+        return self.chain.law(self.law)
+
+    @property
+    def n_xi(self) -> int:
+        """The tracking law's own states (the flat law's integrators; 0 for the paper's)."""
+        return self.tracking_law.n_states
 
     @property
     def n_laws(self) -> int:
@@ -68,7 +82,7 @@ class LoopStructure:
     # --- the P input ------------------------------------------------------------------
     @property
     def p_layout(self) -> dict[str, slice]:
-        return _layout([("p", self.n_p), ("k", len(LAW_GAINS)), ("gamma", 1), ("T_min", 1), ("dt", 1),
+        return _layout([("p", self.n_p), ("k", len(self.tracking_law.gains) + 1), ("gamma", 1), ("T_min", 1), ("dt", 1),
                         ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS)])
 
     @property
@@ -103,10 +117,11 @@ class LoopStructure:
     @property
     def x_layout(self) -> dict[str, slice]:
         """X: the plant (q, eta), the filters (59) and monitor states of each law — the part that
-        one RK4 step integrates — then the active law and the time since the last switch."""
+        one RK4 step integrates — then the tracking law's own states xi (none for the paper's law),
+        the active law and the time since the last switch (the last two: loop.c reads them there)."""
         N, n_eta = self.n_laws, self.n_eta
         return _layout([("q", self.n_q), ("eta", n_eta), ("eta_hat", n_eta * N), ("mu", self.n_mu * N),
-                        ("active", 1), ("since", 1)])
+                        ("xi", self.n_xi), ("active", 1), ("since", 1)])
 
     @property
     def n_X(self) -> int:
@@ -117,9 +132,17 @@ class LoopStructure:
     def log_groups(self) -> list[tuple[str, tuple[str, ...]]]:
         """The log row (the order of ``build_step``'s ``log``): each group and its columns."""
         c = self.chain
-        return [("t", ("t",)), ("q", c.coordinates), ("eta", c.eta), ("ref", LOGGED_REFERENCE),
+        own = [] if c.tracks_q(self.tracking_law) else [("output", TRACKED_OUTPUT)]
+        return [("t", ("t",)), ("q", c.coordinates), ("eta", c.eta), ("ref", LOGGED_REFERENCE), *own,
                 ("tau", c.torques), ("active_law", ("active_law",)), ("eta_c", tuple(f"{e}_c" for e in c.eta)),
                 ("J", tuple(f"J_{k + 1}" for k in range(self.n_laws)))]
+
+    @property
+    def tracked_columns(self) -> list[tuple[str, str]]:
+        """(logged column, its reference) of the tracked point and heading (25)."""
+        c, law = self.chain, self.tracking_law
+        x, y = c.coordinates[:2] if c.tracks_q(law) else TRACKED_OUTPUT
+        return [(x, "x_d"), (y, "y_d"), (law.tracked_heading, "theta_d")]
 
     @cached_property
     def log_layout(self) -> dict[str, slice]:
@@ -136,6 +159,7 @@ class LoopStructure:
         units = {"t": "s", **c.signal_units, "active_law": "index in the bank (1-based)"}
         units.update(zip(LOGGED_REFERENCE, (units[c.coordinates[0]], units[c.coordinates[1]],
                                             units[c.tracked_heading]), strict=True))
+        units.update(dict.fromkeys(TRACKED_OUTPUT, units[c.coordinates[0]]))
         units.update(dict.fromkeys(c.torques, c.torque_unit))
         units.update((f"{e}_c", u) for e, u in zip(c.eta, c.eta_units, strict=True))
         cost = "cost (63): " + " + ".join(f"({u})^2" for u in c.eta_units)

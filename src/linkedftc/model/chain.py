@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .laws import Law, laws_problem
+
 #: What each entry of the manifest's ``chain`` must be (lists: of strings).
 _LISTS = ("coordinates", "coordinate_units", "eta", "eta_units", "wheels", "torques", "points")
 
@@ -38,13 +40,30 @@ class Chain:
     torque_unit: str
     robot_parameters: tuple[dict, ...] = field(repr=False, compare=False)
     links: tuple[dict, ...] = field(repr=False, compare=False)
+    #: The kinematic tracking laws (the manifest's kinematic_laws), the default first.
+    laws: tuple[Law, ...] = field(default=(), repr=False, compare=False)
 
     @classmethod
     def from_manifest(cls, manifest: dict) -> Chain:
         c = manifest["chain"]
         return cls(str(manifest.get("model", "?")), c["robots"], *(tuple(c[k]) for k in _LISTS[:6]),
                    tuple(manifest["measured_signals"]), tuple(c["points"]), c["tracked_point"], c["kinematic_law"],
-                   c["kinematic_law_reason"], c["torque_unit"], tuple(c["robot_parameters"]), tuple(c["links"]))
+                   c["kinematic_law_reason"], c["torque_unit"], tuple(c["robot_parameters"]), tuple(c["links"]),
+                   tuple(Law.from_entry(e) for e in manifest["kinematic_laws"]))
+
+    @property
+    def law_names(self) -> tuple[str, ...]:
+        return tuple(law.name for law in self.laws)
+
+    def law(self, name: str | None = None) -> Law:
+        """The law ``name`` (None: the model's default, its first)."""
+        if name is None:
+            return self.laws[0]
+        return self.laws[self.law_names.index(name)]
+
+    def tracks_q(self, law: Law) -> bool:
+        """Whether ``law`` tracks P_N = (x, y) of q (else the point its ``output`` function gives)."""
+        return law.tracked_point == self.tracked_point
 
     @property
     def signal_units(self) -> dict[str, str]:
@@ -78,11 +97,10 @@ class Chain:
         return tuple((int(k["link"]), self.heading(int(k["front"])), self.heading(int(k["rear"]))) for k in self.links)
 
     def law_problem(self) -> str | None:
-        """Why no tracking law can run this model (None when the paper's law (25)-(52) holds)."""
-        if self.kinematic_law == "paper":
+        """Why no tracking law can run this model (None when it has one)."""
+        if self.laws:
             return None
-        return (f"no tracking law for this model: {self.kinematic_law_reason}; its tracking law is the companion "
-                "issue 9 (\"Tracking control for any chain\")")
+        return f"no tracking law for this model: {self.kinematic_law_reason}"
 
 
 def _names(value: object, n: int | None = None) -> bool:
@@ -111,6 +129,8 @@ def chain_problem(m: dict) -> str | None:
         return f"'chain' tracked_point {c.get('tracked_point')!r} is not one of its points"
     if c.get("kinematic_law") not in ("paper", None) or not isinstance(c.get("kinematic_law_reason"), str):
         return "'chain' kinematic_law must be \"paper\" or null, with a kinematic_law_reason string"
+    if (why := laws_problem(m)) is not None:
+        return why
     if not isinstance(c.get("torque_unit"), str):
         return "'chain' torque_unit must be a string (the unit of tau)"
     robots, links = c.get("robot_parameters"), c.get("links")

@@ -155,6 +155,10 @@ def plot_all(res, folder: Path) -> list[Path]:
     _draw_chain(ax, res)
     x, y = chain.coordinates[:2]
     ax.plot(res.column(x)[0], res.column(y)[0], "C0o", ms=5)
+    (xt, _), (yt, _), _ = res.structure.tracked_columns
+    if xt != x:  # a law that tracks another point than P_N (the look-ahead point)
+        ax.plot(res.column(xt), res.column(yt), "C1-", lw=1.0,
+                label=f"tracked point {res.structure.tracking_law.tracked_point}")
     ax.set_xlabel(f"{x} [{units[x]}]")
     ax.set_ylabel(f"{y} [{units[y]}]")
     ax.set_aspect("equal", adjustable="datalim")
@@ -172,7 +176,7 @@ def plot_all(res, folder: Path) -> list[Path]:
         np.atleast_1d(axes)[-1].set_xlabel("t [s]")
         save(fig, fname)
 
-    tracked = (x, y, chain.tracked_heading)
+    tracked = [c for c, _ in res.structure.tracked_columns]
     stacked(res.errors.T, [f"{label(e)} [{units[c]}]" for e, c in zip(res.error_names, tracked, strict=True)],
             (8, 6.5), "fig5_tracking_errors.png")
     stacked(res.eta.T, [f"{label(e)} [{units[e]}]" for e in chain.eta], (8, 5), "fig6_velocities.png")

@@ -96,7 +96,8 @@ class SimulationResult:
 
     @property
     def errors(self) -> np.ndarray:
-        """x - x_d, y - y_d, theta_N - theta_d (25): the tracked point and heading against the reference."""
+        """x - x_d, y - y_d, theta_N - theta_d (25): the tracked point and heading against the reference
+        (the law's own point and the heading of its robot where it tracks another point than P_N)."""
         return self.errors_at(slice(None))
 
     @property
@@ -105,9 +106,7 @@ class SimulationResult:
         return tuple(f"{a} - {b}" for a, b in self._tracked())  # type: ignore[return-value]
 
     def _tracked(self) -> list[tuple[str, str]]:
-        chain = self.structure.chain
-        x, y = chain.coordinates[:2]
-        return [(x, "x_d"), (y, "y_d"), (chain.tracked_heading, "theta_d")]
+        return self.structure.tracked_columns
 
     def errors_at(self, rows) -> np.ndarray:
         """``errors[rows]`` (a slice or a mask of the logged rows), computed on those rows only."""

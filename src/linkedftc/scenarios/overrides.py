@@ -16,12 +16,14 @@ from ..errors import UsageError
 from ..loop.monitors import MONITORS
 from ..loop.reference import REFERENCES
 from ..model.generated import available_models, model_chain, model_manifest
+from ..model.laws import pole_gains
+from .controller import LAW_GAIN_DEFAULTS, gain_keys
 from .tables import suggest
 
 _INDEX = re.compile(r"\[(\d+)\]")
 #: Keys applied before the others: each resets what depends on it (the model its parameters
 #: and measured signals, a reference kind its parameters, a monitor its constants).
-STRUCTURAL_KEYS = ("model", "reference.kind", "monitor.name")
+STRUCTURAL_KEYS = ("model", "controller.kinematic", "reference.kind", "monitor.name")
 
 
 def valid_keys(data: dict) -> list[str]:
@@ -40,7 +42,18 @@ def valid_keys(data: dict) -> list[str]:
 
     walk("", data)
     out += [k for k in (f"noise.std.{s}" for s in _signals(data)) if k not in out]
+    out += [k for k in (f"gains.{g}" for g in _law_gains(data)) if k not in out]
     return out
+
+
+def _law_gains(data: dict) -> tuple[str, ...]:
+    """The [gains] keys of the scenario's law (the flat law's kappas also where it has a pole)."""
+    model, law = data.get("model"), data.get("controller", {}).get("kinematic")
+    if not (isinstance(model, str) and model in available_models()):
+        return ()
+    chain = model_chain(model)
+    name = law if law in chain.law_names else (chain.law_names[0] if chain.laws else None)
+    return gain_keys(chain.law(name)) if name else ()
 
 
 def _signals(data: dict) -> tuple[str, ...]:
@@ -55,6 +68,13 @@ def _parts(key: str) -> list[str | int]:
         parts.append(segment.split("[", 1)[0])
         parts += [int(i) for i in _INDEX.findall(segment)]
     return parts
+
+
+def _set_law(data: dict, law: object) -> None:
+    """A new kinematic law starts from its own default gains (k4 of (52) is kept)."""
+    k4 = data.get("gains", {}).get("k4")
+    data["controller"] = {"kinematic": law}
+    data["gains"] = {**LAW_GAIN_DEFAULTS.get(law, {}), **({"k4": k4} if k4 is not None else {})}
 
 
 def apply_override(data: dict, key: str, value: object) -> None:
@@ -73,6 +93,13 @@ def apply_override(data: dict, key: str, value: object) -> None:
             std = data.get("noise", {}).get("std")
             if isinstance(std, dict):
                 data["noise"]["std"] = {k: std.get(k, 0.0) for k in signals}
+            law = data.get("controller", {}).get("kinematic")
+            if law not in model_chain(value).law_names:  # the new model's default law, from its defaults
+                _set_law(data, model_chain(value).law_names[0] if model_chain(value).laws else law)
+        return
+    if key == "controller.kinematic":
+        if value != data.get("controller", {}).get("kinematic"):
+            _set_law(data, value)
         return
     if key == "reference.kind":
         if value != data["reference"]["kind"]:
@@ -86,6 +113,14 @@ def apply_override(data: dict, key: str, value: object) -> None:
             kind = MONITORS.get(value) if isinstance(value, str) else None
             data["monitor"] = {"name": value, **(kind.defaults if kind else {})}
         return
+    gains = data.get("gains")
+    if isinstance(gains, dict) and "pole" in gains and key.startswith("gains.") \
+            and key not in ("gains.pole", "gains.k4"):
+        # one kappa of a law given by its pole: the others keep the pole's values
+        names = [g for g in _law_gains(data) if g not in ("pole", "k4")]
+        if key.removeprefix("gains.") in names and isinstance(gains["pole"], (int, float)):
+            data["gains"] = {**dict(zip(names, pole_gains(len(names), gains["pole"]), strict=True)),
+                             **{k: v for k, v in gains.items() if k != "pole"}}
     valid = valid_keys(data)
     if key not in valid:
         shape = {_INDEX.sub("[0]", k): k.split("[", 1)[0] for k in valid if "[" in k}

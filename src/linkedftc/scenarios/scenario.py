@@ -27,11 +27,10 @@ import numpy as np
 from ..errors import UsageError
 from ..model.generated import available_models, model_chain, model_manifest
 from ..model.patterns import Pattern
+from .controller import Gains, check_feasible, gain_keys, read_controller, read_gains
 from .overrides import STRUCTURAL_KEYS, apply_override
 from .sections import (
-    GAIN_KEYS,
     Failure,
-    Gains,
     Initial,
     Logging,
     Monitor,
@@ -42,7 +41,6 @@ from .sections import (
     check_reference,
     read_bank,
     read_failures,
-    read_gains,
     read_initial,
     read_logging,
     read_monitor,
@@ -57,7 +55,7 @@ from .tables import Table, suggest
 SCENARIO_DIR = Path(__file__).parent
 #: The keys of a scenario file's top level (its tables included).
 TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank",
-            "parameters", "reference", "gains", "switching", "monitor", "initial", "noise", "logging",
+            "parameters", "reference", "controller", "gains", "switching", "monitor", "initial", "noise", "logging",
             "failures")
 #: A scenario name: it names the run folder, so only characters safe in any file name.
 NAME_PUNCTUATION = ". _ - +"
@@ -78,6 +76,8 @@ class Scenario:
     dt: float
     parameters: tuple[float, ...]
     reference: Reference
+    #: The kinematic tracking law ([controller] kinematic): one of the model's laws.
+    law: str
     gains: Gains
     switching: Switching
     monitor: Monitor = field(default_factory=Monitor)
@@ -101,7 +101,8 @@ class Scenario:
             "bank": [p.label for p in self.bank],
             "parameters": self.parameter_dict(),
             "reference": {"kind": self.reference.kind, **self.reference.named()},
-            "gains": vars(self.gains).copy(),
+            "controller": {"kinematic": self.law},
+            "gains": self.gains.as_dict(),
             "switching": vars(self.switching).copy(),
             "monitor": {"name": m.name, "c1": m.c1, "c2": m.c2, "lambda": m.lam,
                         "hysteresis_factor": m.hysteresis_factor, "hysteresis_margin": m.hysteresis_margin},
@@ -173,7 +174,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
         raise top.fail("model", f"unknown model{suggest(model, models)}; available: {', '.join(models)}", model)
     manifest, chain = model_manifest(model), model_chain(model)
     if (why := chain.law_problem()) is not None:
-        runnable = [m for m in models if model_chain(m).kinematic_law]
+        runnable = [m for m in models if model_chain(m).laws]
         raise top.fail("model", f"{why}; models with a law: {', '.join(runnable)}", model)
     duration = top.number("duration", gt=0, example=500.0, unit="s")
     dt = top.number("dt", gt=0, example=0.001, unit="s")
@@ -182,7 +183,8 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
 
     parameters = read_parameters(top.table("parameters", manifest["parameters"]), manifest["parameter_info"])
     reference = read_reference(top.table("reference", required=True, example=' with kind = "figure_eight"'))
-    gains = read_gains(top.table("gains", GAIN_KEYS, required=True))
+    law = read_controller(top.table("controller", ("kinematic",)), chain)
+    gains = read_gains(top.table("gains", gain_keys(law), required=True), law)
     switching = read_switching(top.table("switching", ("gamma", "T_min"), required=True))
     if dt > switching.T_min:
         raise top.fail("dt", f"larger than [switching] T_min = {switching.T_min!r}; set dt <= T_min "
@@ -195,11 +197,12 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     logging = read_logging(top.table("logging", ("interval",)), dt)
 
     theta_d0 = check_reference(top, reference, duration, dt)
-    check_initial(i, initial, theta_d0, chain)
+    check_feasible(top.origin, law, model, reference.kind, reference.params, parameters, duration, dt, chain)
+    check_initial(i, initial, theta_d0, chain, law.tracked_heading)
     bank = read_bank(top, manifest, chain)
     failures = read_failures(top, manifest, chain, allow)
     return Scenario(name=name, description=description, model=model, duration=duration, dt=dt,
-                    parameters=parameters, reference=reference, gains=gains, switching=switching,
+                    parameters=parameters, reference=reference, law=law.name, gains=gains, switching=switching,
                     monitor=monitor, initial=initial, bank=bank, failures=failures,
                     allow_noncompensable=allow, noise=noise, logging=logging)
 

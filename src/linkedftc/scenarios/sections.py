@@ -19,7 +19,6 @@ import numpy as np
 from ..errors import UsageError
 from ..loop import reference as ref
 from ..loop.monitors import MONITORS
-from ..loop.structure import LAW_GAINS
 from ..model.chain import Chain
 from ..model.generated import PARAMETER_BOUNDS
 from ..model.patterns import Pattern, compensability, noncompensable_reason, parse_pattern
@@ -30,8 +29,6 @@ MONITOR_NAMES: dict[str, str] = {
     "instantaneous": "eq. (63): J = |eta_tilde|^2",
     "memory": "Narendra–Balakrishnan: J = c1|eta_tilde|^2 + c2 ∫ e^{-lambda(t-s)} |eta_tilde|^2 ds",
 }
-#: The gains of [gains]: k1, k2, k3 of the kinematic law (46), k4 of the dynamic laws (52).
-GAIN_KEYS = LAW_GAINS
 V_D_MIN = 1e-6  # the kinematic law (46) divides by v_d
 _MAX_REF_GRID = 10001
 
@@ -47,21 +44,6 @@ class Reference:
         """``{"Ax": 9.0, "Ay": 15.0, "w": 0.075}``: the kind's parameter names and values."""
         names = ref.REFERENCES[self.kind].parameters
         return dict(zip(names, self.params[: len(names)], strict=True))
-
-
-@dataclass(frozen=True)
-class Gains:
-    """k1, k2, k3 of the kinematic law (46) and k4 of the dynamic laws (52)."""
-
-    k1: float
-    k2: float
-    k3: float
-    k4: float
-
-    @property
-    def values(self) -> tuple[float, ...]:
-        """The gains in the order of GAIN_KEYS."""
-        return tuple(getattr(self, k) for k in GAIN_KEYS)
 
 
 @dataclass(frozen=True)
@@ -138,10 +120,6 @@ def read_parameters(t: Table, info: list[dict]) -> tuple[float, ...]:
     value must keep the manifest's bound (``positive``: > 0, ``nonnegative``: >= 0, ``real``)."""
     return tuple(t.number(e["name"], e["default"], example=e["default"], unit=e["unit"],
                           **PARAMETER_BOUNDS[e["bound"]]) for e in info)
-
-
-def read_gains(t: Table) -> Gains:
-    return Gains(*(t.number(k, gt=0, example=e) for k, e in zip(GAIN_KEYS, (1, 2, 0.5, 3), strict=True)))
 
 
 def read_switching(t: Table) -> Switching:
@@ -239,9 +217,10 @@ def _reference_problem(kind: str, params: tuple, duration: float, dt: float) -> 
     return None, float(sig[0, 2])
 
 
-def check_initial(t: Table, x0: Initial, theta_d0: float, chain: Chain) -> None:
+def check_initial(t: Table, x0: Initial, theta_d0: float, chain: Chain, tracked_heading: str | None = None) -> None:
     """Lemma 1 / Theorem 1: |theta_i(0) - theta_{i+1}(0)| < pi/2 for every link, and
-    |theta_N(0) - theta_d(0)| < pi/2 for the tracked robot."""
+    |theta(0) - theta_d(0)| < pi/2 for the robot whose point the law tracks (``tracked_heading``;
+    default theta_N)."""
     where = f"{t.origin}: [initial]"
     radians = "angles are in radians: 10 deg = 0.174533"
     start = x0.named()
@@ -250,7 +229,7 @@ def check_initial(t: Table, x0: Initial, theta_d0: float, chain: Chain) -> None:
         if (gap := abs(a - b)) >= math.pi / 2:
             raise UsageError(f"{where} {front} = {a!r}, {rear} = {b!r}: |{front}(0) - {rear}(0)| = {gap:.4g} >= "
                              f"pi/2, but Theorem 1 needs < pi/2 ({radians}); e.g. {front} = {rear}")
-    th = chain.tracked_heading
+    th = tracked_heading or chain.tracked_heading
     if (gap := abs(start[th] - theta_d0)) >= math.pi / 2:
         raise UsageError(f"{where} {th} = {start[th]!r}: |{th}(0) - theta_d(0)| = {gap:.4g} >= pi/2 with "
                          f"theta_d(0) = {round(theta_d0, 9) + 0.0:.6g} from [reference]; Theorem 1 needs < pi/2 "
