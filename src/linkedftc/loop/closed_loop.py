@@ -12,7 +12,9 @@
    T_alpha^T f_eta + M1bar^-1 M2bar eta + M1bar^-1 Ebar + eta_c_dot) with G_k = M1bar^-1 Bbar
    sigma_k and G^+ = G^T (G G^T)^-1 written out, so that a failed wheel gets exactly zero torque;
 5. the plant (7), (50) with tau = sigma_true u (19), the reconstruction filters (59) and the
-   monitor states integrated together by one fixed-step RK4 step, u held over the step.
+   monitor states integrated together by one fixed-step RK4 step, u held over the step.  The
+   plant has its own parameter input (a scenario's [plant] table: plant-model mismatch); the
+   laws, filters and monitor use the scenario's p.
 
 The filter (59) for model k is realised as eta_hat_k' = -gamma (eta_hat_k - eta_m) + F0 +
 G sigma_k u, with F0 = -M1bar^-1 (M2bar eta_m + Ebar): the sum of gamma/(s+gamma)[eta] and
@@ -112,6 +114,7 @@ def build_step(st: LoopStructure) -> ca.Function:
     mon = MONITORS[st.monitor]
     X, P, t, U = ca.SX.sym("X", st.n_X), ca.SX.sym("P", st.n_P), ca.SX.sym("t"), ca.SX.sym("U", st.n_u)
     p, gains = P[L["p"]], P[L["k"]]
+    p_plant = P[L["p_plant"]]  # the simulated plant's parameters ([plant]: mismatch); the controller's are p
     gamma, T_min, dt = P[L["gamma"]], P[L["T_min"]], P[L["dt"]]
     Pmon, (h_factor, h_margin) = P[L["monitor"]], ca.vertsplit(P[L["hysteresis"]])
     sigmas = [ca.diag(ca.SX(ca.DM(sigma))) for sigma in st.bank]
@@ -177,7 +180,7 @@ def build_step(st: LoopStructure) -> ca.Function:
             _, F0s, Gs = filter_terms(qq + noise_q, es)
         d_hat = [-gamma * (hats[k] - es) + F0s + Gs @ sigmas[k] @ u for k in range(N)]
         d_mu = [mon.rate(ca.sumsqr(es - hats[k]), mus[k], Pmon) for k in range(N)] if mon.n_states else []
-        return ca.vertcat(f["S"](qq, p) @ ee, f["eta_dot"](qq, ee, tau, p), *d_hat, *d_mu)
+        return ca.vertcat(f["S"](qq, p_plant) @ ee, f["eta_dot"](qq, ee, tau, p_plant), *d_hat, *d_mu)
 
     Z = ca.vertcat(q, eta, *eta_hat, *mu)
     k1_ = rhs(Z)

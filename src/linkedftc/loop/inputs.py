@@ -26,6 +26,7 @@ def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
     L, P = st.p_layout, np.zeros(st.n_P)
     g, m = sc.gains, sc.monitor
     P[L["p"]] = sc.parameters
+    P[L["p_plant"]] = sc.plant_parameters
     P[L["k"]] = g.values
     P[L["gamma"]], P[L["T_min"]], P[L["dt"]] = sc.switching.gamma, sc.switching.T_min, sc.dt
     P[L["monitor"]] = (m.c1, m.c2, m.lam)

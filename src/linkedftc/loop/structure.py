@@ -83,7 +83,7 @@ class LoopStructure:
     @property
     def p_layout(self) -> dict[str, slice]:
         return _layout([("p", self.n_p), ("k", len(self.tracking_law.gains) + 1), ("gamma", 1), ("T_min", 1), ("dt", 1),
-                        ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS)])
+                        ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS), ("p_plant", self.n_p)])
 
     @property
     def n_P(self) -> int:

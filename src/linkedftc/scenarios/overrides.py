@@ -43,6 +43,7 @@ def valid_keys(data: dict) -> list[str]:
     walk("", data)
     out += [k for k in (f"noise.std.{s}" for s in _signals(data)) if k not in out]
     out += [k for k in (f"gains.{g}" for g in _law_gains(data)) if k not in out]
+    out += [k for k in (f"plant.{g}" for g in data.get("parameters", {})) if k not in out]
     return out
 
 
@@ -88,6 +89,7 @@ def apply_override(data: dict, key: str, value: object) -> None:
             old = data["parameters"]
             data["parameters"] = {e["name"]: old.get(e["name"], e["default"])
                                   for e in model_manifest(value)["parameter_info"]}
+            data["plant"] = {k: v for k, v in data.get("plant", {}).items() if k in data["parameters"]}
             signals = model_chain(value).measured_signals
             data["initial"] = {k: data.get("initial", {}).get(k, 0.0) for k in signals}
             std = data.get("noise", {}).get("std")

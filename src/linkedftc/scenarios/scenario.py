@@ -46,6 +46,7 @@ from .sections import (
     read_monitor,
     read_noise,
     read_parameters,
+    read_plant,
     read_reference,
     read_switching,
 )
@@ -55,8 +56,8 @@ from .tables import Table, suggest
 SCENARIO_DIR = Path(__file__).parent
 #: The keys of a scenario file's top level (its tables included).
 TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank",
-            "parameters", "reference", "controller", "gains", "switching", "monitor", "initial", "noise", "logging",
-            "failures")
+            "parameters", "plant", "reference", "controller", "gains", "switching", "monitor", "initial", "noise",
+            "logging", "failures")
 #: A scenario name: it names the run folder, so only characters safe in any file name.
 NAME_PUNCTUATION = ". _ - +"
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,99}")
@@ -75,6 +76,9 @@ class Scenario:
     duration: float
     dt: float
     parameters: tuple[float, ...]
+    #: [plant]: parameters of the simulated plant that differ from ``parameters`` (plant-model
+    #: mismatch; the controller, filters and monitor keep ``parameters``), as (name, value) pairs.
+    plant: tuple[tuple[str, float], ...] = ()
     reference: Reference
     #: The kinematic tracking law ([controller] kinematic): one of the model's laws.
     law: str
@@ -92,6 +96,12 @@ class Scenario:
         """``{"a1": 0.3, ...}`` in the model's p order."""
         return dict(zip(model_manifest(self.model)["parameters"], self.parameters, strict=True))
 
+    @property
+    def plant_parameters(self) -> tuple[float, ...]:
+        """The simulated plant's p: ``parameters`` with the [plant] overrides."""
+        given = dict(self.plant)
+        return tuple(given.get(k, v) for k, v in self.parameter_dict().items())
+
     def to_dict(self) -> dict:
         """A TOML-shaped plain dict (every key written) that :func:`load_scenario_dict` reads back."""
         m, n = self.monitor, self.noise
@@ -100,6 +110,7 @@ class Scenario:
             "duration": self.duration, "dt": self.dt, "allow_noncompensable": self.allow_noncompensable,
             "bank": [p.label for p in self.bank],
             "parameters": self.parameter_dict(),
+            "plant": dict(self.plant),
             "reference": {"kind": self.reference.kind, **self.reference.named()},
             "controller": {"kinematic": self.law},
             "gains": self.gains.as_dict(),
@@ -182,6 +193,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     allow = top.boolean("allow_noncompensable", False)
 
     parameters = read_parameters(top.table("parameters", manifest["parameters"]), manifest["parameter_info"])
+    plant = read_plant(top.table("plant", manifest["parameters"]), manifest["parameter_info"], parameters)
     reference = read_reference(top.table("reference", required=True, example=' with kind = "figure_eight"'))
     law = read_controller(top.table("controller", ("kinematic",)), chain)
     gains = read_gains(top.table("gains", gain_keys(law), required=True), law)
@@ -202,7 +214,8 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     bank = read_bank(top, manifest, chain)
     failures = read_failures(top, manifest, chain, allow)
     return Scenario(name=name, description=description, model=model, duration=duration, dt=dt,
-                    parameters=parameters, reference=reference, law=law.name, gains=gains, switching=switching,
+                    parameters=parameters, plant=tuple(plant.items()), reference=reference, law=law.name, gains=gains,
+                    switching=switching,
                     monitor=monitor, initial=initial, bank=bank, failures=failures,
                     allow_noncompensable=allow, noise=noise, logging=logging)
 

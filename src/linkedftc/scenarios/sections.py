@@ -122,6 +122,15 @@ def read_parameters(t: Table, info: list[dict]) -> tuple[float, ...]:
                           **PARAMETER_BOUNDS[e["bound"]]) for e in info)
 
 
+def read_plant(t: Table, info: list[dict], parameters: tuple[float, ...]) -> dict[str, float]:
+    """[plant] (issue 10, plant-model mismatch): parameters of the simulated plant only, each a
+    parameter of the model within its bound; the controller, filters and monitor keep p.  Returns
+    the overrides by name (those left out are the plant's p as well)."""
+    given = {e["name"]: e for e in info if e["name"] in t.data}
+    return {name: t.number(name, example=parameters[[e["name"] for e in info].index(name)], unit=e["unit"],
+                           **PARAMETER_BOUNDS[e["bound"]]) for name, e in given.items()}
+
+
 def read_switching(t: Table) -> Switching:
     return Switching(t.number("gamma", gt=0, example=10.0, unit="1/s"), t.number("T_min", gt=0, example=0.01, unit="s"))
 
