@@ -75,7 +75,8 @@ def print_summary(res, out: Path, files: list[Path]) -> None:
         hold = "-" if w["time_to_hold_true_law"] is None else f"{w['time_to_hold_true_law']:.3f}"
         fin = math.hypot(w["final_e_x"], w["final_e_y"])  # the tracked point's distance to the reference
         print(f"{w['window']:>6} {w['true_pattern']:>5} {w['dominant_law']!s:>4} {100 * w['share_on_true_law']:7.1f}%"
-              f" {hold:>9} {w['max_abs_e_x']:9.2e} {w['max_abs_e_y']:9.2e} {w['max_abs_e_theta']:9.2e} {fin:9.2e}")
+              f" {hold:>9} {w['max_abs_e_x']:9.2e} {w['max_abs_e_y']:9.2e} {w['max_abs_e_theta']:9.2e} {fin:9.2e}"
+              + (f"  ({w['partial_faults']})" if w.get("partial_faults") else ""))
     print(f"wrote {len(files)} files to {out}")
 
 

@@ -165,6 +165,8 @@ def build_step(st: LoopStructure) -> ca.Function:
     laws = [right_inverse(G @ s) @ v for s in sigmas]
     u = _select(new_active, laws)
     tau = sigma_true @ u  # (19)
+    if st.stuck:  # motors stuck at a constant torque (their sigma_true is 0): scenarios/faults.py
+        tau = tau + U[UL["tau_stuck"]]
 
     # Plant (7), (50), filters (59) and monitor states: one RK4 step with u held.
     ZL = {k: XL[k] for k in ("q", "eta", "eta_hat", "mu")}

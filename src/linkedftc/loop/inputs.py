@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from ..model.generated import model_chain
+from ..scenarios.faults import stuck_torques, true_gains
 from ..scenarios.scenario import true_pattern_at
 from .reference import evaluate, reference_inputs
 from .structure import LoopStructure
@@ -18,7 +20,7 @@ from .structure import LoopStructure
 def loop_structure(sc) -> LoopStructure:
     noisy = any(s > 0 for s in sc.noise.std)
     return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy,
-                         law=sc.law)
+                         law=sc.law, stuck=any(f.stuck for f in sc.failures))
 
 
 def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
@@ -52,7 +54,13 @@ class InputStream:
         self.noisy = bool(np.any(self.std > 0))
         self.rng = np.random.default_rng(sc.noise.seed)
         self.scenario = sc
-        self.sigmas = np.array([f.pattern.sigma for f in sc.failures], dtype=float)
+        wheels = model_chain(sc.model).wheels
+        # per window: sigma_true (the pattern's digits times each wheel's effectiveness), and with
+        # a stuck motor its constant torques after them (scenarios/faults.py)
+        self.sigmas = np.array([true_gains(f.pattern, f.effectiveness, wheels) for f in sc.failures], dtype=float)
+        if any(f.stuck for f in sc.failures):
+            stuck = np.array([stuck_torques(f.stuck, wheels) for f in sc.failures], dtype=float)
+            self.sigmas = np.hstack([self.sigmas, stuck])
         self.n_noise = len(self.std)
         self.n_u = self.n_noise + self.sigmas.shape[1]
         self.dt = sc.dt

@@ -45,6 +45,8 @@ class LoopStructure:
     filter_inputs: str = "continuous"
     #: The kinematic tracking law (the manifest's kinematic_laws); None: the model's default.
     law: str | None = None
+    #: Whether a failure window has a stuck motor (a per-step input of constant torques then).
+    stuck: bool = False
 
     @cached_property
     def chain(self) -> Chain:
@@ -98,8 +100,10 @@ class LoopStructure:
 
     @property
     def u_layout(self) -> dict[str, slice]:
-        """U: the noise on each measured signal (q, then eta), then the true pattern's sigma."""
-        return _layout([("n_q", self.n_q), ("n_eta", self.n_eta), ("sigma", self.n_wheels)])
+        """U: the noise on each measured signal (q, then eta), then the true sigma (the pattern's
+        digits times each wheel's effectiveness), then, with a stuck motor, the stuck torques."""
+        return _layout([("n_q", self.n_q), ("n_eta", self.n_eta), ("sigma", self.n_wheels),
+                        ("tau_stuck", self.n_wheels if self.stuck else 0)])
 
     @property
     def n_noise(self) -> int:
@@ -107,7 +111,7 @@ class LoopStructure:
 
     @property
     def n_u(self) -> int:
-        return self.n_noise + self.n_wheels
+        return self.n_noise + self.n_wheels * (2 if self.stuck else 1)
 
     # --- the state X --------------------------------------------------------------------
     @property

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..scenarios.faults import describe as describe_faults
+
 #: Time after a failure from which the share of time on the true law is also reported.
 SETTLE_TIME = 2.0
 
@@ -133,6 +135,8 @@ def window_metrics(res) -> list[dict]:
             "share_on_admissible_law": sum(time_on(k, a, b) for k in admissible) / (b - a),
             "dominant_law": max(times, key=times.get) if times else None,
         }
+        if f.effectiveness or f.stuck:  # issue 10: a partial fault beside the 0/1 pattern
+            w["partial_faults"] = describe_faults(f.effectiveness, f.stuck)
         for j, name in enumerate(("x", "y", "theta")):
             e = err[:, j] if len(err) else np.array([np.nan])
             w[f"max_abs_e_{name}"] = float(np.nanmax(np.abs(e)))

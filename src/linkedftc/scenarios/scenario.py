@@ -120,7 +120,7 @@ class Scenario:
             "initial": self.initial.named(),
             "noise": {"std": n.named(), "seed": n.seed},
             "logging": {"interval": self.logging.interval},
-            "failures": [{"time": f.time, "pattern": f.pattern.label} for f in self.failures],
+            "failures": [f.to_dict() for f in self.failures],
         }
 
     def with_overrides(self, overrides: Mapping[str, object]) -> Scenario:

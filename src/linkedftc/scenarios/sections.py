@@ -22,6 +22,7 @@ from ..loop.monitors import MONITORS
 from ..model.chain import Chain
 from ..model.generated import PARAMETER_BOUNDS
 from ..model.patterns import Pattern, compensability, noncompensable_reason, parse_pattern
+from .faults import read_partial
 from .tables import Table, suggest
 
 #: Cost monitors of the switching logic (64): name -> what it computes.
@@ -89,10 +90,21 @@ class Initial:
 
 @dataclass(frozen=True)
 class Failure:
-    """From ``time`` on (until the next entry) the true sigma(t) (19) is ``pattern``."""
+    """From ``time`` on (until the next entry) the true sigma(t) (19) is ``pattern``, with the
+    partial faults of :mod:`.faults` (a working wheel's effectiveness, a stuck motor's torque)."""
 
     time: float
     pattern: Pattern
+    effectiveness: tuple[tuple[str, float], ...] = ()
+    stuck: tuple[tuple[str, float], ...] = ()
+
+    def to_dict(self) -> dict:
+        out = {"time": self.time, "pattern": self.pattern.label}
+        if self.effectiveness:
+            out["effectiveness"] = dict(self.effectiveness)
+        if self.stuck:
+            out["stuck"] = dict(self.stuck)
+        return out
 
 
 @dataclass(frozen=True)
@@ -270,7 +282,7 @@ def read_failures(top: Table, manifest: dict, chain: Chain, allow: bool) -> tupl
     out: list[Failure] = []
     healthy = "1" * len(chain.wheels)
     for k, item in enumerate(top.array("failures", example=f'[{{time = 0.0, pattern = "{healthy}"}}]')):
-        t = top.child(item, f"[[failures]][{k}]", ("time", "pattern"))
+        t = top.child(item, f"[[failures]][{k}]", ("time", "pattern", "effectiveness", "stuck"))
         time = t.number("time", ge=0, example=0.0, unit="s")
         if k == 0 and time != 0:
             raise t.fail("time", 'the first entry must be at 0 (sigma in force from the start); '
@@ -282,5 +294,5 @@ def read_failures(top: Table, manifest: dict, chain: Chain, allow: bool) -> tupl
         p = parse_pattern(value, f"{top.origin}: {t.name('pattern')}", chain.wheels)
         if not allow and (why := _not_compensable(p, manifest, chain)):
             raise t.fail("pattern", f"{why}; set allow_noncompensable = true to simulate it anyway", value)
-        out.append(Failure(time, p))
+        out.append(Failure(time, p, *read_partial(t, chain, p)))
     return tuple(out)
