@@ -42,6 +42,7 @@ import casadi as ca
 from ..errors import UsageError
 from ..model.generated import load_model, model_chain
 from ..model.laws import Law
+from .allocation import allocation_report, clip_allocation, exact_allocation, rpi_allocation
 from .monitors import MONITORS
 from .reference import REF_NAMES, reference_signals
 from .structure import LOGGED_REFERENCE, STATUS_HEADING, LoopStructure, jackknife_status
@@ -164,6 +165,15 @@ def build_step(st: LoopStructure) -> ca.Function:
         v = -k4 * (eta_m - eta_c) - F0 + eta_c_dot
     laws = [right_inverse(G @ s) @ v for s in sigmas]
     u = _select(new_active, laws)
+    report = []
+    if st.allocation:  # torque limits (issue 10): the active law's request within them
+        tau_max, G_k = P[L["tau_max"]], _select(new_active, [G @ s for s in sigmas])
+        if st.allocation == "clip":
+            u = clip_allocation(u, tau_max)
+        else:
+            working = _select(new_active, [ca.SX(ca.DM(sigma)) for sigma in st.bank])
+            u = (rpi_allocation if st.allocation == "rpi" else exact_allocation)(G_k, v, working, tau_max)
+        report = list(allocation_report(G_k, v, u, tau_max))
     tau = sigma_true @ u  # (19)
     if st.stuck:  # motors stuck at a constant torque (their sigma_true is 0): scenarios/faults.py
         tau = tau + U[UL["tau_stuck"]]
@@ -204,6 +214,6 @@ def build_step(st: LoopStructure) -> ca.Function:
         status = ca.if_else(ca.fabs(at[front] - at[rear]) >= ca.pi / 2, jackknife_status(link), status)
     logged_ref = [ref[REF_NAMES.index(name)] for name in LOGGED_REFERENCE]
     own = [] if chain.tracks_q(law) else [f[law.functions["output"]](q, k_kin, p)]
-    log = ca.vertcat(t, q, eta, *logged_ref, *own, tau, new_active + 1, eta_c, *J)
+    log = ca.vertcat(t, q, eta, *logged_ref, *own, tau, new_active + 1, eta_c, *J, *report)
     return ca.Function("lf_step", [X, P, t, U], [X_next, log, ca.vertcat(status, switch)],
                        ["X", "P", "t", "U"], ["X_next", "log", "flags"], {"cse": True})

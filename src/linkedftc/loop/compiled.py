@@ -43,7 +43,7 @@ PACKAGE = HERE.parent
 #: are covered by the SHA-256 of their files (the manifest's ``files``), the chain it is laid
 #: out for by the manifest's ``chain`` and ``measured_signals`` (:data:`MANIFEST_KEYS`).
 SOURCES = ("loop/closed_loop.py", "loop/structure.py", "loop/monitors.py", "loop/reference.py", "loop/loop.c",
-           "loop/compiled.py", "model/chain.py", "model/laws.py")
+           "loop/compiled.py", "loop/allocation.py", "model/chain.py", "model/laws.py")
 #: The entries of a model's manifest that shape its compiled step.
 MANIFEST_KEYS = ("files", "chain", "measured_signals", "parameters", "kinematic_laws")
 

@@ -20,7 +20,8 @@ from .structure import LoopStructure
 def loop_structure(sc) -> LoopStructure:
     noisy = any(s > 0 for s in sc.noise.std)
     return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy,
-                         law=sc.law, stuck=any(f.stuck for f in sc.failures))
+                         law=sc.law, stuck=any(f.stuck for f in sc.failures),
+                         allocation=sc.limits.allocation if sc.limits else None)
 
 
 def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
@@ -29,6 +30,8 @@ def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
     g, m = sc.gains, sc.monitor
     P[L["p"]] = sc.parameters
     P[L["p_plant"]] = sc.plant_parameters
+    if sc.limits:
+        P[L["tau_max"]] = sc.limits.tau_max
     P[L["k"]] = g.values
     P[L["gamma"]], P[L["T_min"]], P[L["dt"]] = sc.switching.gamma, sc.switching.T_min, sc.dt
     P[L["monitor"]] = (m.c1, m.c2, m.lam)

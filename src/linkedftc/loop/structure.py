@@ -24,6 +24,8 @@ LAW_GAINS = ("k1", "k2", "k3", "k4")
 LOGGED_REFERENCE = ("x_d", "y_d", "theta_d")
 #: The columns of the tracked point where a law tracks another point than P_N = (x, y).
 TRACKED_OUTPUT = ("x_tracked", "y_tracked")
+#: The columns of an allocation within torque limits: |G u - v| and the wheels at their limit.
+ALLOCATION_LOG = ("alloc_residual", "n_saturated")
 #: Why a run stopped (``LoopStructure.status_texts``): 1 a non-finite state, 2 the jackknife of
 #: link 1, 3 the heading of the tracked robot, 4, 5, ... the jackknife of links 2, 3, ...
 STATUS_NON_FINITE, STATUS_JACKKNIFE, STATUS_HEADING = 1, 2, 3
@@ -47,6 +49,8 @@ class LoopStructure:
     law: str | None = None
     #: Whether a failure window has a stuck motor (a per-step input of constant torques then).
     stuck: bool = False
+    #: Torque limits: None (unlimited, the paper), "clip" or "rpi" (loop/allocation.py).
+    allocation: str | None = None
 
     @cached_property
     def chain(self) -> Chain:
@@ -85,7 +89,8 @@ class LoopStructure:
     @property
     def p_layout(self) -> dict[str, slice]:
         return _layout([("p", self.n_p), ("k", len(self.tracking_law.gains) + 1), ("gamma", 1), ("T_min", 1), ("dt", 1),
-                        ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS), ("p_plant", self.n_p)])
+                        ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS), ("p_plant", self.n_p),
+                        ("tau_max", self.n_wheels if self.allocation else 0)])
 
     @property
     def n_P(self) -> int:
@@ -139,7 +144,8 @@ class LoopStructure:
         own = [] if c.tracks_q(self.tracking_law) else [("output", TRACKED_OUTPUT)]
         return [("t", ("t",)), ("q", c.coordinates), ("eta", c.eta), ("ref", LOGGED_REFERENCE), *own,
                 ("tau", c.torques), ("active_law", ("active_law",)), ("eta_c", tuple(f"{e}_c" for e in c.eta)),
-                ("J", tuple(f"J_{k + 1}" for k in range(self.n_laws)))]
+                ("J", tuple(f"J_{k + 1}" for k in range(self.n_laws))),
+                *([("allocation", ALLOCATION_LOG)] if self.allocation else [])]
 
     @property
     def tracked_columns(self) -> list[tuple[str, str]]:
@@ -168,6 +174,7 @@ class LoopStructure:
         units.update((f"{e}_c", u) for e, u in zip(c.eta, c.eta_units, strict=True))
         cost = "cost (63): " + " + ".join(f"({u})^2" for u in c.eta_units)
         units.update((f"J_{k + 1}", cost) for k in range(self.n_laws))
+        units.update(alloc_residual="|G u - v| of (52), in the units of eta_dot", n_saturated="wheels at their limit")
         return units
 
     # --- the stops ----------------------------------------------------------------------

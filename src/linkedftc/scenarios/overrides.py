@@ -44,6 +44,7 @@ def valid_keys(data: dict) -> list[str]:
     out += [k for k in (f"noise.std.{s}" for s in _signals(data)) if k not in out]
     out += [k for k in (f"gains.{g}" for g in _law_gains(data)) if k not in out]
     out += [k for k in (f"plant.{g}" for g in data.get("parameters", {})) if k not in out]
+    out += [k for k in ("limits.tau_max", "limits.allocation") if k not in out]
     return out
 
 
@@ -137,7 +138,7 @@ def apply_override(data: dict, key: str, value: object) -> None:
         data["noise"]["std"] = dict.fromkeys(_signals(data), data["noise"]["std"])
     node = data
     for p in parts[:-1]:
-        node = node[p]
+        node = node.setdefault(p, {}) if isinstance(p, str) else node[p]  # e.g. [limits], absent until set
     node[parts[-1]] = value
 
 

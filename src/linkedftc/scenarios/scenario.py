@@ -28,6 +28,7 @@ from ..errors import UsageError
 from ..model.generated import available_models, model_chain, model_manifest
 from ..model.patterns import Pattern
 from .controller import Gains, check_feasible, gain_keys, read_controller, read_gains
+from .limits import Limits, read_limits
 from .overrides import STRUCTURAL_KEYS, apply_override
 from .sections import (
     Failure,
@@ -56,8 +57,8 @@ from .tables import Table, suggest
 SCENARIO_DIR = Path(__file__).parent
 #: The keys of a scenario file's top level (its tables included).
 TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank",
-            "parameters", "plant", "reference", "controller", "gains", "switching", "monitor", "initial", "noise",
-            "logging", "failures")
+            "parameters", "plant", "limits", "reference", "controller", "gains", "switching", "monitor",
+            "initial", "noise", "logging", "failures")
 #: A scenario name: it names the run folder, so only characters safe in any file name.
 NAME_PUNCTUATION = ". _ - +"
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,99}")
@@ -79,6 +80,8 @@ class Scenario:
     #: [plant]: parameters of the simulated plant that differ from ``parameters`` (plant-model
     #: mismatch; the controller, filters and monitor keep ``parameters``), as (name, value) pairs.
     plant: tuple[tuple[str, float], ...] = ()
+    #: [limits]: torque limits and their allocation (scenarios/limits.py); None: unlimited.
+    limits: Limits | None = None
     reference: Reference
     #: The kinematic tracking law ([controller] kinematic): one of the model's laws.
     law: str
@@ -111,6 +114,7 @@ class Scenario:
             "bank": [p.label for p in self.bank],
             "parameters": self.parameter_dict(),
             "plant": dict(self.plant),
+            **({"limits": self.limits.to_dict(model_chain(self.model).wheels)} if self.limits else {}),
             "reference": {"kind": self.reference.kind, **self.reference.named()},
             "controller": {"kinematic": self.law},
             "gains": self.gains.as_dict(),
@@ -194,6 +198,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
 
     parameters = read_parameters(top.table("parameters", manifest["parameters"]), manifest["parameter_info"])
     plant = read_plant(top.table("plant", manifest["parameters"]), manifest["parameter_info"], parameters)
+    limits = read_limits(top.table("limits", ("tau_max", "allocation")), chain)
     reference = read_reference(top.table("reference", required=True, example=' with kind = "figure_eight"'))
     law = read_controller(top.table("controller", ("kinematic",)), chain)
     gains = read_gains(top.table("gains", gain_keys(law), required=True), law)
@@ -214,8 +219,8 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     bank = read_bank(top, manifest, chain)
     failures = read_failures(top, manifest, chain, allow)
     return Scenario(name=name, description=description, model=model, duration=duration, dt=dt,
-                    parameters=parameters, plant=tuple(plant.items()), reference=reference, law=law.name, gains=gains,
-                    switching=switching,
+                    parameters=parameters, plant=tuple(plant.items()), limits=limits, reference=reference,
+                    law=law.name, gains=gains, switching=switching,
                     monitor=monitor, initial=initial, bank=bank, failures=failures,
                     allow_noncompensable=allow, noise=noise, logging=logging)
 
