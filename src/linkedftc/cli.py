@@ -34,6 +34,7 @@ COMMANDS = {
     "simulate": "simulate",
     "sweep": "sweep",
     "models": "models",
+    "feasibility": "feasibility",
 }
 
 #: errno -> (exit code, the fix) of the OS errors a command may meet on the user's disk.
