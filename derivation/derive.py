@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from .chain import ChainModel, DescriptionError
+from .constraint_forces import constraint_forces
 from .constraints import (
     check_annihilation,
     check_degrees_of_freedom,
@@ -50,7 +51,7 @@ class Derived:
 
 def derive(model: ChainModel | str = "nominal", check: bool = True,
            log: Callable[[str], None] | None = None) -> Derived:
-    """Derive M, E, B, A, S, the reduced dynamics, the redundancy table and (where its
+    """Derive M, E, B, A, S, the reduced dynamics, the constraint forces, the redundancy table and (where its
     derivation holds) Section 3.1's kinematic law; ``log`` receives one line per step."""
     if isinstance(model, str):
         model = MODELS[model]
@@ -71,6 +72,8 @@ def derive(model: ChainModel | str = "nominal", check: bool = True,
     if check:
         step("degrees of freedom", lambda: check_degrees_of_freedom(ex["A"], ex["S"], model))
     ex.update(step("reduced dynamics (18)", lambda: reduced_dynamics(ex["M"], ex["E"], ex["B"], ex["S"], model)))
+    ex.update(step("constraint forces", lambda: constraint_forces(
+        ex["M"], ex["E"], ex["B"], ex["A"], ex["S"], ex["Sdot"], ex["M1bar"], ex["rhs"], model)))
     if model.kinematic_law == "paper":
         ex.update(step("kinematic law (46)", lambda: kinematic_controller(ex["S"])))
     laws = step("tracking laws (issue 9)", lambda: tracking_laws(model))

@@ -54,6 +54,10 @@ SPECS: tuple[FunctionSpec, ...] = (
     FunctionSpec("Ebar", ("q", "eta", "p"), "Ebar", "S^T E (18)"),
     FunctionSpec("Bbar", ("q", "p"), "Bbar", "S^T B (18)"),
     FunctionSpec("eta_dot", ("q", "eta", "tau", "p"), "rhs", "forward dynamics (50), solved numerically", "M1bar"),
+    FunctionSpec("constraint_forces", ("q", "eta", "tau", "p"), "lambda_rhs",
+                 "constraint forces lambda of (15) along qdot = S eta: lambda_i (N) is the ground's lateral force on "
+                 "robot i's driven axle, along its right normal (sin theta_i, -cos theta_i); (A A^T) lambda = "
+                 "A (M qddot + E - B tau), solved numerically", "AAt"),
     FunctionSpec("T_alpha", ("q", "ref", "p"), "T_alpha", "T_alpha of (40), Appendix C"),
     FunctionSpec("f_alpha", ("q", "ref", "p"), "f_alpha", "f_alpha of (40), Appendix C"),
     FunctionSpec("eta_c", ("q", "ref", "k", "p"), "eta_c", "kinematic control law (46)"),

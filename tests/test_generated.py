@@ -66,6 +66,7 @@ def contract(model: str) -> dict[str, tuple[tuple[tuple[str, int], ...], tuple[i
         "Ebar": ((("q", n), ("eta", 2), ("p", n_p)), (2, 1)),
         "Bbar": ((("q", n), ("p", n_p)), (2, w)),
         "eta_dot": ((("q", n), ("eta", 2), ("tau", w), ("p", n_p)), (2, 1)),
+        "constraint_forces": ((("q", n), ("eta", 2), ("tau", w), ("p", n_p)), (m.n_robots, 1)),
         "kinetic_energy": ((("q", n), ("eta", 2), ("p", n_p)), (1, 1)),
         "wheel_speed": ((("q", n), ("eta", 2), ("p", n_p)), (w, 1)),
         "points": ((("q", n), ("p", n_p)), (2, 4 * m.n_robots + m.n_robots - 1)),
@@ -746,7 +747,7 @@ def test_models_lists_each_model_with_its_parameters(capsys):
     assert main(["models"]) == 0
     text = capsys.readouterr().out
     assert f"models in {GENERATED} (the checkout's generated/)" in text
-    assert "friction  (2 robots, wheels 1r 1l 2r 2l; 24 functions" in text
+    assert "friction  (2 robots, wheels 1r 1l 2r 2l; 25 functions" in text
     assert "chain-3  (3 robots" in text and 'simulate: [controller] kinematic = "flat": tracks P3' in text
     assert 'simulate: [controller] kinematic = "paper" (default): tracks P2; gains k1, k2, k3, k4' in text
     lines = text.splitlines()
@@ -762,7 +763,7 @@ def test_models_names_a_damaged_model_and_lists_the_rest(gen_copy, monkeypatch, 
     monkeypatch.setenv("LINKEDFTC_GENERATED", str(gen_copy))
     assert main(["models"]) == 2
     res = capsys.readouterr()
-    assert "nominal  (2 robots, wheels 1r 1l 2r 2l; 24 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
+    assert "nominal  (2 robots, wheels 1r 1l 2r 2l; 25 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
     errors = res.err.strip().splitlines()
     assert len(errors) == 1 and str(gen_copy / "friction" / "manifest.json") in errors[0]
     assert errors[0].startswith("linkedftc models: error: ") and "corrupt manifest" in errors[0]
