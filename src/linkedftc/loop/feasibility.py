@@ -35,6 +35,18 @@ class PatternNeed:
     unmet: float  # the largest |Bbar sigma tau - need| / |need| on the path (> 0: a singular point)
 
 
+def ideal_motion(model: str, law, kind: str, params, parameters, times: np.ndarray):
+    """(ref, q*, xi*) at ``times``, one column each: the reference signals of ``law``'s order and
+    the chain's ideal configuration and law states along it (``law``'s ``ideal`` function)."""
+    n = len(times)
+    P = np.tile(ref.reference_inputs(kind, params)[:, None], (1, n))
+    r = np.array(ref.reference_function(kind, law.ref_order).map(n)(np.asarray(times)[None, :], P))
+    p = np.tile(np.asarray(parameters, dtype=float)[:, None], (1, n))
+    rows = np.array(load_model(model)[law.functions["ideal"]].map(n)(r, p))
+    n_q = rows.shape[0] - law.n_states
+    return r, rows[:n_q], rows[n_q:]
+
+
 def ideal_torques(sc, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(times, pattern label -> (torques (n, n_wheels), the largest relative shortfall)) along the
     ideal motion of ``sc``'s reference (with the plant's parameters: the robots as they are)."""
@@ -47,12 +59,8 @@ def ideal_torques(sc, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.nd
     f = load_model(sc.model)
     n = max(2, min(n_points, math.ceil(sc.duration / sc.dt) + 1))
     times = np.linspace(0.0, sc.duration, n)
-    P = np.tile(ref.reference_inputs(sc.reference.kind, sc.reference.params)[:, None], (1, n))
-    r = np.array(ref.reference_function(sc.reference.kind, law.ref_order).map(n)(times[None, :], P))
+    r, q, xi = ideal_motion(sc.model, law, sc.reference.kind, sc.reference.params, sc.plant_parameters, times)
     p = np.tile(np.asarray(sc.plant_parameters, dtype=float)[:, None], (1, n))
-    rows = np.array(f[law.functions["ideal"]].map(n)(r, p))
-    n_q = len(chain.coordinates)
-    q, xi = rows[:n_q], rows[n_q:]
     k = np.ones((len(law.gains), n))  # on the reference the feedback terms vanish: any gains
     eta = np.array(f[law.functions["eta_c"]].map(n)(q, xi, r, k, p))
     eta_dot = np.array(f[law.functions["eta_c_dot"]].map(n)(q, eta, xi, r, k, p))
@@ -82,4 +90,4 @@ def pattern_needs(sc, n_points: int = 2001) -> list[PatternNeed]:
     return out
 
 
-__all__ = ["PatternNeed", "ideal_torques", "pattern_needs"]
+__all__ = ["PatternNeed", "ideal_motion", "ideal_torques", "pattern_needs"]

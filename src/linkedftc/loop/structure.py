@@ -18,8 +18,6 @@ from ..model.laws import Law
 from .monitors import MONITORS
 from .reference import N_REF_INPUTS
 
-#: The gains of the paper's law: k1, k2, k3 of the kinematic law (46), k4 of the dynamic laws (52).
-LAW_GAINS = ("k1", "k2", "k3", "k4")
 #: The reference signals logged with the state: the position and heading to track (22).
 LOGGED_REFERENCE = ("x_d", "y_d", "theta_d")
 #: The columns of the tracked point where a law tracks another point than P_N = (x, y).

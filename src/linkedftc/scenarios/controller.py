@@ -24,9 +24,9 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import UsageError
-from ..loop import reference as ref
+from ..loop.feasibility import ideal_motion
 from ..model.chain import Chain
-from ..model.generated import load_model
+from ..model.generated import model_chain
 from ..model.laws import Law, hurwitz_problem, pole_gains
 from .tables import Table, suggest
 
@@ -112,8 +112,7 @@ def check_feasible(origin: str, law: Law, model: str, kind: str, params: tuple, 
     LINK_ANGLE_LIMIT at every grid time (the grid of the reference check: 10 dt, at most 10001 points)."""
     if "ideal" not in law.functions:
         return
-    problem = _feasibility_problem(law.functions["ideal"], law.ref_order, model, kind, params, parameters,
-                                   duration, dt)
+    problem = _feasibility_problem(law.name, model, kind, params, parameters, duration, dt)
     if problem is None:
         return
     t, link, angle = problem
@@ -126,17 +125,15 @@ def check_feasible(origin: str, law: Law, model: str, kind: str, params: tuple, 
 
 
 @lru_cache(maxsize=64)
-def _feasibility_problem(ideal: str, order: int, model: str, kind: str, params: tuple, parameters: tuple,
+def _feasibility_problem(law: str, model: str, kind: str, params: tuple, parameters: tuple,
                          duration: float, dt: float) -> tuple[float, int, float] | None:
     """(time, link, |angle|) of the first grid time where a link angle of the ideal
     configuration reaches LINK_ANGLE_LIMIT or is not finite; None when the whole reference is feasible."""
     n = max(min(math.ceil(duration / (10 * dt)) + 1, 10001), 2)
     times = np.linspace(0.0, duration, n)
-    P = np.tile(ref.reference_inputs(kind, params)[:, None], (1, n))
-    signals = ref.reference_function(kind, order).map(n)(times[None, :], P)
-    f = load_model(model)[ideal]
-    rows = np.array(f.map(n)(signals, np.tile(np.asarray(parameters, dtype=float)[:, None], (1, n)))).T
-    N = (rows.shape[1] - 2) // 2  # [x, y, theta_N .. theta_1, xi_1 .. xi_N]
+    _, q, _ = ideal_motion(model, model_chain(model).law(law), kind, params, parameters, times)
+    rows = q.T  # [x, y, theta_N .. theta_1]
+    N = rows.shape[1] - 2
     theta = rows[:, 2:2 + N][:, ::-1]  # theta_1 .. theta_N
     angles = np.abs(theta[:, :-1] - theta[:, 1:])  # link i: theta_i - theta_{i+1}
     bad = ~(angles < LINK_ANGLE_LIMIT)
