@@ -115,7 +115,7 @@ def build_step(st: LoopStructure) -> ca.Function:
     mon = MONITORS[st.monitor]
     X, P, t, U = ca.SX.sym("X", st.n_X), ca.SX.sym("P", st.n_P), ca.SX.sym("t"), ca.SX.sym("U", st.n_u)
     p, gains = P[L["p"]], P[L["k"]]
-    p_plant = P[L["p_plant"]]  # the simulated plant's parameters ([plant]: mismatch); the controller's are p
+    p_plant = P[L["p_plant"]] if st.plant_mismatch else p  # the simulated plant's ([plant]: mismatch)
     gamma, T_min, dt = P[L["gamma"]], P[L["T_min"]], P[L["dt"]]
     Pmon, (h_factor, h_margin) = P[L["monitor"]], ca.vertsplit(P[L["hysteresis"]])
     sigmas = [ca.diag(ca.SX(ca.DM(sigma))) for sigma in st.bank]

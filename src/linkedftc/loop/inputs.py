@@ -21,7 +21,7 @@ def loop_structure(sc) -> LoopStructure:
     noisy = any(s > 0 for s in sc.noise.std)
     return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy,
                          law=sc.law, stuck=any(f.stuck for f in sc.failures),
-                         allocation=sc.limits.allocation if sc.limits else None)
+                         allocation=sc.limits.allocation if sc.limits else None, plant_mismatch=bool(sc.plant))
 
 
 def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
@@ -29,7 +29,8 @@ def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
     L, P = st.p_layout, np.zeros(st.n_P)
     g, m = sc.gains, sc.monitor
     P[L["p"]] = sc.parameters
-    P[L["p_plant"]] = sc.plant_parameters
+    if st.plant_mismatch:
+        P[L["p_plant"]] = sc.plant_parameters
     if sc.limits:
         P[L["tau_max"]] = sc.limits.tau_max
     P[L["k"]] = g.values

@@ -47,8 +47,11 @@ class LoopStructure:
     law: str | None = None
     #: Whether a failure window has a stuck motor (a per-step input of constant torques then).
     stuck: bool = False
-    #: Torque limits: None (unlimited, the paper), "clip" or "rpi" (loop/allocation.py).
+    #: Torque limits: None (unlimited, the paper), "clip", "rpi" or "exact" (loop/allocation.py).
     allocation: str | None = None
+    #: Whether the plant has parameters of its own ([plant]); else it shares the controller's p,
+    #: and the step shares their computations.
+    plant_mismatch: bool = False
 
     @cached_property
     def chain(self) -> Chain:
@@ -87,7 +90,8 @@ class LoopStructure:
     @property
     def p_layout(self) -> dict[str, slice]:
         return _layout([("p", self.n_p), ("k", len(self.tracking_law.gains) + 1), ("gamma", 1), ("T_min", 1), ("dt", 1),
-                        ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS), ("p_plant", self.n_p),
+                        ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS),
+                        ("p_plant", self.n_p if self.plant_mismatch else 0),
                         ("tau_max", self.n_wheels if self.allocation else 0)])
 
     @property
