@@ -129,10 +129,7 @@ def build_step(st: LoopStructure) -> ca.Function:
         noise_q, noise_eta = ca.SX.zeros(n_q), ca.SX.zeros(n_eta)
     sigma_true = ca.diag(U[UL["sigma"]])
     law = st.tracking_law
-    if law.is_paper:
-        ref = reference_signals(st.reference, t, P[L["ref"]])
-    else:
-        ref = reference_signals(st.reference, t, P[L["ref"]], order=max(law.ref_order, 2))
+    ref = reference_signals(st.reference, t, P[L["ref"]], order=max(law.ref_order, 2))  # order 2: (22)-(24)
     q_m, eta_m = q + noise_q, eta + noise_eta
 
     # (63)-(65): costs, arg-min and the waiting time.
