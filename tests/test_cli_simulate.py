@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from linkedftc.loop.inputs import loop_structure
-from linkedftc.model.generated import available_models, model_chain
+from linkedftc.model.generated import model_chain
 from linkedftc.outputs.result import csv_columns
 from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
 

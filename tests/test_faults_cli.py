@@ -341,3 +341,20 @@ def test_an_interrupt_inside_exec_of_a_string_still_exits_130_under_dash_m(tmp_p
     proc = subprocess.run([sys.executable, "-m", "exec_interrupt"], cwd=tmp_path, capture_output=True, text=True,
                           timeout=60, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
     assert proc.returncode == 130, proc  # CPython alone would kill itself with SIGINT: -2
+
+
+def test_a_ctrl_c_that_third_party_code_turns_into_another_error_is_an_interrupt(monkeypatch, capsys):
+    """NumPy's import of its C part raises ImportError ("PyCapsule_Import could not import module
+    'datetime'") when the Ctrl-C lands inside it: after a Ctrl-C, the error is that Ctrl-C."""
+    def run(args):
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+
+    monkeypatch.setattr("linkedftc.commands.scenarios.run", run)
+    assert cli.main(["scenarios"]) == 130
+    assert capsys.readouterr().err == "linkedftc scenarios: interrupted\n"
+    monkeypatch.setattr("linkedftc.commands.scenarios.run", _raising(ImportError("a real bug")))
+    with pytest.raises(ImportError, match="a real bug"):  # without a Ctrl-C it keeps its traceback
+        cli.main(["scenarios"])

@@ -58,7 +58,7 @@ def test_a_request_the_wheels_can_meet_is_met_exactly_and_one_they_cannot_in_the
 
 def test_clipping_the_minimum_norm_torques_misses_requests_the_wheels_could_meet():
     missed = 0
-    for G, v, sig, best in _requests("1111", 300, seed=5):
+    for G, v, _sig, best in _requests("1111", 300, seed=5):
         if best <= 1e-8 * max(1.0, np.linalg.norm(v)):
             u = np.clip(np.linalg.pinv(G) @ v, -TAU_MAX, TAU_MAX)
             missed += np.linalg.norm(G @ u - v) > 1e-8 * max(1.0, np.linalg.norm(v))

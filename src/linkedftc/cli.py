@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 from . import __version__
 from .errors import LinkedFTCError
-from .interrupts import raise_if_interrupted, watching_interrupts
+from .interrupts import interrupted, raise_if_interrupted, watching_interrupts
 
 if TYPE_CHECKING:
     import argparse
@@ -184,7 +184,9 @@ def main(argv: list[str] | None = None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             return 0
         except Exception as exc:
-            if _interrupt_inside(exc):  # Ctrl-C inside a C extension surfaces as, e.g., SystemError
+            # Ctrl-C inside a C extension surfaces as, e.g., SystemError (CasADi) or ImportError
+            # (NumPy's import of its C part): after a Ctrl-C, any error is that Ctrl-C.
+            if _interrupt_inside(exc) or interrupted():
                 print(f"{who}: interrupted", file=sys.stderr)
                 return 130
             known = os_error_line(exc, who, args) if isinstance(exc, OSError) else None

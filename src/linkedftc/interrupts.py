@@ -48,6 +48,12 @@ def watching_interrupts():
         signal.signal(signal.SIGINT, old)
 
 
+def interrupted() -> bool:
+    """Whether a Ctrl-C arrived while :func:`watching_interrupts` was active (even one that third-
+    party code turned into another exception: NumPy's import raises ImportError for it)."""
+    return _seen
+
+
 def raise_if_interrupted() -> None:
     """Raise KeyboardInterrupt if a Ctrl-C arrived and was swallowed on its way (see above)."""
     if _seen:
