@@ -5,7 +5,10 @@
 Measures, on this machine and in this process, best of REPEATS:
 * the simulation core (time inside the compiled loop) on the paper scenario, 500 s, dt = 1 ms,
   5 laws, noise on; targets >= 1.5 M steps/s; and on chain-3 (three robots, the flat law, 5 laws,
-  noise on), target >= 0.5 M steps/s;
+  noise on), target >= 0.5 M steps/s; and on the paper with the hardware of issue 10 on — torque
+  limits with the exact allocation and a digital controller (T_s = 10 ms, one sample of delay):
+  target >= 1 M steps/s — alone, and with everything of paper-hardware (plant mismatch, partial
+  fault, the slip check); and, for information, the paper with limits but a continuous controller;
 * the work of `simulate` outside the C loop (the time of the whole call minus the loop's:
   inputs, metrics), as a share of the loop's time, median of REPEATS runs; target <= 10 %;
   and, for information, the CPU time of the inputs (noise draws, true pattern) that a thread
@@ -39,9 +42,18 @@ REPEATS = 3
 BASELINE_STEPS = 2000
 
 
-def compiled_steps_per_s(name: str):
+#: The hardware variants of the paper measured (issue 10, item 8): label -> (scenario, overrides).
+HARDWARE = {
+    "paper + limits (exact) + T_s 10 ms, delay 1": ("paper", {"limits.tau_max": 5.0, "sampling.period": 0.01,
+                                                           "sampling.delay": 1}),
+    "paper-hardware (all of it, slip check on)": ("paper-hardware", {}),
+    "paper + limits (exact), continuous": ("paper", {"limits.tau_max": 5.0}),
+}
+
+
+def compiled_steps_per_s(name: str, overrides: dict | None = None):
     """The fastest of REPEATS runs, and the median share of a run's time spent outside the loop."""
-    sc = load_scenario(name)
+    sc = load_scenario(name).with_overrides(overrides or {})
     loop = get_loop(loop_structure(sc))
     runs, outside = [], []
     for _ in range(REPEATS):
@@ -107,7 +119,7 @@ def baseline_steps_per_s(name: str) -> float:
 
 
 def main() -> int:
-    print(f"{'measure':<60} {'value':>10} {'target':>8}")
+    print(f"{'measure':<72} {'value':>10} {'target':>8}")
     rows = []
     results = {}
     targets = {"paper": ">= 1.5", "chain-3": ">= 0.5"}  # chain-3: three robots, flat law (issue 9)
@@ -116,6 +128,10 @@ def main() -> int:
         results[name] = res
         rows.append((f"compiled core, {name} (500 s, 5 laws) [M steps/s]", res.steps_per_second / 1e6,
                      targets.get(name, "")))
+    for label, (name, ov) in HARDWARE.items():
+        res, _ = compiled_steps_per_s(name, ov)
+        rows.append((f"compiled core, {label} [M steps/s]", res.steps_per_second / 1e6,
+                     "" if "continuous" in label else ">= 1"))
     for name in ("paper", "paper-noise-free"):
         rows.append((f"simulate outside the C loop / loop time, {name} [%]", 100 * results[name + " outside"],
                      "<= 10" if name == "paper" else ""))
@@ -128,7 +144,7 @@ def main() -> int:
     rows.append(("ratio compiled / NumPy baseline, paper", rows[0][1] * 1e6 / base, ">= 30"))
     rows += trajectory_formats(results["paper"])
     for label, value, target in rows:
-        print(f"{label:<60} {value:10.2f} {target:>8}")
+        print(f"{label:<72} {value:10.2f} {target:>8}")
     return 0
 
 

@@ -12,7 +12,7 @@ from linkedftc import simulate
 from linkedftc.errors import UsageError
 from linkedftc.loop.allocation import exact_allocation, rpi_allocation
 from linkedftc.model.generated import load_model
-from linkedftc.scenarios.scenario import load_scenario
+from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict
 
 P = np.array([0.3, 0.3, 0.75, 0.75, 0.15, 0.15, 30.0, 30.0, 15.625, 15.625, 1.7])
 TAU_MAX = np.full(4, 10.0)
@@ -87,3 +87,21 @@ def test_bad_limits_are_refused(overrides, says):
     with pytest.raises(UsageError) as exc:
         load_scenario("paper-noise-free").with_overrides(overrides)
     assert says in str(exc.value), str(exc.value)
+
+
+def _stuck_scenario(torque: float, tau_max: float):
+    data = load_scenario("paper-noise-free").to_dict()
+    data.update(bank=["1111", "1011"], limits={"tau_max": tau_max},
+                failures=[{"time": 0.0, "pattern": "1111"}, {"time": 100.0, "pattern": "1011", "stuck": {"1l": torque}}])
+    return load_scenario_dict(data, "stuck.toml")
+
+
+def test_limits_that_cannot_hold_the_robots_at_rest_against_a_stuck_motor_are_refused():
+    assert _stuck_scenario(3.0, 5.0).limits is not None  # 3 N m is cancelled within 5 N m
+    with pytest.raises(UsageError) as err:
+        _stuck_scenario(8.0, 5.0)
+    msg = str(err.value)
+    assert "[limits] tau_max = 5: in [[failures]][1] the stuck motors (1l at 8 N m)" in msg
+    need = float(msg.split("tau_max >= ")[1].split(" N m")[0])
+    assert 8.0 < need < 9.0
+    assert _stuck_scenario(8.0, need * 1.001).limits is not None  # the limit it names is enough

@@ -410,7 +410,8 @@ def test_the_structure_of_a_chain_of_three_holds_the_flat_law_s_states():
     assert st.n_q == chain.n_robots + 2 and st.n_u == len(chain.measured_signals) + 2 * chain.n_robots
     assert st.log_names[st.log_layout["q"]] == list(chain.coordinates)
     assert st.x_layout["eta"] == slice(st.n_q, st.n_q + 2)
-    assert list(st.x_layout)[-3:] == ["xi", "active", "since"]  # loop.c reads active at n_X - 2
+    filled = [k for k, v in st.x_layout.items() if v.stop > v.start]
+    assert filled[-3:] == ["xi", "active", "since"]  # loop.c reads active at n_X - 2
     assert st.p_layout["k"].stop - st.p_layout["k"].start == 5  # kappa0..kappa3, k4
     assert st.status_texts[2] == "|theta1 - theta2| reached pi/2 (link 1)"
     assert st.status_texts[4] == "|theta2 - theta3| reached pi/2 (link 2)"

@@ -343,7 +343,7 @@ def _loop(spec, pool, todo: deque, by_id: dict, rf: RunsFile, bar: RunProgress, 
             while todo and pool.capacity():
                 r = todo.popleft()
                 pool.submit({"run_id": r.run_id, "point_id": r.point_id, "key": r.key, "overrides": r.overrides,
-                             "varied": {k: r.overrides.get(k) for k in varied}, "base": spec.base,
+                             "varied": {k: r.value(k) for k in varied}, "base": spec.base,
                              "loops": loops, "success_time": spec.success_time})
             for task, kind, payload in pool.wait_any():
                 if kind == "requeue":  # the cluster dropped it unrun (see DaskPool.wait_any)

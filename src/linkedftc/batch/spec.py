@@ -9,6 +9,9 @@ A spec is a TOML file, read strictly::
     [grid]                               # the Cartesian product of these values
     "gains.k1" = [0.5, 1.0, 2.0]
     "gains.k4" = { start = 1.0, stop = 5.0, num = 5 }      # or { start, stop, step }
+    [grid.plant_scale]                   # a linked axis: several fields scaled together (linked.py)
+    fields = ["plant.m1", "plant.m2"]
+    scale = [0.9, 1.0, 1.1]
     [random]                             # random points, drawn with their own seed
     n = 20
     seed = 0
@@ -55,6 +58,7 @@ from ..loop.simulation import check_run_size
 from ..scenarios.overrides import STRUCTURAL_KEYS, apply_override, valid_keys
 from ..scenarios.scenario import Scenario, load_scenario
 from ..scenarios.tables import Table, is_number, suggest
+from .linked import LinkedAxis, is_linked, read_linked
 from .metrics import RUN_METRICS
 
 #: Largest number of runs a spec may ask for without ``--max-runs`` (about 3 h of 500-s runs on
@@ -68,6 +72,11 @@ class RunSpec:
     run_id: int
     point_id: int
     overrides: dict = field(hash=False)
+    #: The varied fields' values (a linked axis by its name); None: those of ``overrides``.
+    values: dict | None = field(default=None, hash=False)
+
+    def value(self, key: str):
+        return (self.overrides if self.values is None else self.values).get(key)
 
     @property
     def key(self) -> str:
@@ -96,6 +105,15 @@ class SweepSpec:
     point_scenarios: list = field(default_factory=list, repr=False, compare=False)
     #: One line per duplicate point dropped while loading (see the module docstring).
     notices: list = field(default_factory=list, repr=False, compare=False)
+    #: The linked axes of [grid] (linked.py), by name; their values are in ``grid``.
+    linked: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def expand(self, point: dict) -> dict:
+        """A point's overrides: a linked axis's value becomes the values of its fields."""
+        out = {}
+        for k, v in point.items():
+            out.update(self.linked[k].overrides(v) if k in self.linked else {k: v})
+        return out
 
     @property
     def varied(self) -> list[str]:
@@ -129,8 +147,9 @@ class SweepSpec:
         out = []
         for pid, point in enumerate(self.points()):
             for seed in self.seeds or (None,):
-                ov = {**self.fixed, **point, **({"noise.seed": seed} if seed is not None else {})}
-                out.append(RunSpec(len(out), pid, ov))
+                seeded = {**point, **({"noise.seed": seed} if seed is not None else {})}
+                ov = {**self.fixed, **self.expand(seeded)}
+                out.append(RunSpec(len(out), pid, ov, seeded if self.linked else None))
         return out
 
     def fingerprint(self) -> str:
@@ -312,7 +331,9 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path("."), max_runs
         raise rnd.fail(f'"{both[0]}"', "is also a [grid] field; vary it in one place")
     n_seeds = mc.integer("seeds", 0, ge=0, example=100)
     start = mc.integer("seed_start", 1, ge=0, example=1)
-    entries = {k: _grid_entry(grid_t, k) for k in grid_t.data}
+    linked: dict[str, LinkedAxis] = {k: read_linked(grid_t, k, base_dict) for k, v in grid_t.data.items()
+                                     if is_linked(v)}
+    entries = {k: list(linked[k].scales) if k in linked else _grid_entry(grid_t, k) for k in grid_t.data}
     _check_size(top, {k: e.count if isinstance(e, Range) else len(e) for k, e in entries.items()}, n_random,
                 n_seeds, max_runs)
 
@@ -320,7 +341,8 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path("."), max_runs
     grid = {k: _unique(grid_t, k, e.values() if isinstance(e, Range) else e, notices) for k, e in entries.items()}
     for k, vals in grid.items():
         for v in vals:
-            _check_field(grid_t, k, v, base_dict)
+            for key, value in (linked[k].overrides(v) if k in linked else {k: v}).items():
+                _check_field(grid_t, key, value, base_dict)
     ranges = {}
     for k in fields:
         ranges[k] = _random_range(rnd, k)
@@ -331,7 +353,7 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path("."), max_runs
     success_time = an.number("success_time", 5.0, gt=0, example=5.0, unit="s")
     spec = SweepSpec(source, base_name, base, description, dict(fixed.data), grid, ranges, n_random, random_seed,
                      tuple(range(start, start + n_seeds)), success_time, _read_heatmap(an, grid), _read_curves(an),
-                     raw, Path(base_dir).resolve())
+                     raw, Path(base_dir).resolve(), linked=linked)
     if not grid and not ranges and not spec.seeds:
         raise top.fail_whole("nothing varies: give a [grid], [random] or [monte_carlo] table")
     spec.notices.extend(notices)
@@ -362,7 +384,7 @@ def _validate_points(spec: SweepSpec, log=None) -> None:
                 log(f"sweep {spec.source}: checking {len(points):,} parameter points before the first run "
                     f"(about {eta:.0f} s more)")
         try:
-            sc = spec.base.with_overrides({**spec.fixed, **point})
+            sc = spec.base.with_overrides({**spec.fixed, **spec.expand(point)})
             check_run_size(sc)
             spec.point_scenarios.append(sc)
         except UsageError as exc:

@@ -80,6 +80,16 @@ def print_summary(res, out: Path, files: list[Path]) -> None:
     print(f"wrote {len(files)} files to {out}")
 
 
+def slip_warning(slip: dict | None) -> str | None:
+    """One line where the run's no-slip check failed ([slip]: loop/slip.py), else None."""
+    if slip is None or slip["valid"]:
+        return None
+    worst = [f"robot {i + 1} needed up to {p:.3g} times its friction (above it for {a:.3g} s)"
+             for i, (p, a) in enumerate(zip(slip["peak"], slip["time_above_1_s"], strict=True)) if p > 1]
+    return (f"the no-slip model was not valid in this run (mu = {slip['mu']:g}): " + "; ".join(worst)
+            + "; its results hold only where slip_i <= 1 (trajectory.csv)")
+
+
 def run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario)
     ov = _overrides(args)
@@ -92,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
         files = res.save(folder, plots=not args.no_plots, mat=args.mat)
     if not args.quiet:
         print_summary(res, out, files)
+    if (warning := slip_warning(res.slip)) is not None:
+        print(f"linkedftc simulate: warning: {warning}", file=sys.stderr)
     if res.status:
         print(f"linkedftc simulate: the run diverged at t = {res.t_fail:.3f} s ({res.status_text});"
               f" results up to then are in {out}", file=sys.stderr)

@@ -42,8 +42,9 @@ PACKAGE = HERE.parent
 #: composes the step or its C code, relative to linkedftc/.  The generated functions it calls
 #: are covered by the SHA-256 of their files (the manifest's ``files``), the chain it is laid
 #: out for by the manifest's ``chain`` and ``measured_signals`` (:data:`MANIFEST_KEYS`).
-SOURCES = ("loop/closed_loop.py", "loop/structure.py", "loop/monitors.py", "loop/reference.py", "loop/loop.c",
-           "loop/compiled.py", "loop/allocation.py", "model/chain.py", "model/laws.py")
+SOURCES = ("loop/closed_loop.py", "loop/control.py", "loop/digital.py", "loop/plant.py", "loop/slip.py",
+           "loop/structure.py", "loop/monitors.py", "loop/reference.py", "loop/loop.c", "loop/compiled.py",
+           "loop/allocation.py", "model/chain.py", "model/laws.py")
 #: The entries of a model's manifest that shape its compiled step.
 MANIFEST_KEYS = ("files", "chain", "measured_signals", "parameters", "kinematic_laws")
 

@@ -14,6 +14,7 @@ from ..model.generated import model_chain
 from ..scenarios.faults import stuck_torques, true_gains
 from ..scenarios.scenario import true_pattern_at
 from .reference import evaluate, reference_inputs
+from .slip import friction_inputs
 from .structure import LoopStructure
 
 
@@ -21,7 +22,8 @@ def loop_structure(sc) -> LoopStructure:
     noisy = any(s > 0 for s in sc.noise.std)
     return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy,
                          law=sc.law, stuck=any(f.stuck for f in sc.failures),
-                         allocation=sc.limits.allocation if sc.limits else None, plant_mismatch=bool(sc.plant))
+                         allocation=sc.limits.allocation if sc.limits else None, plant_mismatch=bool(sc.plant),
+                         sampling_delay=sc.sampling.delay if sc.sampling else None, slip=sc.slip is not None)
 
 
 def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
@@ -38,6 +40,10 @@ def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
     P[L["monitor"]] = (m.c1, m.c2, m.lam)
     P[L["hysteresis"]] = (m.hysteresis_factor, m.hysteresis_margin)
     P[L["ref"]] = reference_inputs(sc.reference.kind, sc.reference.params)
+    if st.sampled:
+        P[L["n_s"]] = sc.sampling.steps(sc.dt)
+    if st.slip:
+        P[L["friction"]] = friction_inputs(st, sc.slip.mu, sc.slip.load_share)
     return P
 
 
@@ -125,6 +131,8 @@ def initial_state(sc, st: LoopStructure, noise0: np.ndarray) -> np.ndarray:
         # model: until the costs have gathered evidence, the ratio test of the switching stays
         # near 1 and the first law is kept (docs/choices.md).  Zero without noise.
         X[XL["mu"]] = sum(s**2 for s in sc.noise.std[UL["n_eta"]]) / sc.monitor.lam
+    if st.sampling_delay:  # before the start the robots stood at their first measurement, unactuated
+        X[XL["y_delayed"]] = np.tile(start + (noise0 if st.noisy else 0.0), st.sampling_delay)
     X[XL["active"]] = 0
     X[XL["since"]] = sc.switching.T_min  # a first switch is allowed at once
     if st.n_xi:

@@ -141,6 +141,16 @@ def _progress_mode(progress) -> str | None:
     return "bar" if progress else None
 
 
+def slip_check(sc, st, x) -> dict | None:
+    """The no-slip check's result from the final state (loop/slip.py): per robot the peak of
+    |lambda_i| / (mu N_i) and the time above 1, over every step of the run."""
+    if not st.slip:
+        return None
+    peak, above = x[st.x_layout["slip_peak"]], x[st.x_layout["slip_time"]]
+    return {"mu": sc.slip.mu, "load_share": list(sc.slip.load_share), "peak": [float(v) for v in peak],
+            "time_above_1_s": [float(v) for v in above], "valid": bool(np.all(peak <= 1))}
+
+
 def simulate(sc, progress: bool | str | None = None, loop=None) -> SimulationResult:
     """Simulate scenario ``sc`` (a :class:`linkedftc.scenarios.scenario.Scenario`).
 
@@ -190,6 +200,7 @@ def simulate(sc, progress: bool | str | None = None, loop=None) -> SimulationRes
         bar.close()  # also on Ctrl-C: the next line starts on a line of its own
     return SimulationResult.from_run(
         scenario=sc, structure=st, logs=np.vstack(logs), events=np.vstack(events), steps=done,
-        status=status, status_text=st.status_texts[status], t_fail=done * sc.dt if status else None,
+        slip=slip_check(sc, st, x), status=status, status_text=st.status_texts[status],
+        t_fail=done * sc.dt if status else None,
         wall_time=time.perf_counter() - t_start, loop_time=loop_time, backend=loop.backend, version=__version__,
     )

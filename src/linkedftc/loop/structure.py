@@ -52,6 +52,12 @@ class LoopStructure:
     #: Whether the plant has parameters of its own ([plant]); else it shares the controller's p,
     #: and the step shares their computations.
     plant_mismatch: bool = False
+    #: Digital control ([sampling], loop/digital.py): None — the controller acts at every step
+    #: dt (continuous); else the whole samples of measurement delay (0, 1, ...) of a controller
+    #: that acts every T_s (a numeric input: T_s / dt steps).
+    sampling_delay: int | None = None
+    #: Whether the run checks the no-slip assumption ([slip], loop/slip.py).
+    slip: bool = False
 
     @cached_property
     def chain(self) -> Chain:
@@ -65,6 +71,20 @@ class LoopStructure:
     def n_xi(self) -> int:
         """The tracking law's own states (the flat law's integrators; 0 for the paper's)."""
         return self.tracking_law.n_states
+
+    @property
+    def sampled(self) -> bool:
+        """Whether the controller is digital (acts every T_s) rather than continuous."""
+        return self.sampling_delay is not None
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.chain.robot_parameters)
+
+    @property
+    def n_report(self) -> int:
+        """The allocation's logged values (ALLOCATION_LOG) where there are limits."""
+        return len(ALLOCATION_LOG) if self.allocation else 0
 
     @property
     def n_laws(self) -> int:
@@ -92,7 +112,8 @@ class LoopStructure:
         return _layout([("p", self.n_p), ("k", len(self.tracking_law.gains) + 1), ("gamma", 1), ("T_min", 1), ("dt", 1),
                         ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS),
                         ("p_plant", self.n_p if self.plant_mismatch else 0),
-                        ("tau_max", self.n_wheels if self.allocation else 0)])
+                        ("tau_max", self.n_wheels if self.allocation else 0),
+                        ("n_s", 1 if self.sampled else 0), ("friction", self.n_robots if self.slip else 0)])
 
     @property
     def n_P(self) -> int:
@@ -128,11 +149,20 @@ class LoopStructure:
     @property
     def x_layout(self) -> dict[str, slice]:
         """X: the plant (q, eta), the filters (59) and monitor states of each law — the part that
-        one RK4 step integrates — then the tracking law's own states xi (none for the paper's law),
-        the active law and the time since the last switch (the last two: loop.c reads them there)."""
-        N, n_eta = self.n_laws, self.n_eta
+        one RK4 step of the continuous controller integrates — then the tracking law's own states
+        xi (none for the paper's law); a digital controller's held outputs (u, eta_c, J, the
+        allocation's report), its buffers of delayed measurements and torques and the step within
+        the sample period (loop/digital.py); the slip check's running peak and time above 1 of
+        each robot (loop/slip.py); the active law and the time since the last switch (the last
+        two: loop.c reads them there)."""
+        N, n_eta, d = self.n_laws, self.n_eta, self.sampling_delay or 0
+        s, n_slip = self.sampled, self.n_robots if self.slip else 0
         return _layout([("q", self.n_q), ("eta", n_eta), ("eta_hat", n_eta * N), ("mu", self.n_mu * N),
-                        ("xi", self.n_xi), ("active", 1), ("since", 1)])
+                        ("xi", self.n_xi),
+                        ("held", (self.n_wheels + n_eta + N + self.n_report) if s else 0),
+                        ("y_delayed", d * (self.n_q + n_eta)), ("u_delayed", d * self.n_wheels), ("phase", int(s)),
+                        ("slip_peak", n_slip), ("slip_time", n_slip),
+                        ("active", 1), ("since", 1)])
 
     @property
     def n_X(self) -> int:
@@ -147,7 +177,8 @@ class LoopStructure:
         return [("t", ("t",)), ("q", c.coordinates), ("eta", c.eta), ("ref", LOGGED_REFERENCE), *own,
                 ("tau", c.torques), ("active_law", ("active_law",)), ("eta_c", tuple(f"{e}_c" for e in c.eta)),
                 ("J", tuple(f"J_{k + 1}" for k in range(self.n_laws))),
-                *([("allocation", ALLOCATION_LOG)] if self.allocation else [])]
+                *([("allocation", ALLOCATION_LOG)] if self.allocation else []),
+                *([("slip", tuple(f"slip_{i + 1}" for i in range(self.n_robots)))] if self.slip else [])]
 
     @property
     def tracked_columns(self) -> list[tuple[str, str]]:
@@ -177,6 +208,8 @@ class LoopStructure:
         cost = "cost (63): " + " + ".join(f"({u})^2" for u in c.eta_units)
         units.update((f"J_{k + 1}", cost) for k in range(self.n_laws))
         units.update(alloc_residual="|G u - v| of (52), in the units of eta_dot", n_saturated="wheels at their limit")
+        units.update((f"slip_{i + 1}", f"|lambda_{i + 1}| / (mu N_{i + 1}): lateral force over friction (1)")
+                     for i in range(self.n_robots))
         return units
 
     # --- the stops ----------------------------------------------------------------------

@@ -60,6 +60,9 @@ class SimulationResult:
     backend: str = ""
     version: str = ""
     windows: list = field(default_factory=list, repr=False)
+    #: The no-slip check ([slip], loop/slip.py): mu, the load shares, and per robot the peak of
+    #: |lambda_i| / (mu N_i) and the time it spent above 1, over every step; None: not checked.
+    slip: dict | None = None
 
     @classmethod
     def from_run(cls, **kw) -> SimulationResult:
@@ -150,7 +153,7 @@ class SimulationResult:
     def _run_record(self) -> dict:
         return {"steps": self.steps, "status": self.status, "status_text": self.status_text, "t_fail": self.t_fail,
                 "wall_time": self.wall_time, "loop_time": self.loop_time, "backend": self.backend,
-                "version": self.version}
+                "version": self.version, **({"slip": self.slip} if self.slip is not None else {})}
 
     def to_npz(self, path) -> Path:
         """trajectory.npz (uncompressed, read with ``np.load`` and no pickle): one array per
@@ -212,6 +215,7 @@ class SimulationResult:
             "n_switches": int(len(self.events)),
             "dominant_sequence": self.dominant_sequence,
             "windows": self.windows,
+            **({"slip": self.slip} if self.slip is not None else {}),
         }
 
     def write_summary(self, path) -> Path:

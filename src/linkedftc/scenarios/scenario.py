@@ -28,7 +28,8 @@ from ..errors import UsageError
 from ..model.generated import available_models, model_chain, model_manifest
 from ..model.patterns import Pattern
 from .controller import Gains, check_feasible, gain_keys, read_controller, read_gains
-from .limits import Limits, read_limits
+from .hardware import Sampling, Slip, read_sampling, read_slip
+from .limits import Limits, check_holdable, read_limits
 from .overrides import STRUCTURAL_KEYS, apply_override
 from .sections import (
     Failure,
@@ -57,8 +58,8 @@ from .tables import Table, suggest
 SCENARIO_DIR = Path(__file__).parent
 #: The keys of a scenario file's top level (its tables included).
 TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank",
-            "parameters", "plant", "limits", "reference", "controller", "gains", "switching", "monitor",
-            "initial", "noise", "logging", "failures")
+            "parameters", "plant", "limits", "sampling", "slip", "reference", "controller", "gains", "switching",
+            "monitor", "initial", "noise", "logging", "failures")
 #: A scenario name: it names the run folder, so only characters safe in any file name.
 NAME_PUNCTUATION = ". _ - +"
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,99}")
@@ -82,6 +83,10 @@ class Scenario:
     plant: tuple[tuple[str, float], ...] = ()
     #: [limits]: torque limits and their allocation (scenarios/limits.py); None: unlimited.
     limits: Limits | None = None
+    #: [sampling]: a digital controller (scenarios/hardware.py); None: continuous.
+    sampling: Sampling | None = None
+    #: [slip]: the no-slip check (scenarios/hardware.py); None: not checked.
+    slip: Slip | None = None
     reference: Reference
     #: The kinematic tracking law ([controller] kinematic): one of the model's laws.
     law: str
@@ -115,6 +120,8 @@ class Scenario:
             "parameters": self.parameter_dict(),
             "plant": dict(self.plant),
             **({"limits": self.limits.to_dict(model_chain(self.model).wheels)} if self.limits else {}),
+            **({"sampling": self.sampling.to_dict()} if self.sampling else {}),
+            **({"slip": self.slip.to_dict()} if self.slip else {}),
             "reference": {"kind": self.reference.kind, **self.reference.named()},
             "controller": {"kinematic": self.law},
             "gains": self.gains.as_dict(),
@@ -199,6 +206,8 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     parameters = read_parameters(top.table("parameters", manifest["parameters"]), manifest["parameter_info"])
     plant = read_plant(top.table("plant", manifest["parameters"]), manifest["parameter_info"], parameters)
     limits = read_limits(top.table("limits", ("tau_max", "allocation")), chain)
+    sampling = read_sampling(top.table("sampling", ("period", "delay")), dt)
+    slip = read_slip(top.table("slip", ("mu", "load_share")), chain)
     reference = read_reference(top.table("reference", required=True, example=' with kind = "figure_eight"'))
     law = read_controller(top.table("controller", ("kinematic",)), chain)
     gains = read_gains(top.table("gains", gain_keys(law), required=True), law)
@@ -218,8 +227,10 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     check_initial(i, initial, theta_d0, chain, law.tracked_heading)
     bank = read_bank(top, manifest, chain)
     failures = read_failures(top, manifest, chain, allow)
+    check_holdable(top.origin, limits, failures, model, parameters, initial.values[:len(chain.coordinates)])
     return Scenario(name=name, description=description, model=model, duration=duration, dt=dt,
-                    parameters=parameters, plant=tuple(plant.items()), limits=limits, reference=reference,
+                    parameters=parameters, plant=tuple(plant.items()), limits=limits, sampling=sampling,
+                    slip=slip, reference=reference,
                     law=law.name, gains=gains, switching=switching,
                     monitor=monitor, initial=initial, bank=bank, failures=failures,
                     allow_noncompensable=allow, noise=noise, logging=logging)
