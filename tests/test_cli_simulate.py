@@ -25,7 +25,7 @@ FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8")
 #: The first columns of the paper scenario's trajectory.csv (its model's names).
 CSV_COLUMNS = csv_columns(loop_structure(load_scenario("paper")))
 #: What every run folder holds besides the figures and trajectory.mat.
-BASE_FILES = {".linkedftc-run", "trajectory.csv", "trajectory.npz", "summary.json"}
+BASE_FILES = {".linkedftc-run", "trajectory.csv", "trajectory.npz", "summary.json", "report.html"}
 
 
 @pytest.fixture(scope="session")

@@ -31,7 +31,7 @@ from linkedftc.outputs.result import SimulationResult, csv_columns
 from linkedftc.outputs.run_folder import MARKER, RunFolder
 from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
 
-BASE_FILES = {MARKER, "trajectory.csv", "trajectory.npz", "summary.json"}
+BASE_FILES = {MARKER, "trajectory.csv", "trajectory.npz", "summary.json", "report.html"}
 
 
 @pytest.fixture

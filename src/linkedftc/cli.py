@@ -33,6 +33,7 @@ COMMANDS = {
     "scenarios": "scenarios",
     "simulate": "simulate",
     "sweep": "sweep",
+    "report": "report",
     "models": "models",
     "feasibility": "feasibility",
 }

@@ -41,6 +41,7 @@ from .cluster import ClusterLost, DaskPool
 from .files import FolderInUse, RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
 from .metrics import RUN_METRICS, aggregate, columns, failed_row, is_number_text
 from .plots import plot_sweep
+from .report import write_sweep_report
 from .runner import LocalPool
 from .spec import MAX_RUNS, SweepSpec, load_sweep, sweep_from_dict
 
@@ -321,6 +322,7 @@ def _run(spec: SweepSpec, out: Path, lock: SweepLock, pool, workers, scheduler, 
             write_atomic(out / "aggregate.csv", csv_text(agg))
             if plots:
                 plot_sweep(spec, rows, agg, out)
+            write_sweep_report(out)  # last: it reads the files above
     except KeyboardInterrupt:
         log(f"linkedftc sweep: interrupted; what finished is in {out / 'runs.csv'}; continue with "
             f"`linkedftc sweep --resume {out}`")

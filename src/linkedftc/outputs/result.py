@@ -21,7 +21,9 @@ from ..loop.inputs import loop_structure
 from ..scenarios.scenario import bank_index_of_failures, load_scenario_dict, true_pattern_at
 from .metrics import dominant_sequence, window_metrics
 from .plots import plot_all
+from .report import write_run_report
 from .run_folder import RunFolder
+from .run_reader import RUN_FORMAT
 
 #: The unit of the column added to the log's (the log's units: ``LoopStructure.log_units``).
 TRUE_PATTERN_UNIT = "index in the bank (1-based, 0: not in the bank)"
@@ -204,6 +206,7 @@ class SimulationResult:
     def summary(self) -> dict:
         sc = self.scenario
         return {
+            "format": RUN_FORMAT,
             "scenario": sc.to_dict(),
             "versions": {"linkedftc": self.version, **_versions()},
             "status": {"code": self.status, "text": self.status_text, "time": self.t_fail},
@@ -235,6 +238,7 @@ class SimulationResult:
                 files.append(self.to_mat(folder / "trajectory.mat"))
             if plots:
                 files += self.plot(folder)
+            files.append(write_run_report(folder))  # last: it reads the files above
         except OSError as exc:
             raise LinkedFTCError(f"cannot write the results ({exc.strerror or exc}: {exc.filename}); "
                                  "the output folder was left as it was") from None

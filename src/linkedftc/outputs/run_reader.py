@@ -1,0 +1,192 @@
+"""Read a run folder back from its files: what ``linkedftc animate`` and the run report use.
+
+:func:`read_run` needs only the folder that ``linkedftc simulate`` wrote (no scenario file,
+no compiled loop): the marker :data:`~linkedftc.outputs.run_folder.MARKER`, ``summary.json``
+(the resolved scenario, the failure windows) and the trajectory, from ``trajectory.npz``
+(exact, with units and every switch) or, where that is missing, ``trajectory.csv`` (switches
+then only as seen at the logging rate).  A folder that is not a run, or one written by a
+version that lacked what is needed, is refused with one line naming the version and the fix.
+
+    >>> run = read_run("runs/paper")
+    >>> run.t, run.column("x"), run.scenario["model"], run.law_segments()
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..errors import UsageError
+from .metrics import law_segments
+from .run_folder import MARKER
+
+#: Version of the layout of a run folder, written as summary.json's "format" (absent: written
+#: before the number existed, read when the keys below are there).
+RUN_FORMAT = 1
+#: Version of trajectory.npz's layout that this reader knows (result.NPZ_FORMAT writes it).
+NPZ_FORMAT_READ = 1
+#: What summary.json must hold for a report or an animation.
+SUMMARY_KEYS = ("scenario", "status", "steps", "windows")
+#: The data files of a run, in the order the report lists them.
+DATA_FILES = ("trajectory.csv", "trajectory.npz", "summary.json", "trajectory.mat")
+#: The animation ``linkedftc animate`` writes, first found first.
+ANIMATIONS = ("animation.mp4", "animation.gif")
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """A run folder as read from disk.  ``columns``: name -> array, in the CSV's order (the
+    integer columns ``true_pattern`` and ``active_law`` as integers); ``switch_time`` [s] and
+    ``switch_law`` (1-based) are every switch of the loop, or None when only the CSV was there."""
+
+    path: Path
+    summary: dict = field(repr=False)
+    scenario: dict = field(repr=False)
+    columns: dict[str, np.ndarray] = field(repr=False)
+    units: dict[str, str] = field(repr=False)
+    switch_time: np.ndarray | None = field(repr=False)
+    switch_law: np.ndarray | None = field(repr=False)
+    figures: tuple[Path, ...]
+    version: str
+    marker: dict = field(repr=False)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.columns["t"]
+
+    def column(self, name: str) -> np.ndarray:
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise UsageError(f"{self.path}: the trajectory has no column '{name}' (it has "
+                             f"{', '.join(self.columns)})") from None
+
+    @property
+    def duration(self) -> float:
+        """The simulated time: steps * dt (shorter than the scenario's duration if the run diverged)."""
+        return self.summary["steps"] * self.scenario["dt"]
+
+    @property
+    def data_files(self) -> tuple[Path, ...]:
+        return tuple(self.path / n for n in DATA_FILES if (self.path / n).is_file())
+
+    @property
+    def animation(self) -> Path | None:
+        return next((self.path / n for n in ANIMATIONS if (self.path / n).is_file()), None)
+
+    def law_segments(self) -> np.ndarray:
+        """Rows (t_start, t_end, law) of the law in force (1-based) over [0, duration): exact
+        from the recorded switches, else from the logged ``active_law``."""
+        if self.switch_time is not None:
+            dt = self.scenario["dt"]
+            events = np.column_stack([np.rint(self.switch_time / dt), self.switch_law - 1]).astype(np.int64)
+            return law_segments(events.reshape(-1, 2), self.summary["steps"], dt)
+        t, law = self.t, self.columns.get("active_law", np.zeros(0))
+        if not len(t):
+            return law_segments(np.zeros((0, 2), np.int64), self.summary["steps"], self.scenario["dt"])
+        change = np.flatnonzero(np.diff(law) != 0) + 1
+        starts = np.concatenate([[0.0], t[change]])
+        ends = np.concatenate([starts[1:], [max(self.duration, float(t[-1]))]])
+        return np.column_stack([starts, ends, np.concatenate([[law[0]], law[change]])]).astype(float)
+
+    def load_scenario(self):
+        """The run's scenario as a :class:`~linkedftc.scenarios.scenario.Scenario` (read strictly)."""
+        from ..scenarios.scenario import load_scenario_dict
+
+        return load_scenario_dict(self.scenario, str(self.path / "summary.json"))
+
+
+def _fix(version: str) -> str:
+    return (f"it was written by linkedftc {version}; re-run `linkedftc simulate` with this version "
+            f"({__version__}) to get one")
+
+
+def _read_json(path: Path, what: str) -> dict:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise UsageError(f"{path}: cannot read {what} ({getattr(exc, 'strerror', None) or exc}); "
+                         "re-run `linkedftc simulate` to write the folder again") from None
+    if not isinstance(data, dict):
+        raise UsageError(f"{path}: {what} is not a JSON object; re-run `linkedftc simulate` to write it again")
+    return data
+
+
+def _check_format(value, known: int, path: Path, version: str) -> None:
+    if value is not None and (not isinstance(value, int) or value > known):
+        raise UsageError(f"{path}: format {value}, written by linkedftc {version}, is newer than this "
+                         f"linkedftc ({__version__}) reads; upgrade linkedftc to read it")
+
+
+def _read_npz(path: Path, version: str) -> tuple[dict, dict, np.ndarray, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"{path}: cannot read it ({exc}); re-run `linkedftc simulate` to write it again") from None
+    fmt = int(arrays["_format"]) if "_format" in arrays else None
+    _check_format(fmt, NPZ_FORMAT_READ, path, version)
+    missing = [k for k in ("_format", "_columns", "_units", "_switch_step", "_switch_law") if k not in arrays]
+    if missing:
+        raise UsageError(f"{path} lacks {', '.join(missing)}: {_fix(version)}")
+    names = [str(n) for n in arrays["_columns"]]
+    columns = {n: arrays[n] for n in names}
+    units = dict(zip(names, (str(u) for u in arrays["_units"]), strict=True))
+    return columns, units, arrays["_switch_step"], arrays["_switch_law"]
+
+
+def _read_csv(path: Path, version: str) -> dict[str, np.ndarray]:
+    try:
+        with path.open(encoding="utf-8") as fh:
+            names = fh.readline().strip().split(",")
+            data = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise UsageError(f"{path}: cannot read it ({exc}); re-run `linkedftc simulate` to write it again") from None
+    if "t" not in names or (len(data) and data.shape[1] != len(names)):
+        raise UsageError(f"{path} is not a trajectory.csv of linkedftc: {_fix(version)}")
+    data = data.reshape(-1, len(names))
+    return {n: data[:, i].astype(np.int64) if n in ("true_pattern", "active_law") else data[:, i]
+            for i, n in enumerate(names)}
+
+
+def read_run(path) -> RunRecord:
+    """The run in folder ``path``; :class:`~linkedftc.errors.UsageError` (one line) when it is
+    not a run folder or lacks what this version needs."""
+    path = Path(path)
+    if not path.is_dir():
+        what = "does not exist" if not path.exists() else "is a file, not a folder"
+        raise UsageError(f"{path} {what}; give a folder that `linkedftc simulate` wrote")
+    marker_path = path / MARKER
+    marker = _read_json(marker_path, MARKER) if marker_path.is_file() else {}
+    if marker.get("tool") != "linkedftc" or marker.get("kind", "simulate") != "simulate":
+        hint = " (a sweep folder: open its report.html)" if (path / "sweep.json").is_file() else ""
+        raise UsageError(f"{path} is not a run folder of linkedftc (no {MARKER} marker){hint}; "
+                         "give a folder that `linkedftc simulate` wrote")
+    summary_path = path / "summary.json"
+    if not summary_path.is_file():
+        raise UsageError(f"{path} has no summary.json (not a complete run); re-run `linkedftc simulate` to write it")
+    summary = _read_json(summary_path, "summary.json")
+    version = str((summary.get("versions") or {}).get("linkedftc") or marker.get("version") or "of unknown version")
+    _check_format(summary.get("format"), RUN_FORMAT, summary_path, version)
+    missing = [k for k in SUMMARY_KEYS if k not in summary]
+    if missing:
+        raise UsageError(f"{summary_path} lacks {', '.join(repr(k) for k in missing)}: {_fix(version)}")
+    switch_time = switch_law = None
+    if (path / "trajectory.npz").is_file():
+        columns, units, steps, laws = _read_npz(path / "trajectory.npz", version)
+        switch_time, switch_law = steps.astype(float) * summary["scenario"]["dt"], laws.astype(np.int64)
+    elif (path / "trajectory.csv").is_file():
+        columns, units = _read_csv(path / "trajectory.csv", version), {}
+    else:
+        raise UsageError(f"{path} has neither trajectory.npz nor trajectory.csv; re-run `linkedftc simulate`")
+    if "t" not in columns:
+        raise UsageError(f"{path}: the trajectory has no time column: {_fix(version)}")
+    figures = tuple(sorted(p for p in path.glob("*.png") if p.is_file()))
+    return RunRecord(path=path, summary=summary, scenario=summary["scenario"], columns=columns, units=units,
+                     switch_time=switch_time, switch_law=switch_law, figures=figures, version=version,
+                     marker=marker)
+
