@@ -19,12 +19,28 @@ from .verify_simulation import _simulation
 # --- entry points ---------------------------------------------------------------------------------
 SECTIONS = (_kinematics, _dynamics, _redundancy, _tracking, _z_coordinates, _appendix_c, _lyapunov,
             _simulation)
+#: The part of the paper each of SECTIONS checks, for the rendered report (verify_render).
+SECTION_TITLES = (
+    "2.1-2.2 Kinematic model and system constraints (1)-(14)",
+    "2.3 Dynamic model (15)-(18)",
+    "2.5 Actuation redundancy: Remark 1 and (21)",
+    "2.6 and 3.1.1 Reference and tracking errors (22)-(30), Appendix A",
+    "3.1.1 The z coordinates (31)-(39), Appendix B",
+    "3.1.1 Appendix C and the virtual control law (40)-(46)",
+    "3.1.2 and 3.2 Lyapunov functions (47)-(49), (51)-(55)",
+    "4.1 Simulation conditions",
+)
+
+
+def run_sections(dv: Derived | None = None) -> list[tuple[str, list[Record]]]:
+    """Every comparison, in the order of the paper, grouped by SECTION_TITLES."""
+    checker = _Checker(derive("nominal") if dv is None else dv)
+    return [(title, list(section(checker))) for title, section in zip(SECTION_TITLES, SECTIONS, strict=True)]
 
 
 def run_verification(dv: Derived | None = None) -> list[Record]:
     """Every comparison, in the order of the paper."""
-    checker = _Checker(derive("nominal") if dv is None else dv)
-    return [rec for section in SECTIONS for rec in section(checker)]
+    return [rec for _, records in run_sections(dv) for rec in records]
 
 
 def format_table(records: list[Record]) -> str:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
@@ -26,9 +26,15 @@ class Record:
     equation: str
     status: str  # "verified" | "erratum" | "failed"
     detail: str
+    #: For typesetting only (derivation.verify_render), never in as_dict / --json: the printed
+    #: item as transcribed (derivation.paper, in the paper's symbols), the derived one, and for
+    #: an erratum the consistent form where it is an expression; None where there is none.
+    printed: object = field(default=None, compare=False, repr=False)
+    derived: object = field(default=None, compare=False, repr=False)
+    consistent: object = field(default=None, compare=False, repr=False)
 
     def as_dict(self) -> dict[str, str]:
-        return asdict(self)
+        return {"id": self.id, "equation": self.equation, "status": self.status, "detail": self.detail}
 
 
 def _ok(good: bool) -> str:
@@ -81,6 +87,11 @@ def _symbolic_zero(expr) -> bool:
     return is_zero(expr)
 
 
+def _key(expr):
+    """A hashable form of a scalar or matrix expression."""
+    return sp.ImmutableMatrix(expr) if isinstance(expr, sp.MatrixBase) else sp.sympify(expr)
+
+
 def _max_err(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b) / np.maximum(1.0, np.maximum(np.abs(a), np.abs(b)))))
 
@@ -105,10 +116,17 @@ class _Checker:
             **dict(zip((P.z1, P.z2, P.z3, P.z4), dv["z"], strict=True)),
         }
         self.pts = _Points(N_POINTS, np.random.default_rng(SEED))
+        self.transcribed: dict = {}  # to_model's result -> its argument, to show what was printed
 
     def to_model(self, expr):
         """Replace the paper symbols (e_x, z_i, alpha_i, ...) by the derived expressions."""
-        return sp.sympify(expr).xreplace(self.model_of)
+        out = sp.sympify(expr).xreplace(self.model_of)
+        self.transcribed[_key(out)] = expr
+        return out
+
+    def shown(self, printed):
+        """``printed`` as transcribed: the argument of the to_model call that gave it, if any."""
+        return self.transcribed.get(_key(printed), printed)
 
     def agree(self, printed, derived, symbolic: bool = True) -> tuple[bool, str]:
         """Numerically at random points first; then, if asked and they agree, symbolically."""
@@ -128,17 +146,21 @@ class _Checker:
               note: str = "") -> Record:
         good, how = self.agree(printed, derived, symbolic)
         text = ("printed = derived, " if good else "printed != derived: ") + how
-        return Record(rid, equation, _ok(good), text + (f". {note}" if note else ""))
+        return Record(rid, equation, _ok(good), text + (f". {note}" if note else ""),
+                      self.shown(printed), derived)
 
     def erratum(self, rid: str, equation: str, printed, derived, corrected: str,
-                evidence: list[tuple[str, bool]], symbolic: bool = True) -> Record:
-        """``printed`` vs ``derived``; if they differ, an erratum when all evidence holds."""
+                evidence: list[tuple[str, bool]], symbolic: bool = True, consistent=None) -> Record:
+        """``printed`` vs ``derived``; if they differ, an erratum when all evidence holds.
+        ``consistent``: the corrected form as an expression, for typesetting (default: derived)."""
         good, how = self.agree(printed, derived, symbolic)
+        shown = self.shown(printed)
         if good:
-            return Record(rid, equation, "verified", f"printed = derived, {how}")
+            return Record(rid, equation, "verified", f"printed = derived, {how}", shown, derived)
         ev = "; ".join(f"{text} [{'yes' if ok else 'NO'}]" for text, ok in evidence)
         status = "erratum" if all(ok for _, ok in evidence) else "failed"
         return Record(rid, equation, status, f"printed != derived ({how}). Consistent form: "
-                      f"{corrected}. Evidence: {ev}")
+                      f"{corrected}. Evidence: {ev}", shown, derived,
+                      derived if consistent is None else consistent)
 
 

@@ -50,7 +50,7 @@ def _tracking(c: _Checker) -> Iterator[Record]:
         "v_d(sin theta_d cos theta_d - sin theta_d sin theta_d) (printed, or an OCR slip)",
         [("line 1 (the v_d cos/sin theta_d terms of which give exactly this) = derived", lines_ok[0]),
          ("line 3 = (29), which has no v_d term, = derived", lines_ok[1]),
-         ("the corrected line 2 = derived", c.agree(corrected, edot["y"])[0])])
+         ("the corrected line 2 = derived", c.agree(corrected, edot["y"])[0])], consistent=corrected)
     yield c.match("appA-A4-ey-3", "(A4) e_y_dot, line 3", c.to_model(P.EQ_A4_EY[2]), edot["y"])
     yield c.match("appA-A4-etheta", "(A4) e_theta_dot", P.EQ_A4_ETHETA, edot["theta"])
 
@@ -139,7 +139,7 @@ def _lyapunov(c: _Checker) -> Iterator[Record]:
     G = P.G_g
     G_pinv = G.T * (G * G.T).inv()  # a right inverse: G G^+ = I_2
     v2dot_matched = forms[1].xreplace(dict(zip(u, P.eq52_u(G_pinv), strict=True)))
-    yield c.match("eq55", "(55) V2_dot with (52), matched case", v2dot_matched, P.EQ55,
+    yield c.match("eq55", "(55) V2_dot with (52), matched case", P.EQ55, v2dot_matched,
                   note="generic M1bar^-1 M2bar, M1bar^-1 Ebar, T_alpha, eta_c_dot and a generic 2x4 "
                   "M1bar^-1 Bbar sigma with (52)'s right inverse G^T (G G^T)^-1")
     yield _eq55_model(c)

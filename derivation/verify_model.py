@@ -44,6 +44,9 @@ def _kinematics(c: _Checker) -> Iterator[Record]:
     yield c.match("eq14", "(14) S^T A^T = 0 (printed S and A)", P.EQ8_S.T * P.EQ13_A.T, sp.zeros(2, 2))
 
 
+_ILLEGIBLE = sp.Symbol("?")  # an entry of B (16) the OCR garbles, for typesetting
+
+
 # --- 2.3 dynamics -----------------------------------------------------------------------------
 def _spd(c: _Checker, M: sp.Matrix) -> tuple[bool, float]:
     vals = c.pts.value(M)  # (n*n, points)
@@ -67,7 +70,8 @@ def _dynamics(c: _Checker) -> Iterator[Record]:
     yield Record("eq16-B", "(16) B(q) (legible entries)", _ok(good),
                  f"legible entries B[0,0..3], B[3,2..3] = derived, {how}. The other entries are "
                  f"illegible in the OCR (fragments {P.EQ16_B_FRAGMENTS}, consistent with the derived "
-                 f"ones but not transcribable); derived: {rest}")
+                 f"ones but not transcribable); derived: {rest}",
+                 sp.Matrix(4, 4, lambda i, j: P.EQ16_B_LEGIBLE.get((i, j), _ILLEGIBLE)), dv["B"])
     good, lo = _spd(c, P.EQ16_M)
     yield Record("eq15-M-spd", "(15) M(q) symmetric positive definite", _ok(good),
                  f"printed M symmetric, smallest eigenvalue {lo:.3g} > 0 at {N_POINTS} random points "

@@ -92,7 +92,8 @@ def test_bad_limits_are_refused(overrides, says):
 def _stuck_scenario(torque: float, tau_max: float):
     data = load_scenario("paper-noise-free").to_dict()
     data.update(bank=["1111", "1011"], limits={"tau_max": tau_max},
-                failures=[{"time": 0.0, "pattern": "1111"}, {"time": 100.0, "pattern": "1011", "stuck": {"1l": torque}}])
+                failures=[{"time": 0.0, "pattern": "1111"},
+                          {"time": 100.0, "pattern": "1011", "stuck": {"1l": torque}}])
     return load_scenario_dict(data, "stuck.toml")
 
 

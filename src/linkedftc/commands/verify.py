@@ -10,14 +10,22 @@ symmetric positive definite, S^T A^T = 0 and the ranks of A and S, the energy ba
 the unforced motion, a second route through Kane's method, the generated CasADi functions
 against SymPy, and the redundancy table against numerical ranks.  Exit 0 when nothing
 failed, 1 otherwise.
+
+--html FILE and --markdown FILE also write the verification, rendered: every item with the
+printed and the derived form typeset (presentation MathML in one self-contained HTML file;
+LaTeX for a Markdown page), its status and, for an erratum, what is consistent instead and
+why; with --model, the model's M, E, B, A, S, reduced dynamics and redundancy table as well.
+An existing FILE is replaced only with --force; the file appears whole or not at all.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
+from pathlib import Path
 
 from ..errors import UsageError
 from ._derivation import import_derivation
@@ -30,21 +38,65 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
                    help="run the model-independent checks of this model (`linkedftc models` lists them) "
                         "instead of the paper check")
     p.add_argument("--json", action="store_true", help="print a JSON list of {id, equation, status, detail}")
+    p.add_argument("--html", metavar="FILE", type=Path, default=None,
+                   help="also write the verification rendered as one self-contained HTML file (MathML)")
+    p.add_argument("--markdown", metavar="FILE", type=Path, default=None,
+                   help="also write it as a Markdown page (LaTeX in $$ blocks, as GitHub renders it)")
+    p.add_argument("--force", action="store_true", help="replace an existing --html / --markdown FILE")
+
+
+def _outputs(args: argparse.Namespace) -> dict[str, Path]:
+    """The files to write, {format: path}, refused before any work if they cannot be written."""
+    out = {fmt: path for fmt, path in (("html", args.html), ("markdown", args.markdown)) if path is not None}
+    if args.force and not out:
+        raise UsageError("--force replaces an --html or --markdown FILE; give one of them, or drop --force")
+    if len(out) == 2 and out["html"].resolve() == out["markdown"].resolve():
+        raise UsageError(f"--html and --markdown name the same file {out['html']}; give two different files")
+    for fmt, path in out.items():
+        if path.is_dir():
+            raise UsageError(f"--{fmt} {path} is a folder; give a file name, e.g. {path / f'verification.{_EXT[fmt]}'}")
+        if not path.parent.is_dir():
+            raise UsageError(f"--{fmt} {path}: the folder {path.parent} does not exist; create it first")
+        if path.exists() and not args.force:
+            raise UsageError(f"--{fmt} {path} exists; add --force to replace it, or choose another file")
+        if not os.access(path.parent, os.W_OK | os.X_OK):
+            raise UsageError(f"--{fmt} {path}: the folder {path.parent} is not writable; choose another folder")
+    return out
+
+
+_EXT = {"html": "html", "markdown": "md"}
+
+
+def _write(outputs: dict[str, Path], doc, force: bool) -> None:
+    render = import_derivation("verify_render")
+    for fmt, path in outputs.items():
+        try:
+            render.write(doc, path, fmt, force=force)
+        except FileExistsError:
+            raise UsageError(f"--{fmt} {path} appeared while verifying; add --force to replace it") from None
+        print(f"wrote {path}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
+    outputs = _outputs(args)
     if args.model is not None:
-        return _run_model(args.model, args.json)
+        return _run_model(args.model, args.json, outputs, args.force)
     verify = import_derivation("verify")
-    records = verify.run_verification()
+    if outputs:
+        sections = verify.run_sections()
+        records = [r for _, recs in sections for r in recs]
+    else:
+        records = verify.run_verification()
     if args.json:
         print(json.dumps([r.as_dict() for r in records], indent=2))
     else:
         print(verify.format_table(records))
+    if outputs:
+        _write(outputs, import_derivation("verify_render").paper_report(sections), args.force)
     return 1 if any(r.status == "failed" for r in records) else 0
 
 
-def _run_model(name: str, as_json: bool) -> int:
+def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None, force: bool = False) -> int:
     model = import_derivation("model")
     if name not in model.MODELS:
         raise UsageError(f"unknown model '{name}'; available models: {', '.join(model.MODELS)}")
@@ -61,4 +113,6 @@ def _run_model(name: str, as_json: bool) -> int:
     else:
         print(generic.format_table(records, title=f"model '{name}': derived in {t1 - t0:.1f} s, "
                                                   f"checked in {t2 - t1:.1f} s"))
+    if outputs:
+        _write(outputs, import_derivation("verify_render").model_report(dv, records), force)
     return 1 if any(r.status == "failed" for r in records) else 0

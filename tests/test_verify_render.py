@@ -1,0 +1,342 @@
+"""The verification, rendered: `linkedftc verify --html FILE` / `--markdown FILE` (derivation.verify_render)."""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+import sympy as sp
+
+from linkedftc.cli import main
+
+MATHML = "{http://www.w3.org/1998/Math/MathML}math"
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def sections(nominal):
+    from linkedftc.derivation import verify
+
+    return verify.run_sections(nominal)
+
+
+@pytest.fixture(scope="module")
+def records(sections):
+    return [r for _, recs in sections for r in recs]
+
+
+@pytest.fixture(scope="module")
+def render():
+    from linkedftc.derivation import verify_render
+
+    return verify_render
+
+
+@pytest.fixture(scope="module")
+def paper_html(sections, render):
+    from linkedftc.derivation import render_doc
+
+    return render_doc.to_html(render.paper_report(sections))
+
+
+class _Balanced(HTMLParser):
+    """Every element closed, in order (html.parser, the way a browser's tokenizer sees it)."""
+
+    VOID = {"meta", "br", "hr", "img", "link", "input"}
+
+    def __init__(self):
+        super().__init__()
+        self.stack: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        if tag not in self.VOID:
+            self.stack.append(tag)
+
+    def handle_startendtag(self, tag, attrs):  # <meta ... />: opens and closes itself
+        pass
+
+    def handle_endtag(self, tag):
+        assert self.stack and self.stack[-1] == tag, f"</{tag}> closes <{self.stack[-1:]}>"
+        self.stack.pop()
+
+
+def _articles(html: str) -> dict[str, ET.Element]:
+    root = ET.fromstring(html)
+    return {a.get("id"): a for a in root.iter("article")}
+
+
+def test_paper_report_well_formed_and_self_contained(paper_html):
+    root = ET.fromstring(paper_html)  # well-formed XML, HTML entities included
+    assert root.tag == "html" and root.find("head/style") is not None
+    parser = _Balanced()
+    parser.feed(paper_html)
+    parser.close()
+    assert parser.stack == []
+    for offline in ("<script", "http://", "https://", "<link", "src="):
+        assert offline not in paper_html.replace('xmlns="http://www.w3.org/1998/Math/MathML"', "")
+
+
+def test_one_entry_per_record_with_both_forms_typeset(paper_html, records):
+    arts = _articles(paper_html)
+    assert list(arts) == [r.id for r in records]
+    compared = [r for r in records if r.printed is not None and r.derived is not None]
+    # every comparison of c.match / c.erratum (their detail says which way it went) carries both
+    assert {r.id for r in records if r.detail.startswith(("printed = derived", "printed != derived"))} \
+        <= {r.id for r in compared}
+    for r in records:
+        a = arts[r.id]
+        assert r.status in a.get("class").split()
+        maths = a.findall(f".//{MATHML}")
+        if r in compared:
+            labels = [th.text for th in a.iter("th")]
+            assert "printed (as transcribed)" in labels and any(t.startswith("derived") for t in labels)
+            notes = "".join(a.itertext())
+            assert len(maths) >= 2 or "not typeset" in notes, r.id
+        assert r.detail.split(".")[0][:40] in "".join(a.itertext())
+
+
+def test_printed_form_is_the_transcription(records):
+    """The printed form is in the paper's symbols (e_x, z_i, alpha_i), not the substituted one."""
+    from linkedftc.derivation import paper as P
+
+    by = {r.id: r for r in records}
+    assert by["eq28"].printed == P.EQ28
+    assert by["eq35-alpha1"].printed == P.EQ35_ALPHA1
+    assert by["eq55"].printed == P.EQ55
+    assert by["eq16-B"].printed[0, 0] == P.EQ16_B_LEGIBLE[(0, 0)]
+
+
+def test_errata_carry_what_is_consistent_and_why(paper_html, records, render):
+    arts = _articles(paper_html)
+    errata = [r for r in records if r.status == "erratum"]
+    assert len(errata) == 7
+    for r in errata:
+        text = " ".join("".join(arts[r.id].itertext()).split())
+        what, consistent, evidence = render.erratum_parts(r.detail)
+        assert consistent and "Consistent instead:" in text, r.id
+        assert " ".join(consistent.split())[:60] in text
+        assert all(e.endswith("[yes]") for e in evidence)
+        assert all(" ".join(e.split()) in text for e in evidence)
+    a = arts["eq35-alpha1"]
+    assert "derived = the consistent form" in [th.text for th in a.iter("th")]
+    assert len(arts["appA-A4-ey-2"].findall(f".//{MATHML}")) == 3  # printed, derived, corrected line
+
+
+def test_markdown_has_latex_blocks(sections, render, records):
+    from linkedftc.derivation import render_doc
+    from linkedftc.derivation import render_math as rm
+
+    md = render_doc.to_markdown(render.paper_report(sections))
+    forms = [e for r in records for e in (r.printed, r.derived, r.consistent if r.consistent is not r.derived
+                                          else None) if e is not None]
+    blocks = sum(1 for e in forms if not rm.too_big(e) and not rm.is_listed(e))
+    assert md.count("\n$$\n") == 2 * blocks and blocks > len(records)
+    assert r"\cos{\left(e_{\theta} \right)}" in md  # (35) as printed, in the paper's symbols
+    for r in records:
+        assert f'<a id="{r.id}"></a>' in md
+    tail = md.split('<a id="eq35-alpha1"></a>')[1].split("<a id=")[0]
+    assert "**Consistent instead:**" in tail and "\\[yes\\]" in tail
+
+
+def test_record_json_and_equality_unchanged(records):
+    r = records[0]
+    assert set(r.as_dict()) == {"id", "equation", "status", "detail"}
+    assert dataclasses.replace(r, printed=None, derived=None) == r  # the expressions do not compare
+
+
+def test_symbols_in_the_papers_notation():
+    from linkedftc.derivation import render_math as rm
+
+    th2dot, e_th_dot, Im1 = sp.symbols("theta2dot e_theta_dot Im1")
+    assert rm.latex(th2dot) == r"\dot{\theta}_{2}"
+    assert rm.latex(e_th_dot) == r"\dot{e}_{\theta}"
+    assert rm.latex(Im1) == "I_{m1}"
+    el = ET.fromstring(rm.mathml(th2dot))
+    sub = el[0]
+    assert sub.tag.endswith("msub") and sub[0].tag.endswith("mover") and sub[0][0].text == "\u03b8"
+
+
+def test_large_matrices_listed_and_huge_expressions_named():
+    from linkedftc.derivation import render_doc
+    from linkedftc.derivation import render_math as rm
+
+    a = sp.symbols("a0:25")
+    M = sp.Matrix(5, 5, lambda i, j: a[min(i, j) * 5 + max(i, j)] if abs(i - j) < 2 else 0)
+    listed, note = rm.entries(M)
+    assert rm.is_listed(M) and len(listed) == 9 and "symmetric" in note and "entries are 0" in note
+    huge = sum(sp.sin(s) * sp.cos(t) for s in a for t in a)  # 2499 operations
+    assert rm.too_big(a[0] + a[1]) == "" and "not typeset" in rm.too_big(huge)
+    html = render_doc.to_html(render_doc.Doc("t", [], [render_doc.Section("s", "s", [
+        render_doc.Item("m", "a matrix", "verified", [("M", M), ("big", huge)])])]))
+    root = ET.fromstring(html)
+    assert len(root.findall(f".//{MATHML}")) == 9 and "not typeset" in html
+
+
+# --- the model reports --------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["nominal", "friction"])
+def test_model_report(name, derived, render):
+    from linkedftc.derivation import render_doc, verify_generic
+
+    dv = derived(name)
+    records = verify_generic.run_model_checks(dv, checks=["constraints", "redundancy"])
+    doc = render.model_report(dv, records)
+    root = ET.fromstring(render_doc.to_html(doc))
+    arts = _articles(render_doc.to_html(doc))
+    for key in ("M", "E", "B", "A", "S", "M1bar", "M2bar", "Ebar", "Bbar"):
+        assert arts[key].findall(f".//{MATHML}"), key
+    assert [r.id for r in records] == [k for k in arts if k in {r.id for r in records}]
+    tables = list(root.iter("table"))
+    red = [t for t in tables if "failure patterns" in "".join(t.find("caption").itertext() if
+                                                             t.find("caption") is not None else "")]
+    assert len(red) == 1 and len(red[0].findall("tbody/tr")) == 16
+    assert len(red[0].findall(f".//{MATHML}")) == 4  # the four cross pairs' singular sets, typeset
+    names = "".join(root.itertext())
+    assert all(p.name in names for p in dv.model.declarations)
+    if name == "friction":
+        assert "c_{1}" in render_doc.to_markdown(doc)
+
+
+@pytest.mark.slow
+def test_model_report_chain4(derived, render):
+    from linkedftc.derivation import render_doc, verify_generic
+
+    dv = derived("chain-4")
+    records = verify_generic.run_model_checks(dv, checks=["constraints"])
+    html = render_doc.to_html(render.model_report(dv, records))
+    arts = _articles(html)
+    assert "non-zero entries" in "".join(arts["M"].itertext())  # 6x6: listed entry by entry
+    assert len(list(ET.fromstring(html).iter("tr"))) > 256
+
+
+# --- the command ------------------------------------------------------------------------------------
+@pytest.fixture
+def fast_paper(monkeypatch, sections):
+    """`linkedftc verify` on the sections computed once (no new derivation)."""
+    from linkedftc.derivation import verify
+
+    monkeypatch.setattr(verify, "run_sections", lambda dv=None: sections)
+
+
+def _no_work(monkeypatch):
+    from linkedftc.derivation import verify
+
+    def refuse(*a, **k):
+        raise AssertionError("a usage error must be found before any work")
+
+    monkeypatch.setattr(verify, "run_sections", refuse)
+    monkeypatch.setattr(verify, "run_verification", refuse)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--html", "{tmp}/missing/out.html"], "does not exist"),
+    (["--html", "{tmp}"], "is a folder"),
+    (["--html", "{tmp}/exists.html"], "add --force"),
+    (["--markdown", "{tmp}/exists.html"], "add --force"),
+    (["--force"], "--force replaces"),
+    (["--html", "{tmp}/a.out", "--markdown", "{tmp}/a.out"], "the same file"),
+    (["--model", "no-such-model", "--html", "{tmp}/m.html"], "unknown model 'no-such-model'"),
+])
+def test_bad_input_is_one_line_exit_2(argv, says, tmp_path, monkeypatch, capsys):
+    _no_work(monkeypatch)
+    (tmp_path / "exists.html").write_text("keep")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code = main(["verify", *[a.format(tmp=tmp_path) for a in argv]])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and says in err, err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert (tmp_path / "exists.html").read_text() == "keep"
+
+
+def test_cli_writes_both_atomically(fast_paper, tmp_path, capsys, records):
+    html, md = tmp_path / "v.html", tmp_path / "v.md"
+    html.write_text("old")
+    assert main(["verify", "--html", str(html), "--markdown", str(md), "--force"]) == 0
+    out, err = capsys.readouterr()
+    assert out.rstrip().splitlines()[-1].startswith(f"{len(records)} items:")  # the table as without --html
+    assert f"wrote {html}" in err and f"wrote {md}" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.html", "v.md"]  # no temporary file left
+    ET.fromstring(html.read_text(encoding="utf-8"))
+    assert "$$" in md.read_text(encoding="utf-8")
+
+
+def test_cli_json_stays_pure(fast_paper, tmp_path, capsys, records):
+    import json
+
+    assert main(["verify", "--json", "--markdown", str(tmp_path / "v.md")]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data == [r.as_dict() for r in records]
+
+
+def test_cli_model_report(monkeypatch, derived, tmp_path, capsys):
+    from linkedftc.derivation import derive, verify_generic
+
+    real = verify_generic.run_model_checks
+    monkeypatch.setattr(derive, "derive", lambda name, check=True, log=None: derived(name))
+    monkeypatch.setattr(verify_generic, "run_model_checks",
+                        lambda dv, log=None: real(dv, checks=["constraints", "redundancy"]))
+    out = tmp_path / "nominal.html"
+    assert main(["verify", "--model", "nominal", "--html", str(out)]) == 0
+    arts = _articles(out.read_text(encoding="utf-8"))
+    assert {"M", "Bbar", "StAt", "redundancy"} <= set(arts)
+
+
+@pytest.mark.slow
+def test_cli_end_to_end(tmp_path):
+    out = tmp_path / "verification.html"
+    proc = subprocess.run([sys.executable, "-m", "linkedftc", "verify", "--html", str(out)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert len(_articles(out.read_text(encoding="utf-8"))) == int(proc.stdout.splitlines()[-1].split()[0])
+
+
+# --- in a browser --------------------------------------------------------------------------------------
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _ink_rows(html: str, path: Path) -> int:
+    """Rows of the headless screenshot of ``html`` that hold any dark pixel."""
+    from PIL import Image
+
+    page = path.with_suffix(".html")
+    page.write_text(html, encoding="utf-8")
+    png = path.with_suffix(".png")
+    subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+                    "--window-size=900,700", f"--screenshot={png}", page.as_uri()],
+                   capture_output=True, timeout=120, check=True)
+    im = Image.open(png).convert("L")
+    w, h = im.size
+    px = im.load()
+    return sum(any(px[x, y] < 128 for x in range(0, w, 2)) for y in range(h))
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="needs a headless chromium")
+def test_mathml_is_laid_out_in_chromium(tmp_path):
+    """A fraction typeset as MathML stands taller than the product of the same letters: the
+    browser lays the MathML out (as plain text both would be one line)."""
+    from linkedftc.derivation import render_doc
+
+    a, b = sp.symbols("alpha_e1 theta2dot")
+
+    def page(expr):
+        return render_doc.to_html(render_doc.Doc("t", [], [render_doc.Section("s", "s", [
+            render_doc.Item("x", "x", "verified", [("form", expr)])])]))
+
+    frac, prod = _ink_rows(page(a / b), tmp_path / "frac"), _ink_rows(page(a * b), tmp_path / "prod")
+    assert prod > 0 and frac > prod + 8, (frac, prod)
+
+
+def test_committed_page_is_current(sections, render):
+    """docs/verification.md is what `linkedftc verify --markdown` writes for this derivation."""
+    from linkedftc.derivation import render_doc
+
+    page = ROOT / "docs" / "verification.md"
+    assert page.read_text(encoding="utf-8") == render_doc.to_markdown(render.paper_report(sections)), (
+        "docs/verification.md is stale; regenerate it with: "
+        "linkedftc verify --markdown docs/verification.md --force")
