@@ -1,10 +1,15 @@
 """Sweep figures: a heat map of a metric over two grid fields, and metric-vs-field curves
-with the 5-95 % percentile band over the Monte Carlo seeds.  Each figure is written to a
-temporary file and renamed, so an interrupted sweep never leaves half a PNG."""
+with the 5-95 % percentile band over the Monte Carlo seeds.  Each figure's title says what it
+shows and over how many runs; the axes carry the units of the metrics (those of the base
+scenario's logged columns, ``LoopStructure.log_units``) and of the fields that have one (a
+model parameter's, from the manifest; times in s).  Each figure is written to a temporary
+file and renamed, so an interrupted sweep never leaves half a PNG."""
 
 from __future__ import annotations
 
 import os
+import textwrap
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -12,12 +17,58 @@ import numpy as np
 from ..outputs.plots import new_figure
 from .metrics import cell_number, is_number_text
 
+#: The unit of each run metric (batch.metrics.RUN_METRICS): a logged column whose unit it has
+#: ("x": the tracked point's; "heading": theta_N's; "torque": tau's), or the unit itself.
+METRIC_UNITS = {"max_abs_error": "x", "max_abs_e_theta": "heading", "max_final_error": "x", "rms_error": "x",
+                "n_switches": "switches", "min_share_after_settle": "share of the window, 0-1",
+                "worst_time_to_hold": "s", "identification_rate": "share of the failure windows, 0-1",
+                "peak_torque": "torque"}
+
+
+def metric_label(spec, metric: str) -> str:
+    """``metric [unit]``, the unit read from the base scenario's model."""
+    from ..loop.inputs import loop_structure
+
+    st = loop_structure(spec.base)
+    chain, units = st.chain, st.log_units
+    columns = {"x": chain.coordinates[0], "heading": chain.tracked_heading, "torque": chain.torques[0]}
+    unit = METRIC_UNITS.get(metric)
+    unit = units[columns[unit]] if unit in columns else unit
+    return f"{metric} [{unit}]" if unit else metric
+
+
+def field_label(spec, field: str) -> str:
+    """A varied field with its unit where it has one: a parameter's, or s for a time."""
+    from ..model.generated import model_manifest
+
+    name = field.rpartition(".")[2]
+    if field.startswith(("parameters.", "plant.")):
+        info = {e["name"]: e["unit"] for e in model_manifest(spec.base.model)["parameter_info"]}
+        if info.get(name):
+            return f"{field} [{info[name]}]"
+    if name in ("time", "duration", "dt", "T_min"):
+        return f"{field} [s]"
+    return field
+
+
+def _title(fig, spec, what: str) -> None:
+    """What the figure shows, wrapped to its width, then the sweep and its base scenario."""
+    width = int(11 * fig.get_figwidth())  # characters of 10-pt text across the figure
+    fig.suptitle(f"{textwrap.fill(what, width)}\nsweep {spec.source} (base scenario '{spec.base_name}')",
+                 fontsize=10)
+
+
+def _runs_per_point(rows: list[dict], fields: list[str]) -> str:
+    counts = Counter(tuple(r.get(f) for f in fields) for r in rows)
+    lo, hi = (min(counts.values()), max(counts.values())) if counts else (0, 0)
+    return f"{lo} run{'s' * (hi != 1)}" if lo == hi else f"{lo}-{hi} runs"
+
 
 def _numeric(values) -> bool:
     return all(is_number_text(v) for v in values)
 
 
-def heatmap(spec, agg: list[dict], folder: Path) -> Path | None:
+def heatmap(spec, agg: list[dict], folder: Path, rows: list[dict] | None = None) -> Path | None:
     hm = spec.heatmap
     if not hm:
         return None
@@ -41,10 +92,11 @@ def heatmap(spec, agg: list[dict], folder: Path) -> Path | None:
             if np.isfinite(Z[i, j]):
                 ax.text(j, i, f"{Z[i, j]:.3g}", ha="center", va="center", fontsize=7,
                         color="w" if Z[i, j] < np.nanmean(Z) else "k")
-    ax.set_xlabel(hm["x"])
-    ax.set_ylabel(hm["y"])
-    fig.colorbar(im, ax=ax, label=f"mean {hm['metric']}")
-    fig.suptitle(f"{hm['metric']} over {hm['x']} and {hm['y']} — {spec.source}", fontsize=10)
+    ax.set_xlabel(field_label(spec, hm["x"]))
+    ax.set_ylabel(field_label(spec, hm["y"]))
+    fig.colorbar(im, ax=ax, label=f"mean {metric_label(spec, hm['metric'])}")
+    each = f" ({_runs_per_point(rows, [hm['x'], hm['y']])} each)" if rows else ""
+    _title(fig, spec, f"Mean of {hm['metric']} over the runs of each ({hm['x']}, {hm['y']}) cell{each}")
     path = folder / f"heatmap_{hm['metric']}.png"
     _save(fig, path)
     return path
@@ -78,13 +130,14 @@ def curves(spec, rows: list[dict], folder: Path) -> list[Path]:
             lo, med, hi = np.array(stats).T
             ax.fill_between(x, lo, hi, alpha=0.25, color="C0", label="5-95 % of runs")
             ax.plot(x, med, "o-", color="C0", ms=3, label="median")
-            ax.set_ylabel(m)
+            ax.set_ylabel(metric_label(spec, m))
             ax.grid(alpha=0.3)
         axes[0].legend(loc="best", fontsize=8)
         if not numeric:
             axes[-1].set_xticks(x, [str(v) for v in values])
-        axes[-1].set_xlabel(f)
-        fig.suptitle(f"metrics against {f} — {spec.source}", fontsize=10)
+        axes[-1].set_xlabel(field_label(spec, f))
+        _title(fig, spec, f"{', '.join(spec.curves)} against {f}: median and 5-95 % band of the runs at each "
+                          f"value ({_runs_per_point(rows, [f])} each)")
         path = folder / f"curves_{f.replace('.', '_').replace('[', '').replace(']', '')}.png"
         _save(fig, path)
         out.append(path)
@@ -99,5 +152,5 @@ def _save(fig, path: Path) -> None:
 
 def plot_sweep(spec, rows: list[dict], agg: list[dict], folder: Path) -> list[Path]:
     paths = curves(spec, rows, folder)
-    hm = heatmap(spec, agg, folder)
+    hm = heatmap(spec, agg, folder, rows)
     return paths + ([hm] if hm else [])

@@ -3,24 +3,39 @@
 Every name, label and unit comes from the run's model (its manifest, through
 ``LoopStructure.chain`` and ``log_units``); Fig. 4 draws every robot of the chain at its true
 points, evaluated by the generated function ``points(q, p)`` over the logged rows at once.
+Each figure's title says what it shows; every time axis marks the failure instants (dotted,
+labelled with the new true pattern above the top panel).  Fig. 7 puts a chain's wheels in a
+grid, a row per robot, and shades where a wheel's motor is failed; Fig. 8 shows the share of
+each bin of time spent on each law of the bank (exact, from the switching events), so that it
+stays readable when the law switches at every T_min (48,000 times in the ``paper`` run).
 """
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
-from ..model.generated import load_model
+from .drawing import points_at
+from .metrics import law_segments
+from .timeline import bin_edges, law_colour, shares
 
 #: The figures, by file name -> title (the {placeholders} are the model's names).
 FIGURES = {
-    "fig4_trajectories.png": "Robot trajectories in the (x, y) plane",
-    "fig5_tracking_errors.png": "Tracking errors {errors}",
-    "fig6_velocities.png": "Robot velocities {eta}",
-    "fig7_torques.png": "Control torques of the {n_wheels} driven wheels",
-    "fig8_switching.png": "Control switching index against the true failure pattern",
+    "fig4_trajectories.png": "Fig. 4: paths of the axle midpoints {points} against the reference; "
+                             "the chain to scale at a few instants, × where each failure starts",
+    "fig5_tracking_errors.png": "Fig. 5: tracking errors {errors} of the tracked point {tracked} (25)",
+    "fig6_velocities.png": "Fig. 6: velocities {eta} of the chain",
+    "fig7_torques.png": "Fig. 7: torques of the {n_wheels} driven wheels (shaded: the wheel's motor "
+                        "has failed, or is partial)",
+    "fig8_switching.png": "Fig. 8: the law in force (64) against the true pattern: share of each {bin}-s bin "
+                          "spent on each law of the bank ({n_switches} switches)",
 }
+#: Fig. 8 cuts the run into at most this many bins of time (widths 1, 2 or 5 x 10^k s).
+SWITCHING_BINS = 250
+#: Shades of Fig. 7: a failed motor, a partial fault.
+FAILED_SHADE, PARTIAL_SHADE = "#d62728", "#ff9f1c"
 #: Fig. 4 draws the chain at most N_POSES times: at candidate instants evenly spaced along the
 #: tracked point's path (the first at t = 0), skipping one that would overlap a pose drawn.
 N_POSES = 8
@@ -68,11 +83,8 @@ def label(name: str) -> str:
 def chain_points(res, rows: np.ndarray) -> dict[str, np.ndarray]:
     """The named points of the chain (``chain.points``: P1, C1, W1r, H1, ...) at the logged
     ``rows``: name -> array (len(rows), 2), from one call of the generated ``points(q, p)``."""
-    names = res.structure.chain.points
-    q = res.q[rows].T
-    out = np.asarray(load_model(res.scenario.model)["points"].map(q.shape[1])(q, np.asarray(res.scenario.parameters)))
-    xy = out.reshape(2, q.shape[1], len(names))
-    return {n: xy[:, :, k].T for k, n in enumerate(names)}
+    names, xy = points_at(res.scenario.model, res.q[rows], res.scenario.parameters)
+    return {n: xy[:, k] for k, n in enumerate(names)}
 
 
 def _draw_chain(ax, res) -> None:
@@ -120,10 +132,107 @@ def _poses(path: np.ndarray, every: np.ndarray) -> list[int]:
     return keep or [0]
 
 
-def _failure_lines(ax, res):
-    for f in res.scenario.failures[1:]:
-        if f.time <= res.t[-1]:
-            ax.axvline(f.time, color="0.6", lw=0.8, ls=":")
+def _failures(res) -> list:
+    """The failures after the first entry that start inside the logged run."""
+    return [f for f in res.scenario.failures[1:] if f.time <= res.t[-1]]
+
+
+def _failure_lines(ax, res, *, labelled: bool = False) -> None:
+    """A dotted line at each failure instant; ``labelled``: the new true pattern above the axes."""
+    for f in _failures(res):
+        ax.axvline(f.time, color="0.35", lw=0.9, ls=":", zorder=1)
+        if labelled:
+            ax.text(f.time, 1.01, f"σ = {f.pattern.label}", transform=ax.get_xaxis_transform(), ha="center",
+                    va="bottom", fontsize=7.5, color="0.25")
+
+
+def _title(res, fname: str, **names) -> str:
+    """The figure's title: what it shows, then the run (scenario, model, chain)."""
+    sc, n = res.scenario, res.structure.chain.n_robots
+    what = textwrap.fill(FIGURES[fname].format(**names), width=96)
+    return f"{what}\nscenario '{sc.name}', model {sc.model} ({n} robot{'s' * (n > 1)}), law {sc.law}"
+
+
+def _share_on_true(segs: np.ndarray, edges: np.ndarray, windows: list[dict], n_laws: int) -> np.ndarray:
+    """Per bin, the share of its time on the true pattern's law (0 where that is not in the bank),
+    from the shares on the bins cut again at each failure instant."""
+    cuts = np.unique(np.concatenate([edges, [w["start"] for w in windows if edges[0] < w["start"] < edges[-1]]]))
+    sh = shares(segs, cuts, n_laws)
+    starts = np.array([w["start"] for w in windows])
+    true = np.array([w["true_law"] for w in windows])[np.clip(np.searchsorted(starts, cuts[:-1], "right") - 1, 0, None)]
+    on = np.where(true > 0, sh[np.clip(true - 1, 0, None), np.arange(len(true))], 0.0) * np.diff(cuts)
+    into = np.clip(np.searchsorted(edges, cuts[:-1], "right") - 1, 0, len(edges) - 2)
+    return np.bincount(into, weights=on, minlength=len(edges) - 1) / np.diff(edges)
+
+
+def _switching(res, save) -> None:
+    """Fig. 8: above, the true pattern's law in each failure window; in the middle, the share of
+    each bin spent on each law, stacked (law 1 at the bottom); below, the share on the true law."""
+    sc = res.scenario
+    duration = res.steps * sc.dt
+    segs = law_segments(res.events, res.steps, sc.dt)
+    edges = bin_edges(duration, SWITCHING_BINS)
+    sh = shares(segs, edges, res.structure.n_laws)
+    fig = new_figure(figsize=(8.5, 5.8), layout="constrained")
+    band, ax, ax2 = fig.subplots(3, 1, sharex=True, height_ratios=(0.35, 2.2, 1))
+    for w in res.windows:
+        band.axvspan(w["start"], w["end"], color=law_colour(w["true_law"]), lw=0)
+        k = w["true_law"]
+        text = f"σ({k}) = {w['true_pattern']}" if k else f"{w['true_pattern']} (not in the bank)"
+        band.text((w["start"] + w["end"]) / 2, 0.5, text, ha="center", va="center", fontsize=7.5, color="white",
+                  clip_on=True, weight="bold")
+    band.set_yticks([0.5], ["true"])
+    band.set_ylim(0, 1)
+    x = np.append(edges[:-1], edges[-1])
+    below = np.zeros(len(edges) - 1)
+    for k, p in enumerate(sc.bank):
+        if sh[k].any():
+            top = below + sh[k]
+            ax.fill_between(x, 100 * np.append(below, below[-1]), 100 * np.append(top, top[-1]), step="post",
+                            color=law_colour(k + 1), lw=0, label=f"law {k + 1}: σ({k + 1}) = {p.label}")
+            below = top
+    ax.set_ylim(0, 100)
+    ax.set_ylabel("share of each bin\non each law [%]")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    on_true = _share_on_true(segs, edges, res.windows, res.structure.n_laws)
+    ax2.step(x, 100 * np.append(on_true, on_true[-1]), where="post", color="k", lw=0.9)
+    ax2.set_ylim(-3, 103)
+    ax2.set_ylabel("on the true\nlaw [%]")
+    ax2.set_xlabel("t [s]")
+    ax2.set_xlim(0, duration)
+    for a in (band, ax, ax2):
+        _failure_lines(a, res)
+    ax2.grid(alpha=0.3)
+    width = edges[1] - edges[0] if len(edges) > 1 else duration
+    save(fig, "fig8_switching.png", bin=f"{width:g}", n_switches=f"{len(res.events):,}")
+
+
+def _torques(res, save, units) -> None:
+    """Fig. 7: a row per robot (robot 1 at the top), its right wheel then its left; shaded where
+    that wheel's motor has failed (red) or is partial (orange), from the true schedule."""
+    chain = res.structure.chain
+    fig = new_figure(figsize=(9, 1.2 + 1.9 * chain.n_robots), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(chain.n_robots, 2, sharex=True, squeeze=False))
+    t_end = float(res.t[-1])
+    ends = [min(f.time, t_end) for f in res.scenario.failures[1:]] + [t_end]
+    for i in range(1, chain.n_robots + 1):
+        for ax, wheel in zip(axes[i - 1], chain.wheels_of(i), strict=True):
+            j = chain.wheels.index(wheel)
+            tau, name = res.tau[:, j], chain.torques[j]
+            for f, end in zip(res.scenario.failures, ends, strict=True):
+                partial = wheel in dict(f.effectiveness) or wheel in dict(f.stuck)
+                if (f.pattern.sigma[j] == 0 or partial) and f.time < end:
+                    ax.axvspan(f.time, end, color=PARTIAL_SHADE if partial and f.pattern.sigma[j] else FAILED_SHADE,
+                               alpha=0.12, lw=0)
+            ax.plot(*envelope(res.t, tau), lw=0.6)
+            ax.set_ylabel(f"{label(name)} [{units[name]}]")
+            ax.grid(alpha=0.3)
+            lim = np.nanpercentile(np.abs(tau), 99.9) if np.any(tau) else 1.0
+            ax.set_ylim(-1.3 * lim - 1e-3, 1.3 * lim + 1e-3)
+            _failure_lines(ax, res, labelled=i == 1)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    save(fig, "fig7_torques.png")
 
 
 def plot_all(res, folder: Path) -> list[Path]:
@@ -131,7 +240,6 @@ def plot_all(res, folder: Path) -> list[Path]:
     if not len(res.t):
         return []
     folder.mkdir(parents=True, exist_ok=True)
-    name = res.scenario.name
     out = []
 
     def subplots(rows, size, **kw):
@@ -140,17 +248,19 @@ def plot_all(res, folder: Path) -> list[Path]:
         return fig, axes
 
     chain, units = res.structure.chain, res.structure.log_units
-    titles = {"errors": ", ".join(res.error_names), "eta": " and ".join(chain.eta),
-              "n_wheels": len(chain.wheels)}
+    tracked = [c for c, _ in res.structure.tracked_columns]
+    names = {"errors": ", ".join(label(e) for e in res.error_names), "eta": " and ".join(label(e) for e in chain.eta),
+             "n_wheels": len(chain.wheels), "tracked": label(res.structure.tracking_law.tracked_point),
+             "points": ", ".join(chain.robot(i)["axle_point"] for i in range(1, chain.n_robots + 1))}
 
-    def save(fig, fname):
-        fig.suptitle(f"{FIGURES[fname].format(**titles)} — scenario '{name}'", fontsize=11)
+    def save(fig, fname, **more):
+        fig.suptitle(_title(res, fname, **names, **more), fontsize=10)
         fig.savefig(folder / fname, dpi=110)
         out.append(folder / fname)
 
     # Fig. 4: the reference (dashed), the tracked robot's P_N (solid), the others' P_i, and the
-    # chain at a few instants.
-    fig, ax = subplots(1, (6.5, 6))
+    # chain at a few instants; × at P_N where each failure starts, with the new true pattern.
+    fig, ax = subplots(1, (7, 6.6))
     ax.plot(res.x_d, res.y_d, "k--", lw=1.2, label="reference")
     _draw_chain(ax, res)
     x, y = chain.coordinates[:2]
@@ -159,58 +269,33 @@ def plot_all(res, folder: Path) -> list[Path]:
     if xt != x:  # a law that tracks another point than P_N (the look-ahead point)
         ax.plot(res.column(xt), res.column(yt), "C1-", lw=1.0,
                 label=f"tracked point {res.structure.tracking_law.tracked_point}")
+    for k, f in enumerate(_failures(res)):
+        j = min(int(np.searchsorted(res.t, f.time)), len(res.t) - 1)
+        px, py = res.column(x)[j], res.column(y)[j]
+        ax.plot(px, py, "kX", ms=7, mec="white", mew=0.8, zorder=6,
+                label=f"failure starts (at {chain.tracked_point})" if k == 0 else None)
+        ax.annotate(f"{f.time:g} s: σ = {f.pattern.label}", (px, py), xytext=(6, 6), textcoords="offset points",
+                    fontsize=7.5, bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
     ax.set_xlabel(f"{x} [{units[x]}]")
     ax.set_ylabel(f"{y} [{units[y]}]")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(loc="best")
+    ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     save(fig, "fig4_trajectories.png")
 
     def stacked(series, labels, size, fname):
         fig, axes = subplots(len(labels), size, sharex=True)
-        for ax, y, lab in zip(np.atleast_1d(axes), series, labels, strict=True):
+        for k, (ax, y, lab) in enumerate(zip(np.atleast_1d(axes), series, labels, strict=True)):
             ax.plot(*envelope(res.t, y), lw=0.8)
             ax.set_ylabel(lab)
             ax.grid(alpha=0.3)
-            _failure_lines(ax, res)
+            _failure_lines(ax, res, labelled=k == 0)
         np.atleast_1d(axes)[-1].set_xlabel("t [s]")
         save(fig, fname)
 
-    tracked = [c for c, _ in res.structure.tracked_columns]
     stacked(res.errors.T, [f"{label(e)} [{units[c]}]" for e, c in zip(res.error_names, tracked, strict=True)],
             (8, 6.5), "fig5_tracking_errors.png")
     stacked(res.eta.T, [f"{label(e)} [{units[e]}]" for e in chain.eta], (8, 5), "fig6_velocities.png")
-
-    # Fig. 7: torques, a panel per wheel.
-    fig, axes = subplots(len(chain.torques), (8, 1.9 * len(chain.torques)), sharex=True)
-    for ax, tau, name_ in zip(np.atleast_1d(axes), res.tau.T, chain.torques, strict=True):
-        ax.plot(*envelope(res.t, tau), lw=0.6)
-        ax.set_ylabel(f"{label(name_)} [{units[name_]}]")
-        ax.grid(alpha=0.3)
-        lim = np.nanpercentile(np.abs(tau), 99.9) if np.any(tau) else 1.0
-        ax.set_ylim(-1.3 * lim - 1e-3, 1.3 * lim + 1e-3)
-        _failure_lines(ax, res)
-    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
-    save(fig, "fig7_torques.png")
-
-    # Fig. 8: switching index against the true pattern, and the share of each second spent
-    # on the true law (legible even when noise makes k(t) chatter at every T_min).
-    fig, (ax, ax2) = subplots(2, (8, 5.2), sharex=True, height_ratios=(2, 1))
-    ax.step(res.t, res.true_pattern, where="post", color="0.75", lw=5, label="true pattern")
-    ax.plot(*envelope(res.t, res.active_law.astype(float)), color="C0", lw=0.7, alpha=0.8,
-            label="applied law k(t) (64)")
-    ax.set_yticks(range(0, res.structure.n_laws + 1))
-    ax.set_ylim(-0.3, res.structure.n_laws + 0.5)
-    ax.set_ylabel("index in the bank")
-    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
-    ax.grid(alpha=0.3)
-    bins = np.floor(res.t).astype(int)
-    on_true = np.bincount(bins, weights=(res.active_law == res.true_pattern)) / np.maximum(np.bincount(bins), 1)
-    ax2.plot(np.arange(len(on_true)) + 0.5, on_true, color="C2", lw=0.8)
-    ax2.set_ylim(-0.05, 1.05)
-    ax2.set_ylabel("share on true\nlaw, per second")
-    ax2.set_xlabel("t [s]")
-    ax2.grid(alpha=0.3)
-    _failure_lines(ax2, res)
-    save(fig, "fig8_switching.png")
+    _torques(res, save, units)
+    _switching(res, save)
     return out
