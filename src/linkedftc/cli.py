@@ -36,6 +36,7 @@ COMMANDS = {
     "report": "report",
     "models": "models",
     "feasibility": "feasibility",
+    "animate": "animate",
 }
 
 #: errno -> (exit code, the fix) of the OS errors a command may meet on the user's disk.

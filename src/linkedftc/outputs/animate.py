@@ -1,0 +1,219 @@
+"""An animation of a saved run: ``animate_run(run_dir) -> path`` of an MP4 (or a GIF).
+
+The run is read back from its folder alone (:func:`linkedftc.outputs.run_reader.read_run`:
+the resolved scenario in summary.json, the trajectory); the chain is drawn to the scale of
+the run's own parameters through the model's generated ``points(q, p)``
+(:mod:`linkedftc.outputs.drawing`), every wheel in its true state and outlined while the law
+in force drives it.  Frame j shows simulated time ``start + j * speed / fps``.
+
+The picture is drawn by matplotlib on an Agg canvas with blitting (:mod:`.scene`), and each
+frame's pixels go straight into the pipe of an ffmpeg process (the binary that the PyPI
+package ``imageio-ffmpeg`` ships, or a system one), which encodes H.264; without ffmpeg, a
+GIF is written with Pillow instead, after one notice.  The file is written under a hidden
+temporary name beside the destination and renamed when complete: an error or a Ctrl-C
+leaves nothing (ffmpeg, in a session of its own, is killed and waited for first).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UsageError
+from ..interrupts import deferred_interrupts, raise_if_interrupted
+from .drawing import chain_shapes, driven_wheels, wheel_states
+from .run_reader import read_run
+from .scene import Frames, Scene
+from .video import FFmpegWriter, GifWriter, find_ffmpeg
+
+#: Defaults of an MP4 and of a GIF (a GIF is held in memory until written: smaller, slower).
+DEFAULTS = {"mp4": {"fps": 25.0, "size": (1280, 720)}, "gif": {"fps": 10.0, "size": (800, 450)}}
+#: Points of the trail and of the reference path (decimated; the path is smooth at that scale).
+MAX_PATH_POINTS = 6000
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Where and how an animation is written: ``kind`` "mp4" or "gif", the frame times."""
+
+    out: Path
+    kind: str
+    fps: float
+    size: tuple[int, int]
+    times: np.ndarray
+    speed: float
+    window: tuple[float, float]  # [start, end] of the simulated time shown
+
+
+def plan(run, *, speed: float, fps: float | None, size: tuple[int, int] | None, start: float | None,
+         end: float | None, gif: bool, out: Path | None, force: bool, ffmpeg: str | None, notice) -> Plan:
+    """Check the options against the run and the disk, before any drawing."""
+    if not (speed > 0 and np.isfinite(speed)):
+        raise UsageError(f"--speed {speed:g}: must be a positive speed-up, e.g. --speed 20")
+    kind = "gif" if gif or (out is not None and out.suffix.lower() == ".gif") else "mp4"
+    if out is not None and out.suffix.lower() not in (".mp4", ".gif"):
+        raise UsageError(f"--out {out}: name an .mp4 or a .gif file")
+    if gif and out is not None and out.suffix.lower() == ".mp4":
+        raise UsageError(f"--gif with --out {out}: name a .gif file, or leave out --gif for an MP4")
+    fallback = kind == "mp4" and ffmpeg is None
+    if fallback:
+        out, kind = (out or run.path / "animation.mp4").with_suffix(".gif"), "gif"
+    out = out if out is not None else run.path / f"animation.{kind}"
+    fps = DEFAULTS[kind]["fps"] if fps is None else fps
+    if not (0 < fps <= 120):
+        raise UsageError(f"--fps {fps:g}: must be a frame rate in (0, 120], e.g. --fps 25")
+    W, H = DEFAULTS[kind]["size"] if size is None else size
+    if not (64 <= W <= 7680 and 64 <= H <= 4320):
+        raise UsageError(f"--size {W}x{H}: each side must be 64 to 7680 (width) / 4320 (height) pixels")
+    t = run.t
+    if not len(t):
+        raise UsageError(f"{run.path}: the run logged no row (it stopped at t = 0); nothing to animate")
+    t0, t1 = float(t[0]), float(t[-1])
+    a = t0 if start is None else start
+    b = t1 if end is None else end
+    if not (t0 <= a < b <= t1 + 1e-9):
+        raise UsageError(f"--start {a:g} --end {b:g}: must satisfy {t0:g} <= start < end <= {t1:g} "
+                         "(the logged times of this run)")
+    times = a + np.arange(int(np.floor((b - a) * fps / speed + 1e-9)) + 1) * (speed / fps)
+    _check_destination(out, force)
+    if fallback:  # once every option is known to be right
+        notice(f"no ffmpeg found (pip install imageio-ffmpeg, or install ffmpeg); writing a GIF instead: {out}")
+    return Plan(out=out, kind=kind, fps=float(fps), size=(W + W % 2, H + H % 2), times=times, speed=speed,
+                window=(a, b))
+
+
+def _check_destination(out: Path, force: bool) -> None:
+    if out.is_dir():
+        raise UsageError(f"--out {out} is a folder; name a file, e.g. {out / 'animation.mp4'}")
+    if out.exists() and not force:
+        raise UsageError(f"{out} exists; pass --force to replace it, or choose another --out")
+    if not out.parent.is_dir():
+        raise UsageError(f"--out {out}: the folder {out.parent} does not exist; create it or choose another --out")
+
+
+REQUIRED = ("t", "x_d", "y_d", "active_law")
+
+
+def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
+    """Everything the frames show, for the frame ``times``, from the run's columns."""
+    from ..loop.inputs import loop_structure
+    from ..model.generated import model_chain
+    from ..scenarios.faults import describe
+    from ..scenarios.scenario import true_pattern_at
+
+    chain = model_chain(sc.model)
+    st = loop_structure(sc)
+    (xt, _), (yt, _), _ = st.tracked_columns
+    need = [*REQUIRED, *chain.coordinates, xt, yt]
+    missing = [c for c in dict.fromkeys(need) if c not in run.columns]
+    if missing:
+        raise UsageError(f"{run.path}: the trajectory lacks the column{'s' * (len(missing) > 1)} "
+                         f"{', '.join(missing)}; it was written by linkedftc {run.version}: re-run "
+                         "`linkedftc simulate` with this version to animate it")
+    col, t = run.columns, run.t
+    rows = np.clip(np.searchsorted(t, times - 1e-9), 0, len(t) - 1)
+    q = np.column_stack([col[c][rows] for c in chain.coordinates]).astype(float)
+    params = dict(zip(sc.parameter_dict(), sc.plant_parameters, strict=True))  # the true robots: the plant's p
+    window = true_pattern_at(sc, times)
+    law = np.asarray(col["active_law"])[rows].astype(int)
+    bank = {k + 1: p for k, p in enumerate(sc.bank)}
+    status = []
+    for w, k in zip(window, law, strict=True):
+        f = sc.failures[w]
+        true_k = sc.bank.index(f.pattern) + 1 if f.pattern in sc.bank else 0
+        head = f"true pattern σ = {f.pattern.label} ({f.pattern.describe()}), window {w + 1} of {len(sc.failures)}"
+        partial = describe(f.effectiveness, f.stuck)
+        if k in bank:
+            law_text = f"active law k = {k}: σ({k}) = {bank[k].label}" + (
+                "  = the true pattern" if k == true_k else "  ≠ the true pattern")
+        else:
+            law_text = "no law in force"
+        status.append((head, f"partial faults: {partial}" if partial else "", law_text, k == true_k and k > 0))
+    span = slice(int(rows[0]), int(rows[-1]) + 1)
+    every = max(1, (span.stop - span.start) // MAX_PATH_POINTS)
+    path_rows = np.arange(span.start, span.stop, every)
+    ref_every = max(1, len(t) // MAX_PATH_POINTS)
+    frames = Frames(
+        times=times, shapes=chain_shapes(chain, sc.model, q, params), states=wheel_states(sc, window),
+        driven=driven_wheels(sc, law), status=status,
+        reference=np.column_stack([col["x_d"][::ref_every], col["y_d"][::ref_every]]).astype(float),
+        trail_t=t[path_rows], trail=np.column_stack([col[xt][path_rows], col[yt][path_rows]]).astype(float),
+        tracked=np.column_stack([col[xt][rows], col[yt][rows]]).astype(float),
+        windows=[(f.time, f.pattern.label) for f in sc.failures],
+    )
+    units = run.units or st.log_units
+    tracked = st.tracking_law.tracked_point if xt != chain.coordinates[0] else chain.tracked_point
+    return frames, {"units": (units.get(chain.coordinates[0], "m"), units.get(chain.coordinates[1], "m")),
+                    "axis_names": chain.coordinates[:2], "tracked_name": tracked,
+                    "title": f"'{sc.name}': {chain.n_robots} robot{'s' * (chain.n_robots > 1)} (model {sc.model}, "
+                             f"law {sc.law})"}
+
+
+def animate_run(run_dir, *, speed: float = 20.0, fps: float | None = None, size: tuple[int, int] | None = None,
+                start: float | None = None, end: float | None = None, gif: bool = False, out=None,
+                force: bool = False, progress: str | None = None, notice=None) -> Path:
+    """Write the animation of the run in ``run_dir``; return its path (see the module's docstring).
+
+    ``speed``: simulated seconds per second of video; ``fps``, ``size`` (width, height in
+    pixels): defaults :data:`DEFAULTS`; ``start``, ``end``: the time window [s]; ``out``: the
+    file (default ``run_dir/animation.mp4``, or ``.gif``); ``force``: replace it; ``progress``:
+    "bar", "lines" or None (see :class:`linkedftc.loop.simulation.Progress`); ``notice``: a
+    function that prints one line (default: to stderr)."""
+    from ..loop.simulation import Progress
+
+    notice = notice or (lambda line: print(f"linkedftc animate: {line}", file=sys.stderr))
+    run = read_run(run_dir)
+    try:
+        sc = run.load_scenario()
+    except UsageError as exc:
+        raise UsageError(f"{run.path}: its scenario cannot be read by this version ({exc}); it was written by "
+                         f"linkedftc {run.version}: re-run `linkedftc simulate` to animate it") from None
+    ffmpeg = None if gif or (out is not None and Path(out).suffix.lower() == ".gif") else find_ffmpeg()
+    p = plan(run, speed=speed, fps=fps, size=size, start=start, end=end, gif=gif,
+             out=None if out is None else Path(out), force=force, ffmpeg=ffmpeg, notice=notice)
+    frames, labels = frames_of(run, sc, p.times)
+    scene = Scene(frames, p.size, span=p.window, **labels)
+    tmp = p.out.with_name(f".{p.out.stem}.{os.getpid()}.partial{p.out.suffix}")
+    bar = Progress(len(p.times), progress, p.speed / p.fps)
+    writer = None
+    try:
+        writer = FFmpegWriter(ffmpeg, tmp, p.size, p.fps) if p.kind == "mp4" else GifWriter(tmp, p.size, p.fps)
+        every = max(1, len(p.times) // 200)
+        for j in range(len(p.times)):
+            writer.write(scene.render(j))
+            if j % every == 0 or j == len(p.times) - 1:
+                bar.update(j + 1)
+                raise_if_interrupted()
+        writer.finish()
+        raise_if_interrupted()
+        with deferred_interrupts():
+            os.replace(tmp, p.out)
+    except BaseException:
+        if writer is not None:
+            writer.kill()
+        with deferred_interrupts():
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        raise
+    finally:
+        bar.close()
+    _refresh_report(run.path)
+    return p.out
+
+
+def _refresh_report(run_dir: Path) -> None:
+    """If the run already has its report.html, write it again so that it embeds the animation.
+    The report is helper code of linkedftc.outputs.report (``write_run_report``); a linkedftc
+    without it, or a run without a report, is left as it is."""
+    if not (run_dir / "report.html").is_file():
+        return
+    try:
+        from .report import write_run_report  # optional: the run report (issue 11, item 2)
+    except ImportError:
+        return
+    write_run_report(run_dir)
