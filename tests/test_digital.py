@@ -153,3 +153,15 @@ def test_bad_sampling_and_slip_settings_are_refused_in_one_line(tmp_path, settin
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert message in proc.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_the_virtual_machine_runs_the_digital_step_as_the_compiled_loop_does():
+    """Without a C compiler the conditional step runs in CasADi's VM: the same rows, slip check included."""
+    from linkedftc.loop.compiled import VirtualMachineLoop
+
+    sc = load_scenario("paper-hardware").with_overrides({"duration": 3.0})
+    compiled = simulate(sc, progress=False)
+    vm = simulate(sc, progress=False, loop=VirtualMachineLoop(loop_structure(sc)))
+    assert vm.backend != compiled.backend
+    np.testing.assert_array_equal(vm.logs, compiled.logs)
+    assert vm.slip == compiled.slip
