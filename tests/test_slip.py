@@ -61,6 +61,8 @@ def test_a_run_that_slipped_warns_and_keeps_the_check_in_its_files(tmp_path):
     assert loaded.summary()["slip"] == loaded.slip
     header = (out / "trajectory.csv").read_text().split("\n", 1)[0].split(",")
     assert header[-2:] == ["slip_1", "slip_2"]
+    report = (out / "report.html").read_text()
+    assert "no-slip check" in report and "not valid: the wheels would have slipped" in report
 
 
 def test_without_a_slip_table_nothing_is_checked_or_logged():

@@ -59,6 +59,12 @@ def _run_section(run: RunRecord) -> str:
              ("loop", f"{num(s.get('loop_time_s'), 3)} s ({num((s.get('steps_per_s') or 0) / 1e6, 3)} M steps/s, "
                       f"{esc(s.get('backend', ''))}); whole run {num(s.get('wall_time_s'), 3)} s"),
              ("written by", f"{versions}; {esc(run.marker.get('written', ''))}")]
+    if (slip := s.get("slip")) is not None:  # the [slip] check (loop/slip.py)
+        robots = "; ".join(f"robot {i + 1}: peak {num(p, 3)}, above 1 for {num(a, 3)} s"
+                           for i, (p, a) in enumerate(zip(slip["peak"], slip["time_above_1_s"], strict=True)))
+        verdict = "valid" if slip["valid"] else "<b>not valid: the wheels would have slipped</b>"
+        pairs.append(("no-slip check", f"|&lambda;<sub>i</sub>| / (&mu; N<sub>i</sub>), &mu; = {num(slip['mu'])}: "
+                                       f"{robots}; the no-slip model was {verdict}"))
     return "<h2>Run</h2>" + key_values(pairs)
 
 
