@@ -193,7 +193,9 @@ def _switching(res, save) -> None:
             below = top
     ax.set_ylim(0, 100)
     ax.set_ylabel("share of each bin\non each law [%]")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    # a figure legend "outside": constrained layout makes room for it (an axes legend anchored
+    # beyond the axes would be cut off at the figure's edge)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside right center", fontsize=8, frameon=False)
     on_true = _share_on_true(segs, edges, res.windows, res.structure.n_laws)
     ax2.step(x, 100 * np.append(on_true, on_true[-1]), where="post", color="k", lw=0.9)
     ax2.set_ylim(-3, 103)
