@@ -49,6 +49,15 @@ def friction(derived):
 
 
 @pytest.fixture(scope="session")
+def paper_sections(nominal):
+    """The paper check of the nominal derivation, by section (verify.run_sections), computed once
+    for test_verify.py and test_verify_render.py (about 15 s)."""
+    from linkedftc.derivation import verify
+
+    return verify.run_sections(nominal)
+
+
+@pytest.fixture(scope="session")
 def paper_p() -> np.ndarray:
     return PAPER_P.copy()
 

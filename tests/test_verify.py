@@ -32,8 +32,9 @@ def verify_module():
 
 
 @pytest.fixture(scope="module")
-def records(nominal, verify_module):
-    return verify_module.run_verification(nominal)
+def records(paper_sections):
+    """What run_verification(nominal) returns (it flattens run_sections), from the session's check."""
+    return [r for _, recs in paper_sections for r in recs]
 
 
 @pytest.fixture(scope="module")

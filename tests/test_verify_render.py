@@ -20,10 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def sections(nominal):
-    from linkedftc.derivation import verify
-
-    return verify.run_sections(nominal)
+def sections(paper_sections):
+    return paper_sections
 
 
 @pytest.fixture(scope="module")
