@@ -43,7 +43,7 @@ def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
     if st.sampled:
         P[L["n_s"]] = sc.sampling.steps(sc.dt)
     if st.slip:
-        P[L["friction"]] = friction_inputs(st, sc.slip.mu, sc.slip.load_share)
+        P[L["friction"]] = friction_inputs(sc.slip.mu, sc.slip.load_share)
     return P
 
 

@@ -31,7 +31,7 @@ from .structure import LoopStructure
 GRAVITY = 9.80665
 
 
-def friction_inputs(st: LoopStructure, mu: float, shares: tuple[float, ...]) -> list[float]:
+def friction_inputs(mu: float, shares: tuple[float, ...]) -> list[float]:
     """The P entries of the check: mu_i s_i g of each robot (times m_i inside the step)."""
     return [mu * s * GRAVITY for s in shares]
 
