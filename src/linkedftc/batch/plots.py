@@ -41,12 +41,14 @@ def field_label(spec, field: str) -> str:
     """A varied field with its unit where it has one: a parameter's, or s for a time."""
     from ..model.generated import model_manifest
 
+    if field in getattr(spec, "linked", {}):  # a linked axis (batch/linked.py): a factor on its fields' base values
+        return f"{field} [× the base value]"
     name = field.rpartition(".")[2]
     if field.startswith(("parameters.", "plant.")):
         info = {e["name"]: e["unit"] for e in model_manifest(spec.base.model)["parameter_info"]}
         if info.get(name):
             return f"{field} [{info[name]}]"
-    if name in ("time", "duration", "dt", "T_min"):
+    if name in ("time", "duration", "dt", "T_min", "period"):
         return f"{field} [s]"
     return field
 
@@ -130,7 +132,7 @@ def curves(spec, rows: list[dict], folder: Path) -> list[Path]:
             lo, med, hi = np.array(stats).T
             ax.fill_between(x, lo, hi, alpha=0.25, color="C0", label="5-95 % of runs")
             ax.plot(x, med, "o-", color="C0", ms=3, label="median")
-            ax.set_ylabel(metric_label(spec, m))
+            ax.set_ylabel(textwrap.fill(metric_label(spec, m), 28))  # long labels would run into the next panel's
             ax.grid(alpha=0.3)
         axes[0].legend(loc="best", fontsize=8)
         if not numeric:
