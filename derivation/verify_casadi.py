@@ -12,7 +12,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from . import emit
-from .verify_checks import Record
+from .verify_checks import Record, error_text
 from .verify_points import Numeric, Sample, law_inputs, rel_err
 
 RTOL = 1e-9  # ||casadi - sympy|| <= RTOL * max(||casadi||, ||sympy||, 1) at every point
@@ -82,4 +82,4 @@ def casadi_records(dv, pts: Sample, root=None) -> Iterator[Record]:
         err = rel_err(ca_val, sp_val, floor=1.0)
         yield Record(f"casadi-{fname}", f"{fname}({', '.join(spec.inputs)}): generated CasADi = derived SymPy",
                      "verified" if err <= RTOL else "failed",
-                     f"max rel. error {err:.1e} at {pts.n} random points (tolerance {RTOL:g})")
+                     f"max rel. error {error_text(err)} at {pts.n} random points (tolerance {RTOL:g})")

@@ -92,6 +92,17 @@ def _key(expr):
     return sp.ImmutableMatrix(expr) if isinstance(expr, sp.MatrixBase) else sp.sympify(expr)
 
 
+#: Below this a relative error is round-off: its digits depend on the NumPy/LAPACK build and
+#: the CPU's kernels, so reports (docs/verification.md is committed) state only the bound.
+ROUNDOFF = 1e-12
+
+
+def error_text(err: float, floor: float = ROUNDOFF) -> str:
+    """An error as reports print it: the value, or ``< floor`` below ``floor`` (round-off by
+    default; an integrator's tolerance level for a deviation of a numerical solution)."""
+    return f"< {floor:g}" if err < floor else f"{err:.1e}"
+
+
 def _max_err(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b) / np.maximum(1.0, np.maximum(np.abs(a), np.abs(b)))))
 
@@ -140,7 +151,7 @@ class _Checker:
         if symbolic and _symbolic_zero(p - q):
             return True, "symbolically (is_zero of the difference)"
         how = "" if not symbolic else "; symbolic simplification inconclusive"
-        return True, f"numerically at {N_POINTS} random points (max rel. error {err:.1e}){how}"
+        return True, f"numerically at {N_POINTS} random points (max rel. error {error_text(err)}){how}"
 
     def match(self, rid: str, equation: str, printed, derived, symbolic: bool = True,
               note: str = "") -> Record:

@@ -17,6 +17,7 @@ from .verify_checks import (
     _Checker,
     _max_err,
     _ok,
+    error_text,
 )
 
 
@@ -109,7 +110,7 @@ def _appendix_c(c: _Checker) -> Iterator[Record]:
     err = _max_err(solved, ec)
     yield Record("eq46", "(46) eta_c = T_alpha^-1 (alpha_c - f_alpha)", _ok(err <= RTOL),
                  f"derived eta_c vs numpy.linalg.solve(T_alpha, alpha_c - f_alpha) at {N_POINTS} random "
-                 f"points: max rel. error {err:.1e}")
+                 f"points: max rel. error {error_text(err)}")
 
 
 # --- 3.1.2 and 3.2: Lyapunov functions (47)-(49), (53)-(55) -------------------------------------
@@ -176,4 +177,4 @@ def _eq55_model(c: _Checker) -> Record:
     return Record("eq55-model", "(55) V2_dot along the derived model, matched case", _ok(worst <= 1e-7),
                   f"for each of the {used} patterns of generic rank 2: u from (52) (numpy pinv), eta_dot "
                   f"from (50) with the derived M1bar, M2bar, Ebar, Bbar and eta_c_dot, V2_dot = dV1/dt + "
-                  f"eta_e^T eta_e_dot vs (55) at {n} random points (cond < 1e6): max rel. error {worst:.1e}")
+                  f"eta_e^T eta_e_dot vs (55) at {n} random points (cond < 1e6): max rel. error {error_text(worst)}")

@@ -16,6 +16,7 @@ from .verify_checks import (
     Record,
     _Checker,
     _ok,
+    error_text,
 )
 
 # --- 4.1 simulation conditions ------------------------------------------------------------------
@@ -130,8 +131,8 @@ def _reference_path(X: sp.Expr, Y: sp.Expr) -> Record:
     return Record("sec4.1-reference-path", "Sec. 4.1 x_d, y_d, theta_d from (22)-(24)", _ok(good),
                   f"solve_ivp (DOP853, rtol = atol = 1e-12) on [0, {P.SEC41_HORIZON:g}] s vs the figure "
                   f"eight x' = 9 sin(0.15t), y' = 15 sin(0.075t) rotated by -atan2(1.125, 1.35) = "
-                  f"{np.degrees(-beta):.2f} deg (theta_d(0) = 0): max position deviation {pos:.1e} m, "
-                  f"max heading deviation {head:.1e} rad")
+                  f"{np.degrees(-beta):.2f} deg (theta_d(0) = 0): max position deviation {error_text(pos, 1e-8)} m, "
+                  f"max heading deviation {error_text(head, 1e-8)} rad (the integrator's tolerance level)")
 
 
 def _names(failed: frozenset) -> str:

@@ -10,8 +10,9 @@ import pytest
 PAPER_P = np.array([0.3, 0.3, 0.75, 0.75, 0.15, 0.15, 30.0, 30.0, 15.625, 15.625, 1.7])
 
 
-#: Shipped models whose derivation takes more than ~25 s here: their tests are marked slow.
-SLOW_MODELS = frozenset({"offset-hitch", "chain-3", "chain-4"})
+#: Shipped models whose derivation takes more than ~10 s here: their tests are marked slow
+#: (nominal and friction keep every model check in the default run).
+SLOW_MODELS = frozenset({"offset-hitch", "chain-3", "chain-4", "massive-link", "friction-per-wheel"})
 
 
 def shipped_models(*, fast_only: bool = False) -> list:

@@ -315,7 +315,8 @@ def short_reference(tmp_path_factory):
     return spec, comparable(res.folder)
 
 
-@pytest.mark.parametrize("seed", range(4))
+#: One random schedule of kills in the default run (22 s each here); the other three with the slow tests.
+@pytest.mark.parametrize("seed", [0, *(pytest.param(s, marks=pytest.mark.slow) for s in (1, 2, 3))])
 def test_killed_or_interrupted_at_random_moments_then_resumed(seed, short_reference, tmp_path, env):
     spec, reference = short_reference
     rng = random.Random(seed)

@@ -111,14 +111,29 @@ def test_table_has_summary_line(records, verify_module, monkeypatch, capsys):
     assert all(r.id in out for r in records)
 
 
-def test_cli_json():
+def _check_json(text: str, records) -> None:
+    data = json.loads(text)
+    assert isinstance(data, list) and len(data) == len(records)
+    assert all(set(item) == {"id", "equation", "status", "detail"} for item in data)
+    assert {item["id"] for item in data if item["status"] == "erratum"} == EXPECTED_ERRATA
+    assert not [item for item in data if item["status"] == "failed"]
+
+
+def test_cli_json(records, verify_module, monkeypatch, capsys):
+    """`verify --json` on the session's check (the command's own derivation: test_cli_json_subprocess)."""
+    from linkedftc.cli import main
+
+    monkeypatch.setattr(verify_module, "run_verification", lambda: records)
+    assert main(["verify", "--json"]) == 0
+    _check_json(capsys.readouterr().out, records)
+
+
+@pytest.mark.slow
+def test_cli_json_subprocess(records):
+    """The whole command in its own process: it derives and checks again (~55 s here)."""
     proc = subprocess.run(
         [sys.executable, "-m", "linkedftc", "verify", "--json"],
         cwd=ROOT, capture_output=True, text=True, timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout)
-    assert isinstance(data, list) and data
-    assert all(set(item) == {"id", "equation", "status", "detail"} for item in data)
-    assert {item["id"] for item in data if item["status"] == "erratum"} == EXPECTED_ERRATA
-    assert not [item for item in data if item["status"] == "failed"]
+    _check_json(proc.stdout, records)
