@@ -5,10 +5,12 @@ same table, binary, with units and the scenario), summary.json, the paper's figu
 4-8) as PNG and, with --mat, trajectory.mat.  The folder appears only when complete, and
 --force replaces only a folder that linkedftc wrote (it holds a .linkedftc-run marker).  The
 output folder, the scenario and the run's size (at most 2 GiB of logged rows; set
-LINKEDFTC_MAX_RUN_GB to change it) are checked before any work.  Exit 0 when the run
-completed, 3 when it diverged (what was computed is kept and summary.json says when and
-why), 2 for a mistake in the scenario or the options, 130 on Ctrl-C (nothing is left
-half-written, and a folder being replaced stays as it was).
+LINKEDFTC_MAX_RUN_GB to change it) are checked before any work.  The last line printed
+is the run's fault-tolerance verdict (outputs/verdict.py; the criteria of the scenario's
+[verdict] table).  Exit 0 when the run completed (whatever its verdict), 3 when it diverged
+(what was computed is kept and summary.json says when and why), 4 with --expect-verdict when
+the verdict is not the one expected, 2 for a mistake in the scenario or the options, 130 on
+Ctrl-C (nothing is left half-written, and a folder being replaced stays as it was).
 """
 
 from __future__ import annotations
@@ -21,11 +23,16 @@ from pathlib import Path
 
 from ..loop.simulation import check_run_size, simulate
 from ..outputs.run_folder import RunFolder, new_run_folder
+from ..outputs.verdict import FAILED, PASSED
 from ..scenarios.overrides import parse_override
 from ..scenarios.scenario import load_scenario
 
 HELP = "simulate a scenario (a shipped name or a .toml file)"
 EXIT_DIVERGED = 3
+#: --expect-verdict was given and the run's verdict is another one (the run itself completed).
+EXIT_VERDICT = 4
+#: --expect-verdict's values -> the verdict word each expects.
+EXPECTED = {"pass": PASSED, "fail": FAILED}
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
@@ -43,6 +50,9 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mat", action="store_true", help="also write trajectory.mat (MATLAB)")
     p.add_argument("--force", action="store_true", help="replace DIR if it exists")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
+    p.add_argument("--expect-verdict", choices=tuple(EXPECTED), metavar="pass|fail",
+                   help=f"exit {EXIT_VERDICT} when the run's fault-tolerance verdict is not this one "
+                        "(for CI: 'pass' that a scheme works, 'fail' that a known failure stays one)")
 
 
 def _overrides(args) -> dict:
@@ -107,5 +117,9 @@ def run(args: argparse.Namespace) -> int:
     if res.status:
         print(f"linkedftc simulate: the run diverged at t = {res.t_fail:.3f} s ({res.status_text});"
               f" results up to then are in {out}", file=sys.stderr)
+    print(res.verdict["text"], flush=True)  # the last line, quiet or not: "ran" is not "worked"
+    if res.status:
         return EXIT_DIVERGED
+    if args.expect_verdict and res.verdict["word"] != EXPECTED[args.expect_verdict]:
+        return EXIT_VERDICT
     return 0

@@ -30,6 +30,9 @@ figcaption{color:#5a6470;font-size:12.5px;margin-top:3px}
 pre{background:#f6f7f9;border:1px solid #dde1e6;padding:8px;overflow:auto;max-height:420px;font-size:12px}
 code{font-size:12.5px}.swatch{display:inline-block;width:11px;height:11px;margin:0 4px 0 10px;vertical-align:-1px}
 footer{color:#8a939c;font-size:12px;margin-top:30px}
+.verdict{font-size:16px;padding:9px 14px;margin:10px 0 4px;border-left:6px solid}
+.verdict.ok{background:#e7f4eb;border-color:#1b7f3b}.verdict.bad{background:#fbe9e7;border-color:#b3261e}
+.verdict.none{background:#f0f2f5;border-color:#8a939c}td.bad{background:#fbe9e7}
 """
 
 
@@ -67,11 +70,20 @@ def size_text(n: int) -> str:
     return f"{n} B"
 
 
+class Bad(str):
+    """A table cell (already escaped) that fails a criterion: drawn with the ``bad`` class."""
+
+
+def _td(cell: str, right: bool) -> str:
+    classes = " ".join(c for c, on in (("n", right), ("bad", isinstance(cell, Bad))) if on)
+    return f'<td class="{classes}">{cell}</td>' if classes else f"<td>{cell}</td>"
+
+
 def table(header: list[str], rows: list[list[str]], numeric: set[int] = frozenset()) -> str:
-    """An HTML table of already escaped cells; columns in ``numeric`` are right-aligned."""
+    """An HTML table of already escaped cells; columns in ``numeric`` are right-aligned, a
+    :class:`Bad` cell is marked as failing."""
     head = "".join(f"<th>{h}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f'<td class="n">{c}</td>' if i in numeric else f"<td>{c}</td>"
-                                    for i, c in enumerate(r)) + "</tr>\n" for r in rows)
+    body = "".join("<tr>" + "".join(_td(c, i in numeric) for i, c in enumerate(r)) + "</tr>\n" for r in rows)
     return f'<div class="wide"><table><thead><tr>{head}</tr></thead><tbody>\n{body}</tbody></table></div>'
 
 

@@ -12,6 +12,9 @@ from ..scenarios.faults import describe as describe_faults
 
 #: Time after a failure from which the share of time on the true law is also reported.
 SETTLE_TIME = 2.0
+#: The shortest final stretch on the true law that counts as holding it (clipped to half the
+#: window): a law that comes back 10 ms before the next failure by chance was never held.
+HOLD_MIN = 1.0
 
 
 def law_segments(events: np.ndarray, steps: int, dt: float, first_law: int = 1) -> np.ndarray:
@@ -25,6 +28,12 @@ def law_segments(events: np.ndarray, steps: int, dt: float, first_law: int = 1) 
 def _time_on(segs: np.ndarray, law: int, a: float, b: float) -> float:
     lo, hi = np.clip(segs[:, 0], a, b), np.clip(segs[:, 1], a, b)
     return float(np.sum((hi - lo) * (segs[:, 2] == law)))
+
+
+def time_on_laws(segs: np.ndarray, laws, a: float, b: float) -> float:
+    """The time in [a, b) that any of ``laws`` (1-based) was in force, from rows (t_start, t_end, law)."""
+    lo, hi = np.clip(segs[:, 0], a, b), np.clip(segs[:, 1], a, b)
+    return float(np.sum((hi - lo) * np.isin(segs[:, 2], list(laws))))
 
 
 class _TimeOn:
@@ -112,6 +121,8 @@ def window_metrics(res) -> list[dict]:
         first = inside[inside_laws == true_law]
         t_first = max(first[0, 0], a) - a if len(first) else None
         t_held = max(inside[-1, 0], a) - a if len(inside) and inside[-1, 2] == true_law else None
+        if t_held is not None and (b - a) - t_held < min(HOLD_MIN, (b - a) / 2):
+            t_held = None  # back on the true law only at the very end: never held
         # the laws applied in the window, ascending (as np.unique(inside[:, 2]))
         present = np.flatnonzero(np.bincount(inside_laws)) if len(inside) else np.array([], dtype=np.int64)
         times = {int(law): time_on(int(law), a, b) for law in present}

@@ -13,9 +13,11 @@ import json
 import math
 from pathlib import Path
 
-from .html_page import esc, figure, key_values, media, num, page, percent, size_text, table, write_report
+from ..errors import UsageError
+from .html_page import Bad, esc, figure, key_values, media, num, page, percent, size_text, table, write_report
 from .run_reader import RunRecord, read_run
 from .timeline import legend, timeline_svg
+from .verdict import judge_saved
 
 #: What each data file holds, for the links.
 DATA_NOTES = {
@@ -38,12 +40,13 @@ def write_run_report(run_dir) -> Path:
 def run_report_html(run: RunRecord) -> str:
     sc, s = run.scenario, run.summary
     status = s["status"]
-    verdict = (f'<span class="ok">{esc(status["text"])}</span>' if not status.get("code")
-               else f'<span class="bad">{esc(status["text"])} at t = {num(status.get("time"))} s</span>')
+    ran = (f"ran to the end ({esc(status['text'])})" if not status.get("code")
+           else f'<span class="bad">diverged: {esc(status["text"])} at t = {num(status.get("time"))} s</span>')
     sub = (f"{esc(sc.get('description', ''))}<br>model <b>{esc(sc.get('model', ''))}</b>, "
-           f"{num(sc['duration'])} s, {verdict}")
-    body = [_scenario_section(sc), _run_section(run), _windows_section(run), _timeline_section(run),
-            _animation_section(run), _figures_section(run), _data_section(run)]
+           f"{num(sc['duration'])} s, {ran}")
+    verdict = _verdict(run)
+    body = [_verdict_section(verdict), _scenario_section(sc), _run_section(run), _windows_section(run, verdict),
+            _timeline_section(run), _animation_section(run), _figures_section(run), _data_section(run)]
     return page(f"linkedftc run: {sc.get('name', run.path.name)}", sub, "\n".join(b for b in body if b))
 
 
@@ -72,7 +75,59 @@ def _hold(v) -> str:
     return "never" if v is None else num(v, 4)
 
 
-def _windows_section(run: RunRecord) -> str:
+def _verdict(run: RunRecord) -> dict | None:
+    """summary.json's verdict, else computed from the folder's files (a run written before the
+    verdict existed); None when even that is impossible (the report says why)."""
+    try:
+        return judge_saved(run)
+    except (UsageError, KeyError, ValueError, TypeError):
+        return None
+
+
+def _mark(text: str, failing: bool) -> str:
+    return Bad(text) if failing else text
+
+
+def _judged(value: bool | None, detail: str) -> str:
+    """``yes (99.8 %)``, a failing ``no (22 %)``, or ``not judged``."""
+    return "not judged" if value is None else _mark(f"{'yes' if value else 'no'}{detail}", not value)
+
+
+def _flag(value: bool | None, detail: str, fails: bool) -> str:
+    """``no`` / ``yes (5.4 %)`` (failing where the criteria say so), ``-`` when not checked."""
+    return "-" if value is None else _mark(f"{'yes' if value else 'no'}{detail}", bool(value) and fails)
+
+
+def _verdict_section(v: dict | None) -> str:
+    if v is None:
+        return ('<div class="verdict none"><b>No verdict</b>: this run folder lacks what the verdict needs '
+                "(re-run <code>linkedftc simulate</code> with this version to get one).</div>")
+    word, _, why = v["text"].removeprefix("verdict: ").partition(" — ")
+    cls = {"PASSED": "ok", "FAILED": "bad"}.get(v["word"], "none")
+    c = v["criteria"]
+    law = "the true law or an admissible one" if c["admissible"] else "the true law"
+    rule = (f"Identified: {law} in force &ge; {percent(c['share'])} of each window from {num(c['settle'])} s after "
+            f"its start. Compensated: the tracked point within {num(c['max_error'])} m of its reference from "
+            f"{num(c['error_settle'])} s after its start. Wheel slip {'fails' if c['fail_on_slip'] else 'is flagged'}"
+            f", a motor at its limit {'fails' if c['fail_on_saturation'] else 'is flagged'}. The criteria are the "
+            "scenario's <code>[verdict]</code> table (<code>--set verdict.share=0.8</code>).")
+    rows = []
+    for w in v["windows"]:
+        share = f" ({percent(w['share_identified'])})" if w["share_identified"] is not None else ""
+        error = f" ({num(w['max_error'], 3)} m)" if w["max_error"] is not None else ""
+        at_limit = f" ({percent(w['saturated_share'])})" if w["saturated_share"] else ""
+        slip = f" (peak {num(w['slip_peak'], 3)})" if w["slip_peak"] is not None else ""
+        verdict = "not judged" if w["passed"] is None else _mark("passed" if w["passed"] else "FAILED", not w["passed"])
+        rows.append([str(w["window"]), _judged(w["identified"], share), _judged(w["compensated"], error),
+                     _flag(w["saturated"], at_limit, c["fail_on_saturation"]),
+                     _flag(w["slipped"], slip, c["fail_on_slip"]), verdict])
+    header = ["window", "identified (on the law after settling)", "compensated (max error after settling)",
+              "motor at its limit (share of the window)", "wheels slip (peak slip)", "verdict"]
+    return (f'<div class="verdict {cls}"><b>{esc(word)}</b>{" — " + esc(why) if why else ""}</div>'
+            f"<p><small>{rule}</small></p>" + table(header, rows))
+
+
+def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
     windows = run.summary["windows"]
     if not windows:
         return "<h2>Failure windows</h2><p>No failure window was simulated (the run stopped at once).</p>"
@@ -87,20 +142,29 @@ def _windows_section(run: RunRecord) -> str:
     header = ["window", "t [s]", "true pattern", "true law", "dominant law", "switches", "time to true law [s]",
               "time to hold it [s]", "on true law", "on it after 2 s", "on an admissible law", "max |e_x| [m]",
               "max |e_y| [m]", "max |e_θ| [rad]", "final |e| [m]", "peak |τ| [N m]"]
+    judged = {v["window"]: v for v in (verdict or {}).get("windows", [])}
     rows = []
     for w in windows:
+        v = judged.get(w["window"], {})
         pattern = esc(w["true_pattern"]) + (f"<br><small>{esc(w['partial_faults'])}</small>"
                                             if w.get("partial_faults") else "")
         final = math.hypot(w["final_e_x"], w["final_e_y"]) if None not in (w["final_e_x"], w["final_e_y"]) else None
         peak = max(((w[k] if w[k] is not None else -1.0), k) for k in peaks) if peaks else (None, "")
+        wrong = w["dominant_law"] != w["true_law"]
+        failed = v.get("identified") is False
         rows.append([str(w["window"]), f"{num(w['start'])}–{num(w['end'])}", pattern, law(w["true_law"]),
-                     law(w["dominant_law"]), num(w["n_switches"]), _hold(w["time_to_true_law"]),
-                     _hold(w["time_to_hold_true_law"]), percent(w["share_on_true_law"]),
-                     percent(w.get("share_on_true_law_after_settle")), percent(w.get("share_on_admissible_law")),
+                     Bad(law(w["dominant_law"])) if wrong else law(w["dominant_law"]), num(w["n_switches"]),
+                     _hold(w["time_to_true_law"]) if w["time_to_true_law"] is not None else Bad("never"),
+                     _hold(w["time_to_hold_true_law"]) if w["time_to_hold_true_law"] is not None else Bad("never"),
+                     Bad(percent(w["share_on_true_law"])) if failed else percent(w["share_on_true_law"]),
+                     Bad(percent(w.get("share_on_true_law_after_settle"))) if failed
+                     else percent(w.get("share_on_true_law_after_settle")), percent(w.get("share_on_admissible_law")),
                      num(w["max_abs_e_x"], 3), num(w["max_abs_e_y"], 3), num(w["max_abs_e_theta"], 3), num(final, 3),
                      f"{num(peak[0], 4)} ({esc(peak[1].removeprefix('peak_tau_'))})" if peaks else "-"])
     note = ("<p><small>Time to hold: from the window's start to the last switch onto the true law, after "
-            "which it stays in force to the window's end. An admissible law drives only working motors. "
+            "which it stays in force to the window's end (for at least 1 s; &ldquo;never&rdquo; otherwise). "
+            "An admissible law drives only working motors. Marked: a dominant law that is not the true one, "
+            "a law never held, the shares of a window the verdict finds not identified. "
             "Errors are those of the tracked point and heading against the reference.</small></p>")
     return "<h2>Failure windows</h2>" + table(header, rows, numeric={1, *range(5, 16)}) + note
 

@@ -19,11 +19,12 @@ import numpy as np
 from ..errors import LinkedFTCError, UsageError
 from ..loop.inputs import loop_structure
 from ..scenarios.scenario import bank_index_of_failures, load_scenario_dict, true_pattern_at
-from .metrics import dominant_sequence, window_metrics
+from .metrics import dominant_sequence, law_segments, window_metrics
 from .plots import plot_all
 from .report import write_run_report
 from .run_folder import RunFolder
 from .run_reader import RUN_FORMAT
+from .verdict import judge
 
 #: The unit of the column added to the log's (the log's units: ``LoopStructure.log_units``).
 TRUE_PATTERN_UNIT = "index in the bank (1-based, 0: not in the bank)"
@@ -65,12 +66,25 @@ class SimulationResult:
     #: The no-slip check ([slip], loop/slip.py): mu, the load shares, and per robot the peak of
     #: |lambda_i| / (mu N_i) and the time it spent above 1, over every step; None: not checked.
     slip: dict | None = None
+    #: The fault-tolerance verdict (outputs/verdict.py): passed, its line, per window, the criteria.
+    verdict: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def from_run(cls, **kw) -> SimulationResult:
         res = cls(**kw)
         res.windows = window_metrics(res)
+        res.verdict = res.judge()
         return res
+
+    def judge(self) -> dict:
+        """The verdict of this run against its scenario's [verdict] criteria (outputs/verdict.py)."""
+        err, st = self.errors_at(slice(None)), self.structure
+        names = st.log_names
+        return judge(self.scenario.to_dict(), self.windows, law_segments(self.events, self.steps, self.scenario.dt),
+                     self.t, np.hypot(err[:, 0], err[:, 1]),
+                     {"code": self.status, "text": self.status_text, "time": self.t_fail},
+                     saturated=self.column("n_saturated") if "n_saturated" in names else None,
+                     slip=self.logs[:, st.log_layout["slip"]] if "slip" in st.log_layout else None)
 
     # --- named arrays -------------------------------------------------------------------
     def column(self, name: str) -> np.ndarray:
@@ -219,6 +233,7 @@ class SimulationResult:
             "dominant_sequence": self.dominant_sequence,
             "windows": self.windows,
             **({"slip": self.slip} if self.slip is not None else {}),
+            "verdict": self.verdict,
         }
 
     def write_summary(self, path) -> Path:

@@ -28,6 +28,8 @@ from ..errors import UsageError
 from ..model.generated import available_models, model_chain, model_manifest
 from ..model.patterns import Pattern
 from .controller import Gains, check_feasible, gain_keys, read_controller, read_gains
+from .criteria import KEYS as VERDICT_KEYS
+from .criteria import Criteria, read_criteria
 from .hardware import Sampling, Slip, read_sampling, read_slip
 from .limits import Limits, check_holdable, read_limits
 from .overrides import STRUCTURAL_KEYS, apply_override
@@ -59,7 +61,7 @@ SCENARIO_DIR = Path(__file__).parent
 #: The keys of a scenario file's top level (its tables included).
 TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank",
             "parameters", "plant", "limits", "sampling", "slip", "reference", "controller", "gains", "switching",
-            "monitor", "initial", "noise", "logging", "failures")
+            "monitor", "initial", "noise", "logging", "failures", "verdict")
 #: A scenario name: it names the run folder, so only characters safe in any file name.
 NAME_PUNCTUATION = ". _ - +"
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,99}")
@@ -99,6 +101,8 @@ class Scenario:
     allow_noncompensable: bool = False
     noise: Noise
     logging: Logging = field(default_factory=Logging)
+    #: [verdict]: the criteria of the run's fault-tolerance verdict (scenarios/criteria.py).
+    verdict: Criteria = field(default_factory=Criteria)
 
     def parameter_dict(self) -> dict[str, float]:
         """``{"a1": 0.3, ...}`` in the model's p order."""
@@ -132,6 +136,7 @@ class Scenario:
             "noise": {"std": n.named(), "seed": n.seed},
             "logging": {"interval": self.logging.interval},
             "failures": [f.to_dict() for f in self.failures],
+            "verdict": self.verdict.to_dict(),
         }
 
     def with_overrides(self, overrides: Mapping[str, object]) -> Scenario:
@@ -221,6 +226,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     initial = read_initial(i, chain)
     noise = read_noise(top.table("noise", ("std", "seed")), chain)
     logging = read_logging(top.table("logging", ("interval",)), dt)
+    verdict = read_criteria(top.table("verdict", VERDICT_KEYS))
 
     theta_d0 = check_reference(top, reference, duration, dt)
     check_feasible(top.origin, law, model, reference.kind, reference.params, parameters, duration, dt, chain)
@@ -233,7 +239,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
                     slip=slip, reference=reference,
                     law=law.name, gains=gains, switching=switching,
                     monitor=monitor, initial=initial, bank=bank, failures=failures,
-                    allow_noncompensable=allow, noise=noise, logging=logging)
+                    allow_noncompensable=allow, noise=noise, logging=logging, verdict=verdict)
 
 
 def _check_name(top: Table, name: str) -> None:
