@@ -36,6 +36,9 @@ PAGE_INFO = """(() => ({
           .map(e => e.getAttribute('src') || e.getAttribute('href')).filter(u => /^([a-z]+:)?\\/\\//i.test(u)),
   scripts: document.scripts.length,
   height: document.documentElement.scrollHeight,
+  first: (e => e ? [e.className, e.textContent.slice(0, 300), getComputedStyle(e).backgroundColor] : null)(
+    document.querySelector('p.sub') && document.querySelector('p.sub').nextElementSibling),
+  bad_cells: Array.from(document.querySelectorAll('td.bad')).map(td => getComputedStyle(td).color),
 }))()"""
 
 

@@ -79,7 +79,7 @@ def plain_run(cli_env, tmp_path_factory):
 def test_simulate_writes_results_and_figures(plain_run):
     proc, out = plain_run
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout == ""  # --quiet
+    assert proc.stdout.startswith("verdict: PASSED — ") and proc.stdout.count("\n") == 1  # --quiet: the verdict only
     assert "Traceback" not in proc.stderr
     pngs = _pngs(out)
     assert len(pngs) == 5 and [p[:4] for p in pngs] == list(FIGURES), pngs

@@ -16,6 +16,7 @@ import pytest
 from browser import Chromium, available
 
 from linkedftc.batch.engine import run_sweep
+from linkedftc.batch.metrics import sweep_verdict
 from linkedftc.batch.report import write_sweep_report
 from linkedftc.cli import main as cli_main
 from linkedftc.errors import UsageError
@@ -238,6 +239,18 @@ def test_sweep_writes_its_report(sweep):
     assert (float(best), float(worst)) == pytest.approx((values[0], values[-1]), rel=1e-3)
     for name in ("runs.csv", "aggregate.csv", "sweep.json"):
         assert f'<a href="{name}">' in text
+    # the verdict: per run in runs.csv, rates per point in aggregate.csv, first in the report
+    verdict = sweep_verdict(sweep.rows)
+    assert all(r["passed"] in ("0", "1") and r["identified"] in ("0", "1") and r["w2_passed"] in ("0", "1")
+               for r in sweep.rows)
+    for a in sweep.aggregate:
+        runs = [r for r in sweep.rows if (r["gains.k1"], r["gains.k4"]) == (a["gains.k1"], a["gains.k4"])]
+        assert a["passed_mean"] == pytest.approx(np.mean([float(r["passed"]) for r in runs]))
+    assert verdict["n_runs"] == 4 and verdict["text"].startswith(f"verdict: {verdict['word']} — "
+                                                                 f"{verdict['n_passed']} of 4 runs passed")
+    first = text.split("<h2>")[0]
+    assert f"<b>{verdict['word']}</b> — {verdict['n_passed']} of 4 runs passed" in first
+    assert "passed<br><small>rate</small>" in aggregate
 
 
 # ---------------------------------------------------------------------------- in a real browser
@@ -259,11 +272,22 @@ def _rendered(page, n_images: int, sections: list[str]) -> None:
     assert page.screenshot[:8] == b"\x89PNG\r\n\x1a\n" and info["height"] > 1000
 
 
+def _opens_with_the_verdict(page, res) -> None:
+    """The first thing under the title is the verdict, coloured by it; failing cells are red."""
+    cls, text, background = page.info["first"]
+    colour = {"PASSED": "ok", "FAILED": "bad"}[res.verdict["word"]]
+    assert cls == f"verdict {colour}" and text.startswith(res.verdict["word"] + " — "), page.info["first"]
+    assert background == {"ok": "rgb(231, 244, 235)", "bad": "rgb(251, 233, 231)"}[colour]
+    assert res.verdict["passed"] or page.info["bad_cells"]
+    assert set(page.info["bad_cells"]) <= {"rgb(179, 38, 30)"}
+
+
 def test_the_run_report_renders(browser, run):
     res, folder = run
     page = browser.open(folder / "report.html")
     _rendered(page, 5, ["Scenario", "Run", "Failure windows", "Switching timeline", "Figures", "Data files"])
     assert page.info["svg_paths"] >= 1 and 1 + len(res.windows) in page.info["table_rows"]
+    _opens_with_the_verdict(page, res)
     _keep(page, "report-run.png")
 
 
@@ -271,6 +295,8 @@ def test_the_paper_report_renders(browser, paper):
     page = browser.open(paper[1] / "report.html")
     _rendered(page, 5, ["Switching timeline"])
     assert page.info["svg_paths"] == len(paper[0].scenario.bank)
+    _opens_with_the_verdict(page, paper[0])
+    assert page.info["first"][1].startswith("FAILED — not identified in windows 1-5 (true law 22-38 % of the window")
     _keep(page, "report-paper.png")
 
 

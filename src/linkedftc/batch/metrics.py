@@ -1,9 +1,14 @@
 """One row of runs.csv per run, and the statistics per parameter point (aggregate.csv).
 
 A row holds plain Python values (NumPy scalars converted), so it pickles small and every
-cell of runs.csv is a plain number or text.  ``worst_time_to_hold`` is ``inf`` for a run
-whose true law was never held: the aggregate keeps such values (a point where some seeds
-never hold has an infinite mean and upper percentiles, no std), and drops only missing ones (NaN).
+cell of runs.csv is a plain number or text.  The verdict (outputs/verdict.py) gives the columns
+``identified``, ``compensated``, ``passed``, ``saturated`` and ``slipped`` of each run (and
+``w<i>_identified``, ``w<i>_compensated``, ``w<i>_passed`` of each window): 1 or 0, empty where
+not judged (a window shorter than its settling time) or not checked (no [limits], no [slip]);
+their mean over a parameter point's runs (aggregate.csv: ``passed_mean``) is its pass rate.
+``worst_time_to_hold`` is ``inf`` for a run whose true law was never held: the aggregate keeps
+such values (a point where some seeds never hold has an infinite mean and upper percentiles, no
+std), and drops only missing ones (NaN).
 """
 
 from __future__ import annotations
@@ -16,8 +21,12 @@ from ..outputs.metrics import peak_key
 from .files import plain
 
 #: Run-level metrics of runs.csv that the aggregation and the plots know (see run_metrics).
+VERDICT_METRICS = ("identified", "compensated", "passed", "saturated", "slipped")
 RUN_METRICS = ("max_abs_error", "max_abs_e_theta", "max_final_error", "rms_error", "n_switches",
-               "min_share_after_settle", "worst_time_to_hold", "identification_rate", "peak_torque")
+               "min_share_after_settle", "worst_time_to_hold", "identification_rate", "peak_torque",
+               *VERDICT_METRICS)
+#: Per-window verdict values copied into runs.csv as w<i>_<name> (1, 0 or empty).
+WINDOW_VERDICT = ("identified", "compensated", "passed")
 #: Per-window metrics copied into runs.csv as w<i>_<name>.
 WINDOW_METRICS = ("max_abs_e_x", "max_abs_e_y", "max_abs_e_theta", "rms_e_x", "rms_e_y", "final_e_x", "final_e_y",
                   "final_e_theta", "time_to_true_law", "time_to_hold_true_law", "share_on_true_law",
@@ -54,8 +63,18 @@ def run_metrics(windows: list[dict], success_time: float, n_events: int, wheels:
     }
 
 
+def _flag(value) -> int | None:
+    """A verdict's True/False as 1/0 (a rate is their mean); None (not judged) stays None."""
+    return None if value is None else int(bool(value))
+
+
+def verdict_metrics(verdict: dict) -> dict:
+    """The run's verdict as runs.csv columns (:data:`VERDICT_METRICS`), 1/0 or None."""
+    return {m: _flag(verdict.get(m)) for m in VERDICT_METRICS}
+
+
 def columns(varied: list[str], n_windows: int) -> list[str]:
-    per_window = [f"w{i}_{m}" for i in range(1, n_windows + 1) for m in WINDOW_METRICS]
+    per_window = [f"w{i}_{m}" for i in range(1, n_windows + 1) for m in (*WINDOW_METRICS, *WINDOW_VERDICT)]
     return ["run_id", "point_id", "key", *varied, *RUN_FIELDS, *RUN_METRICS, *per_window]
 
 
@@ -65,10 +84,34 @@ def run_row(task: dict, res) -> dict:
                dominant_sequence=res.dominant_sequence, steps_per_s=res.steps_per_second,
                wall_time_s=res.wall_time)
     row.update(run_metrics(res.windows, task["success_time"], len(res.events), res.structure.chain.wheels))
+    row.update(verdict_metrics(res.verdict))
     for w in res.windows:
         for m in WINDOW_METRICS:
             row[f"w{w['window']}_{m}"] = w[m]
+    for v in res.verdict["windows"]:
+        for m in WINDOW_VERDICT:
+            row[f"w{v['window']}_{m}"] = _flag(v[m])
     return {k: plain(v) for k, v in row.items()}
+
+
+def sweep_verdict(rows: list[dict]) -> dict:
+    """The sweep's verdict over the runs that finished (runs.csv rows): how many ``passed``, the
+    rate of each verdict column among the runs that have it, and ``text``, the line ``sweep`` prints."""
+    done = [r for r in rows if cell_number(r.get("status")) >= 0]
+    rates = {}
+    for m in VERDICT_METRICS:
+        vals = [cell_number(r.get(m)) for r in done]
+        vals = [v for v in vals if not math.isnan(v)]
+        rates[m] = (sum(vals) / len(vals)) if vals else None
+    n_passed = sum(1 for r in done if cell_number(r.get("passed")) == 1)
+    n_failed_runs = len(rows) - len(done)
+    word = "PASSED" if done and n_passed == len(done) and not n_failed_runs else "FAILED"
+    shown = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("identified", "compensated") if rates[m] is not None)
+    flags = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("saturated", "slipped") if rates[m])
+    text = (f"verdict: {word} — {n_passed} of {len(done)} runs passed" + (f" ({shown})" if shown else "")
+            + (f"; flags: {flags} of the runs" if flags else "")
+            + (f"; {n_failed_runs} runs failed to run" if n_failed_runs else ""))
+    return {"word": word, "n_runs": len(done), "n_passed": n_passed, "rates": rates, "text": text}
 
 
 def failed_row(task: dict, reason: str) -> dict:

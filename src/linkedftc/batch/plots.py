@@ -22,7 +22,9 @@ from .metrics import cell_number, is_number_text
 METRIC_UNITS = {"max_abs_error": "x", "max_abs_e_theta": "heading", "max_final_error": "x", "rms_error": "x",
                 "n_switches": "switches", "min_share_after_settle": "share of the window, 0-1",
                 "worst_time_to_hold": "s", "identification_rate": "share of the failure windows, 0-1",
-                "peak_torque": "torque"}
+                "peak_torque": "torque",
+                **dict.fromkeys(("identified", "compensated", "passed", "saturated", "slipped"),
+                                "share of the runs, 0-1")}
 
 
 def metric_label(spec, metric: str) -> str:

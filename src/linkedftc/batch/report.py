@@ -14,11 +14,11 @@ import math
 from pathlib import Path
 
 from ..errors import UsageError
-from ..outputs.html_page import esc, figure, key_values, num, page, size_text, table, write_report
-from .metrics import RUN_METRICS, cell_number
+from ..outputs.html_page import esc, figure, key_values, num, page, percent, size_text, table, write_report
+from .metrics import RUN_METRICS, VERDICT_METRICS, cell_number, sweep_verdict
 
 #: Run metrics where more is better (for the rest, less is better).
-HIGHER_IS_BETTER = ("min_share_after_settle", "identification_rate")
+HIGHER_IS_BETTER = ("min_share_after_settle", "identification_rate", "identified", "compensated", "passed")
 #: Runs shown at each end of the ranking, and aggregate rows shown at most.
 N_RANKED, MAX_AGGREGATE_ROWS = 5, 200
 DATA_NOTES = {"runs.csv": "one row per run: the varied fields, status, run metrics and per-window metrics",
@@ -78,9 +78,23 @@ def sweep_report_html(folder: Path) -> str:
            f"{num(counts.get('done', len(rows)))} of {num(meta.get('total_runs'))} runs "
            f"({num(counts.get('ok', 0))} ok, {num(counts.get('diverged', 0))} diverged, "
            f"{num(counts.get('failed', 0))} failed); status <b>{esc(meta.get('status', ''))}</b>")
-    body = [_spec_section(meta), _aggregate_section(agg_cols, agg, varied), _figures_section(folder),
+    body = [_verdict_section(rows), _spec_section(meta), _aggregate_section(agg_cols, agg, varied),
+            _figures_section(folder),
             _ranked_section(rows, varied, ranking_metric(spec)), _failed_section(rows, varied), _data_section(folder)]
     return page(f"linkedftc sweep: {meta.get('source', folder.name)}", sub, "\n".join(b for b in body if b))
+
+
+def _verdict_section(rows: list[dict]) -> str:
+    """The sweep's verdict first: how many runs passed theirs (batch.metrics.sweep_verdict)."""
+    if "passed" not in (rows[0] if rows else {}):
+        return ('<div class="verdict none"><b>No verdict</b>: this sweep\'s runs.csv has no verdict columns '
+                "(written before the verdict existed; run the spec again to get them).</div>")
+    v = sweep_verdict(rows)
+    word, _, why = v["text"].removeprefix("verdict: ").partition(" — ")
+    return (f'<div class="verdict {"ok" if v["word"] == "PASSED" else "bad"}"><b>{esc(word)}</b> — {esc(why)}</div>'
+            "<p><small>Each run's verdict: identified and compensated in every failure window, by the criteria of "
+            "the base scenario's <code>[verdict]</code> table (columns <code>identified</code>, "
+            "<code>compensated</code>, <code>passed</code> of runs.csv; the rates per point below).</small></p>")
 
 
 def _spec_section(meta: dict) -> str:
@@ -101,13 +115,22 @@ def _aggregate_section(cols: list[str], agg: list[dict], varied: list[str]) -> s
     header = [esc(c) for c in point] + ["runs", "failed", "diverged"] + [f"{esc(m)}<br><small>mean (p5–p95)</small>"
                                                                          for m in metrics]
     shown = agg[:MAX_AGGREGATE_ROWS]
+    header = [f"{esc(m)}<br><small>rate</small>" if m in VERDICT_METRICS else h for m, h in
+              zip([None] * (len(point) + 3) + metrics, header, strict=True)]
     body = [[esc(a[c]) for c in point] + [num(a.get("n_runs")), num(a.get("n_failed")), num(a.get("n_diverged"))]
-            + [f"{num(a[f'{m}_mean'], 4)}<br><small>{num(a[f'{m}_p5'], 3)}–{num(a[f'{m}_p95'], 3)}</small>"
+            + [_rate(a[f"{m}_mean"]) if m in VERDICT_METRICS else
+               f"{num(a[f'{m}_mean'], 4)}<br><small>{num(a[f'{m}_p5'], 3)}–{num(a[f'{m}_p95'], 3)}</small>"
                for m in metrics] for a in shown]
     more = (f"<p>The first {len(shown)} of {len(agg)} parameter points; all are in aggregate.csv.</p>"
             if len(agg) > len(shown) else "")
     return ("<h2>Aggregate</h2><p>One row per parameter point (over its Monte Carlo seeds, if any).</p>"
             + table(header, body, numeric=set(range(len(point), len(header)))) + more)
+
+
+def _rate(mean) -> str:
+    """A verdict column's mean over a point's runs, as a rate (``-``: not judged in any run)."""
+    value = cell_number(mean)
+    return "-" if math.isnan(value) else percent(value)
 
 
 def _figures_section(folder: Path) -> str:

@@ -49,7 +49,7 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")
     p.add_argument("--mat", action="store_true", help="also write trajectory.mat (MATLAB)")
     p.add_argument("--force", action="store_true", help="replace DIR if it exists")
-    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table (the verdict line stays)")
     p.add_argument("--expect-verdict", choices=tuple(EXPECTED), metavar="pass|fail",
                    help=f"exit {EXIT_VERDICT} when the run's fault-tolerance verdict is not this one "
                         "(for CI: 'pass' that a scheme works, 'fail' that a known failure stays one)")

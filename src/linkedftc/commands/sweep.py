@@ -5,7 +5,9 @@ runs finish), aggregate.csv (statistics per parameter point), sweep.json and the
 An interrupted sweep continues with --resume DIR and runs only what is missing; one process
 at a time works in a folder.  Exit 0 when every run finished (diverged runs included: they
 are results), 1 when some failed or the Dask cluster was lost (resume it), 2 for a mistake in
-the spec or the options, 130 on Ctrl-C (resume it).
+the spec or the options, 130 on Ctrl-C (resume it).  The last line printed is the sweep's
+verdict: how many runs passed their fault-tolerance verdict; --expect-verdict pass exits 4 unless
+every run passed (fail: unless none did).
 """
 
 from __future__ import annotations
@@ -15,9 +17,12 @@ import sys
 from pathlib import Path
 
 from ..batch.engine import SweepInterrupted, run_sweep
+from ..batch.metrics import sweep_verdict
 from ..batch.spec import MAX_RUNS, shipped_sweeps
 
 HELP = "run a sweep spec (grid, random sampling, Monte Carlo) on all cores or a Dask cluster"
+#: --expect-verdict was given and some run's verdict is not the one expected.
+EXIT_VERDICT = 4
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
@@ -31,6 +36,8 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"refuse a spec of more than N runs (default {MAX_RUNS})")
     p.add_argument("--no-plots", action="store_true", help="do not draw the sweep figures")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")
+    p.add_argument("--expect-verdict", choices=("pass", "fail"), metavar="pass|fail",
+                   help=f"exit {EXIT_VERDICT} unless every run passed its verdict (pass) or none did (fail)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,5 +54,11 @@ def run(args: argparse.Namespace) -> int:
     if failed:  # a diverged run is a result; a failed one is not (exit 1, like a failing tool)
         print(f"linkedftc sweep: {failed} runs failed; see the error column of {res.folder / 'runs.csv'}",
               file=sys.stderr)
+    verdict = sweep_verdict(res.rows)
+    print(verdict["text"], flush=True)  # the last line: "ran" is not "worked"
+    if failed:
         return 1
+    expected = {"pass": verdict["n_passed"] == verdict["n_runs"], "fail": verdict["n_passed"] == 0}
+    if args.expect_verdict and not expected[args.expect_verdict]:
+        return EXIT_VERDICT
     return 0

@@ -184,7 +184,8 @@ def verdict_text(v: dict, status: dict) -> str:
     ok = [w for w in per if w["passed"]]
     errors = [w["max_error"] for w in ok if w["max_error"] is not None]
     error = (f"; error <= {max(errors):.3g} m {error_after}, bound {c['max_error']:g} m" if errors else "")
-    return (f"verdict: {PASSED} — identified and compensated in {window_list([w['window'] for w in ok])} "
+    what = "identified and compensated" if all(w["compensated"] for w in ok) else "identified"
+    return (f"verdict: {PASSED} — {what} in {window_list([w['window'] for w in ok])} "
             f"({law} >= {_pct(min(w['share_identified'] for w in ok))} % of each window {after}, needs >= "
             f"{_pct(c['share'])} %{error})" + tail)
 
