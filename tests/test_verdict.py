@@ -193,3 +193,19 @@ def test_a_report_of_a_folder_without_a_verdict_computes_it(paper_runs, tmp_path
         [w["share_identified"] for w in expected["windows"]], rel=1e-12)
     text = write_run_report(old).read_text()
     assert '<div class="verdict bad"><b>FAILED</b> — not identified in windows 1, 2' in text.split("<h2>")[0]
+
+
+def test_sweep_ends_with_its_verdict_and_exit_4_when_asked(tmp_path, capsys):
+    spec = tmp_path / "two.toml"
+    spec.write_text('base = "paper"\ndescription = "two short runs"\n[set]\nduration = 30.0\n'
+                    '[grid]\n"gains.k1" = [0.5, 1.0]\n')
+    out = tmp_path / "out"
+    code = main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--no-plots", "--quiet",
+                 "--expect-verdict", "pass"])
+    lines = capsys.readouterr().out.splitlines()
+    assert code == 4 and len(lines) == 1  # the paper's monitor: no run identifies window 1
+    assert lines[0] == "verdict: FAILED — 0 of 2 runs passed (identified 0 %, compensated 100 %)"
+    rows = (out / "runs.csv").read_text().splitlines()
+    head = rows[0].split(",")
+    assert [r.split(",")[head.index("passed")] for r in rows[1:]] == ["0", "0"]
+    assert "w1_identified" in head and "w1_passed" in head

@@ -17,7 +17,7 @@ every window of every shipped scenario):
 * ``settle = 2`` s: the waiting time the window metrics have always used; every run whose
   monitor identifies holds the true law >= 98.9 % of every window from 2 s after the failure.
 * ``share = 0.9``: those runs hold the true law >= 98.9 %; the paper's instantaneous monitor
-  under the paper's noise holds it 22-38 % (its costs differ by a tenth of their noise): any
+  under the paper's noise holds it 22-38 % (the gap between its costs is a sixth of their spread): any
   share in between separates them, 0.9 leaves room for a few short excursions.
 * ``admissible = false``: an admissible law (sigma_k <= sigma, Theorem 1) commands no dead motor,
   but in a healthy window every law of the bank is admissible, so counting them would call a
