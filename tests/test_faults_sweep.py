@@ -48,13 +48,19 @@ base = "paper"
 [set]
 duration = 5.0
 "failures[1].time" = 2.0
+"monitor.name" = "memory"
+"monitor.c1" = 1.0
+"monitor.hysteresis_factor" = 0.25
 [grid]
 "gains.k1" = [1.0, 2.0]
 [monte_carlo]
 seeds = 2
+seed_start = 3
 [analysis]
 success_time = 2.0
 """
+# (intermittent's monitor: at k1 = 1, seed 4 holds its true law from the failure on, seed 3
+# never does; the instantaneous monitor's chatter never holds a law, issue 17)
 # Runs of a few seconds each: long enough to be caught running.
 LONG = 'base = "paper"\n[set]\nduration = 3000.0\n[monte_carlo]\nseeds = 6\n'
 # Runs of about a second on one Dask worker.

@@ -209,3 +209,22 @@ def test_sweep_ends_with_its_verdict_and_exit_4_when_asked(tmp_path, capsys):
     head = rows[0].split(",")
     assert [r.split(",")[head.index("passed")] for r in rows[1:]] == ["0", "0"]
     assert "w1_identified" in head and "w1_passed" in head
+
+
+# ---------------------------------------------------------------------------- fault injection
+@pytest.mark.parametrize(("args", "table", "words"), [
+    (["--set", "verdict.shares=0.5"], "", ("override 'verdict.shares': unknown key (did you mean 'verdict.share'?)",)),
+    (["--set", "verdict.settle=-1"], "", ("[verdict] settle = -1: must be >= 0 (s); e.g. settle = 2.0",)),
+    ([], "\n[verdict]\nshare = 2.0\n", ("[verdict] share = 2.0: a share of the window: must be in (0, 1]",)),
+    ([], "\n[verdict]\nmax_eror = 0.1\n", ("[verdict] unknown key 'max_eror' (did you mean 'max_error'?)",)),
+])
+def test_a_bad_verdict_criterion_is_one_line_and_writes_nothing(tmp_path, capsys, args, table, words):
+    path = tmp_path / "mine.toml"
+    path.write_text((load_scenario.__globals__["SCENARIO_DIR"] / "paper.toml").read_text() + table)
+    out = tmp_path / "out"
+    code = main(["simulate", str(path), "--duration", "5", "--out", str(out), "--no-plots", *args])
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert code == 2 and captured.out == "" and len(lines) == 1, captured
+    assert lines[0].startswith("linkedftc simulate: error: ") and all(w in lines[0] for w in words), lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]  # no folder, no staging sibling
