@@ -11,6 +11,7 @@ import shutil
 import numpy as np
 import pytest
 
+from linkedftc.batch.metrics import sweep_verdict
 from linkedftc.cli import main
 from linkedftc.errors import UsageError
 from linkedftc.loop.simulation import simulate
@@ -101,6 +102,22 @@ def test_window_lists_and_shares_are_never_rounded_up():
     v = judge(_scenario(), _windows(), segs, t, np.zeros_like(t), OK)
     assert v["windows"][1]["share_identified"] == pytest.approx(0.9996)
     assert "true law >= 99.9 % of each window" in v["text"]  # not "100 %"
+
+
+def test_a_sweeps_verdict_counts_its_runs():
+    def row(status, passed, identified="1", compensated="1", slipped=""):
+        return {"status": status, "passed": passed, "identified": identified, "compensated": compensated,
+                "saturated": "", "slipped": slipped}
+
+    v = sweep_verdict([row("0", "1"), row("3", "0", compensated="0", slipped="1"), row("0", "")])
+    assert v["word"] == "FAILED" and (v["n_runs"], v["n_passed"], v["n_unjudged"]) == (3, 1, 1)
+    assert v["rates"] == {"identified": 1.0, "compensated": 2 / 3, "passed": 0.5, "saturated": None, "slipped": 1.0}
+    assert v["text"] == ("verdict: FAILED — 1 of 3 runs passed (identified 100 %, compensated 67 %); 1 not judged "
+                         "(no window lasted its settling time); flags: slipped 100 % of the runs checked")
+    assert sweep_verdict([row("0", "1"), row("0", "1")])["text"] == (
+        "verdict: PASSED — 2 of 2 runs passed (identified 100 %, compensated 100 %)")
+    assert sweep_verdict([row("0", ""), row("0", "")])["word"] == "NOT JUDGED"
+    assert sweep_verdict([row("0", "1"), {"status": "-1"}])["text"].endswith("; 1 runs failed to run")
 
 
 # ---------------------------------------------------------------------------- [verdict]

@@ -104,14 +104,18 @@ def sweep_verdict(rows: list[dict]) -> dict:
         vals = [v for v in vals if not math.isnan(v)]
         rates[m] = (sum(vals) / len(vals)) if vals else None
     n_passed = sum(1 for r in done if cell_number(r.get("passed")) == 1)
+    n_unjudged = sum(1 for r in done if math.isnan(cell_number(r.get("passed"))))
     n_failed_runs = len(rows) - len(done)
-    word = "PASSED" if done and n_passed == len(done) and not n_failed_runs else "FAILED"
+    word = ("NOT JUDGED" if n_unjudged == len(done) and not n_failed_runs else
+            "PASSED" if done and n_passed == len(done) and not n_failed_runs else "FAILED")
     shown = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("identified", "compensated") if rates[m] is not None)
     flags = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("saturated", "slipped") if rates[m])
     text = (f"verdict: {word} — {n_passed} of {len(done)} runs passed" + (f" ({shown})" if shown else "")
-            + (f"; flags: {flags} of the runs" if flags else "")
+            + (f"; {n_unjudged} not judged (no window lasted its settling time)" if n_unjudged else "")
+            + (f"; flags: {flags} of the runs checked" if flags else "")
             + (f"; {n_failed_runs} runs failed to run" if n_failed_runs else ""))
-    return {"word": word, "n_runs": len(done), "n_passed": n_passed, "rates": rates, "text": text}
+    return {"word": word, "n_runs": len(done), "n_passed": n_passed, "n_unjudged": n_unjudged, "rates": rates,
+            "text": text}
 
 
 def failed_row(task: dict, reason: str) -> dict:

@@ -91,7 +91,8 @@ def _verdict_section(rows: list[dict]) -> str:
                 "(written before the verdict existed; run the spec again to get them).</div>")
     v = sweep_verdict(rows)
     word, _, why = v["text"].removeprefix("verdict: ").partition(" — ")
-    return (f'<div class="verdict {"ok" if v["word"] == "PASSED" else "bad"}"><b>{esc(word)}</b> — {esc(why)}</div>'
+    cls = {"PASSED": "ok", "FAILED": "bad"}.get(v["word"], "none")
+    return (f'<div class="verdict {cls}"><b>{esc(word)}</b> — {esc(why)}</div>'
             "<p><small>Each run's verdict: identified and compensated in every failure window, by the criteria of "
             "the base scenario's <code>[verdict]</code> table (columns <code>identified</code>, "
             "<code>compensated</code>, <code>passed</code> of runs.csv; the rates per point below).</small></p>")

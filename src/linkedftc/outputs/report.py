@@ -93,9 +93,9 @@ def _judged(value: bool | None, detail: str) -> str:
     return "not judged" if value is None else _mark(f"{'yes' if value else 'no'}{detail}", not value)
 
 
-def _flag(value: bool | None, detail: str, fails: bool) -> str:
-    """``no`` / ``yes (5.4 %)`` (failing where the criteria say so), ``-`` when not checked."""
-    return "-" if value is None else _mark(f"{'yes' if value else 'no'}{detail}", bool(value) and fails)
+def _flag(value: bool | None, detail: str, fails: bool, unchecked: str) -> str:
+    """``no`` / ``yes (5.4 %)`` (failing where the criteria say so), ``unchecked`` when not checked."""
+    return unchecked if value is None else _mark(f"{'yes' if value else 'no'}{detail}", bool(value) and fails)
 
 
 def _verdict_section(v: dict | None) -> str:
@@ -119,8 +119,8 @@ def _verdict_section(v: dict | None) -> str:
         slip = f" (peak {num(w['slip_peak'], 3)})" if w["slip_peak"] is not None else ""
         verdict = "not judged" if w["passed"] is None else _mark("passed" if w["passed"] else "FAILED", not w["passed"])
         rows.append([str(w["window"]), _judged(w["identified"], share), _judged(w["compensated"], error),
-                     _flag(w["saturated"], at_limit, c["fail_on_saturation"]),
-                     _flag(w["slipped"], slip, c["fail_on_slip"]), verdict])
+                     _flag(w["saturated"], at_limit, c["fail_on_saturation"], "- (no [limits])"),
+                     _flag(w["slipped"], slip, c["fail_on_slip"], "- (no [slip] check)"), verdict])
     header = ["window", "identified (on the law after settling)", "compensated (max error after settling)",
               "motor at its limit (share of the window)", "wheels slip (peak slip)", "verdict"]
     return (f'<div class="verdict {cls}"><b>{esc(word)}</b>{" — " + esc(why) if why else ""}</div>'

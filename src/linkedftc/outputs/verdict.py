@@ -23,12 +23,16 @@ judges a fresh result and a run folder read back from disk (:func:`judge`).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..scenarios.criteria import KEYS, read_criteria
 from ..scenarios.tables import Table
 from .metrics import time_on_laws
+
+if TYPE_CHECKING:
+    from .run_reader import RunRecord
 
 #: The words of a run's verdict.
 PASSED, FAILED, NOT_JUDGED = "PASSED", "FAILED", "NOT JUDGED"
@@ -190,7 +194,7 @@ def verdict_text(v: dict, status: dict) -> str:
             f"{_pct(c['share'])} %{error})" + tail)
 
 
-def judge_saved(run) -> dict:
+def judge_saved(run: RunRecord) -> dict:
     """The verdict of a run folder read back from disk (a :class:`~linkedftc.outputs.run_reader.RunRecord`):
     summary.json's where it has one, else computed from its files as :meth:`SimulationResult.judge`
     would (the law segments, the tracked point's columns, n_saturated and slip_i where logged)."""
