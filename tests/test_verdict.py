@@ -177,6 +177,7 @@ def test_the_papers_monitor_fails_identification_and_says_so(paper_runs, capsys)
     first = report.split("<h2>")[0]  # the verdict comes before the first section
     assert '<div class="verdict bad"><b>FAILED</b> — not identified in windows 1, 2' in first
     assert report.count('<td class="bad">no (') == 2 and '<td class="n bad">' in report
+    assert report.count('stroke="#b3261e"') == 2  # the timeline's band of each failed window
 
 
 def test_the_memory_monitor_passes(paper_runs):
@@ -210,6 +211,7 @@ def test_a_report_of_a_folder_without_a_verdict_computes_it(paper_runs, tmp_path
         [w["share_identified"] for w in expected["windows"]], rel=1e-12)
     text = write_run_report(old).read_text()
     assert '<div class="verdict bad"><b>FAILED</b> — not identified in windows 1, 2' in text.split("<h2>")[0]
+    assert "written before the verdict existed: it is computed here from its files" in text
 
 
 def test_sweep_ends_with_its_verdict_and_exit_4_when_asked(tmp_path, capsys):

@@ -80,13 +80,16 @@ def print_summary(res, out: Path, files: list[Path]) -> None:
           + f"; {res.steps} steps in {res.loop_time:.2f} s ({res.steps_per_second / 1e6:.2f} M steps/s, {res.backend})")
     print(f"dominant switching sequence {res.dominant_sequence}; {len(res.events)} switches")
     print(f"{'window':>6} {'true':>5} {'law':>4} {'on true':>8} {'hold [s]':>9} {'max|ex|':>9} {'max|ey|':>9}"
-          f" {'max|eth|':>9} {'final |e|':>9}")
+          f" {'max|eth|':>9} {'final |e|':>9} {'verdict':>10}")
+    judged = {v["window"]: v["passed"] for v in res.verdict.get("windows", [])}
     for w in res.windows:
-        hold = "-" if w["time_to_hold_true_law"] is None else f"{w['time_to_hold_true_law']:.3f}"
+        hold = "never" if w["time_to_hold_true_law"] is None else f"{w['time_to_hold_true_law']:.3f}"
         fin = math.hypot(w["final_e_x"], w["final_e_y"])  # the tracked point's distance to the reference
+        passed = judged.get(w["window"])
+        verdict = "not judged" if passed is None else ("passed" if passed else "FAILED")
         print(f"{w['window']:>6} {w['true_pattern']:>5} {w['dominant_law']!s:>4} {100 * w['share_on_true_law']:7.1f}%"
               f" {hold:>9} {w['max_abs_e_x']:9.2e} {w['max_abs_e_y']:9.2e} {w['max_abs_e_theta']:9.2e} {fin:9.2e}"
-              + (f"  ({w['partial_faults']})" if w.get("partial_faults") else ""))
+              f" {verdict:>10}" + (f"  ({w['partial_faults']})" if w.get("partial_faults") else ""))
     print(f"wrote {len(files)} files to {out}")
 
 

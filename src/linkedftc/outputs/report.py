@@ -45,8 +45,9 @@ def run_report_html(run: RunRecord) -> str:
     sub = (f"{esc(sc.get('description', ''))}<br>model <b>{esc(sc.get('model', ''))}</b>, "
            f"{num(sc['duration'])} s, {ran}")
     verdict = _verdict(run)
-    body = [_verdict_section(verdict), _scenario_section(sc), _run_section(run), _windows_section(run, verdict),
-            _timeline_section(run), _animation_section(run), _figures_section(run), _data_section(run)]
+    body = [_verdict_section(verdict, computed="verdict" not in s), _scenario_section(sc), _run_section(run),
+            _windows_section(run, verdict),
+            _timeline_section(run, verdict), _animation_section(run), _figures_section(run), _data_section(run)]
     return page(f"linkedftc run: {sc.get('name', run.path.name)}", sub, "\n".join(b for b in body if b))
 
 
@@ -98,7 +99,7 @@ def _flag(value: bool | None, detail: str, fails: bool, unchecked: str) -> str:
     return unchecked if value is None else _mark(f"{'yes' if value else 'no'}{detail}", bool(value) and fails)
 
 
-def _verdict_section(v: dict | None) -> str:
+def _verdict_section(v: dict | None, computed: bool = False) -> str:
     if v is None:
         return ('<div class="verdict none"><b>No verdict</b>: this run folder lacks what the verdict needs '
                 "(re-run <code>linkedftc simulate</code> with this version to get one).</div>")
@@ -110,7 +111,9 @@ def _verdict_section(v: dict | None) -> str:
             f"its start. Compensated: the tracked point within {num(c['max_error'])} m of its reference from "
             f"{num(c['error_settle'])} s after its start. Wheel slip {'fails' if c['fail_on_slip'] else 'is flagged'}"
             f", a motor at its limit {'fails' if c['fail_on_saturation'] else 'is flagged'}. The criteria are the "
-            "scenario's <code>[verdict]</code> table (<code>--set verdict.share=0.8</code>).")
+            "scenario's <code>[verdict]</code> table (<code>--set verdict.share=0.8</code>)."
+            + (" This folder was written before the verdict existed: it is computed here from its files, by the "
+               "default criteria." if computed else ""))
     rows = []
     for w in v["windows"]:
         share = f" ({percent(w['share_identified'])})" if w["share_identified"] is not None else ""
@@ -169,17 +172,19 @@ def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
     return "<h2>Failure windows</h2>" + table(header, rows, numeric={1, *range(5, 16)}) + note
 
 
-def _timeline_section(run: RunRecord) -> str:
+def _timeline_section(run: RunRecord, verdict: dict | None = None) -> str:
     if run.duration <= 0:
         return ""
     bank = list(run.scenario.get("bank", []))
-    svg, width = timeline_svg(run.law_segments(), run.duration, bank, run.summary["windows"])
+    failed = frozenset(w["window"] for w in (verdict or {}).get("windows", []) if w["passed"] is False)
+    svg, width = timeline_svg(run.law_segments(), run.duration, bank, run.summary["windows"], failed)
     source = ("every switch of the loop" if run.switch_time is not None
               else "the logged active_law (trajectory.npz is missing: switches between log rows are not seen)")
     return ("<h2>Switching timeline</h2>"
             f"<p>Share of each {num(width)}-s bin spent on each law of the bank (stacked, law 1 at the bottom; "
             f"{num(run.summary.get('n_switches'))} switches in all, from {source}). The band above: the true "
-            "pattern's law in each failure window; dashed lines: failure instants.</p>"
+            "pattern's law in each failure window (outlined in red where the verdict failed); dashed lines: "
+            "failure instants.</p>"
             f"{svg}{legend(bank, run.summary['windows'])}")
 
 

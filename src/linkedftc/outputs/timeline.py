@@ -20,6 +20,8 @@ MAX_BINS = 500
 PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
            "#17becf", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94")
 NOT_IN_BANK = "#c3c7cc"
+#: The outline of a window whose verdict failed (the report's .bad colour).
+FAILED_STROKE = "#b3261e"
 W, LEFT, RIGHT, BAND, TOP, H = 1000, 46, 12, 16, 30, 130
 
 
@@ -76,8 +78,10 @@ def _area(xs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
     return "".join(parts) + "Z"
 
 
-def timeline_svg(segs: np.ndarray, duration: float, bank: list[str], windows: list[dict]) -> tuple[str, float]:
-    """The SVG and the bin width [s]."""
+def timeline_svg(segs: np.ndarray, duration: float, bank: list[str], windows: list[dict],
+                 failed: frozenset[int] = frozenset()) -> tuple[str, float]:
+    """The SVG and the bin width [s]; the band of each window in ``failed`` (numbers of windows
+    whose verdict failed) is outlined in red."""
     edges = bin_edges(duration)
     sh = shares(segs, edges, len(bank))
     xs = np.array([_x(t, duration) for t in edges])
@@ -86,9 +90,12 @@ def timeline_svg(segs: np.ndarray, duration: float, bank: list[str], windows: li
            'role="img" aria-label="share of each law per time bin" font-size="11" font-family="sans-serif">']
     for w in windows:  # the true law of each failure window
         xa, xb = _x(w["start"], duration), _x(w["end"], duration)
+        bad = w["window"] in failed
+        outline = f' stroke="{FAILED_STROKE}" stroke-width="3"' if bad else ""
         out.append(f'<rect x="{xa:.1f}" y="6" width="{max(xb - xa, 0.5):.1f}" height="{BAND}" '
-                   f'fill="{law_colour(w["true_law"])}"><title>window {w["window"]}: true pattern '
-                   f'{esc(w["true_pattern"])} (law {w["true_law"] or "none: not in the bank"})</title></rect>')
+                   f'fill="{law_colour(w["true_law"])}"{outline}><title>window {w["window"]}: true pattern '
+                   f'{esc(w["true_pattern"])} (law {w["true_law"] or "none: not in the bank"})'
+                   f'{": verdict FAILED" if bad else ""}</title></rect>')
         if xb - xa > 60:
             out.append(f'<text x="{(xa + xb) / 2:.1f}" y="18" text-anchor="middle" fill="#fff">'
                        f'true {esc(w["true_pattern"])}</text>')

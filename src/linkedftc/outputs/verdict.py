@@ -29,7 +29,7 @@ import numpy as np
 
 from ..scenarios.criteria import KEYS, read_criteria
 from ..scenarios.tables import Table
-from .metrics import time_on_laws
+from .metrics import _is_sorted, _rows_in, time_on_laws
 
 if TYPE_CHECKING:
     from .run_reader import RunRecord
@@ -44,27 +44,29 @@ def admissible_laws(bank: list[str], pattern: str) -> list[int]:
 
 
 def judge_window(w: dict, criteria, segs: np.ndarray, t: np.ndarray, dist: np.ndarray, bank: list[str],
-                 saturated: np.ndarray | None, slip: np.ndarray | None) -> dict:
+                 saturated: np.ndarray | None, slip: np.ndarray | None, *, sorted_: bool = False) -> dict:
     """The verdict of one window ``w`` (a dict of :func:`~linkedftc.outputs.metrics.window_metrics`).
 
     ``segs``: (t_start, t_end, law) of the law in force; ``t``, ``dist``: the logged times and the
     tracked point's distance to the reference; ``saturated``: the logged count of wheels at their
-    limit (None: no limits); ``slip``: (rows, robots) of slip_i (None: not checked)."""
+    limit (None: no limits); ``slip``: (rows, robots) of slip_i (None: not checked).  ``sorted_``:
+    ``t`` and the segments are sorted (a run's always are), so slices replace masks."""
     a, b, c = w["start"], w["end"], criteria
     settle, error_settle = a + c.settle, a + c.error_settle
     laws = admissible_laws(bank, w["true_pattern"]) if c.admissible else []
     if w["true_law"] and w["true_law"] not in laws:
         laws.append(w["true_law"])
     out: dict = {"window": w["window"], "laws": sorted(laws)}
-    inside = (t >= a) & (t < b)
-    after = inside & (t >= error_settle)
+    inside, after = _rows_in(sorted_, t, a, b), _rows_in(sorted_, t, max(error_settle, a), b)
     if b > settle:
-        out["share_identified"] = time_on_laws(segs, laws, settle, b) / (b - settle)
+        meet = (slice(int(np.searchsorted(segs[:, 1], settle, side="right")),
+                      int(np.searchsorted(segs[:, 0], b, side="left"))) if sorted_ else slice(None))
+        out["share_identified"] = time_on_laws(segs[meet], laws, settle, b) / (b - settle)
         out["identified"] = out["share_identified"] >= c.share
     else:
         out["share_identified"] = out["identified"] = None
-    if after.any():
-        d = dist[after]
+    d = dist[after]
+    if len(d):
         out["max_error"] = float(np.nanmax(d)) if np.isfinite(d).any() else math.inf
         out["rms_error"] = float(np.sqrt(np.nanmean(d**2))) if np.isfinite(d).any() else math.inf
         out["compensated"] = bool(out["max_error"] <= c.max_error)
@@ -73,12 +75,12 @@ def judge_window(w: dict, criteria, segs: np.ndarray, t: np.ndarray, dist: np.nd
     if saturated is None:
         out["saturated_share"] = out["saturated"] = None
     else:
-        out["saturated_share"] = float(np.mean(saturated[inside] > 0)) if inside.any() else 0.0
+        out["saturated_share"] = float(np.mean(saturated[inside] > 0)) if len(saturated[inside]) else 0.0
         out["saturated"] = out["saturated_share"] > 0
     if slip is None:
         out["slip_peak"] = out["slipped"] = None
     else:
-        out["slip_peak"] = float(np.max(slip[inside])) if inside.any() else 0.0
+        out["slip_peak"] = float(np.max(slip[inside])) if len(slip[inside]) else 0.0
         out["slipped"] = out["slip_peak"] > 1
     out["passed"] = (bool(out["identified"] and out["compensated"] is not False
                           and not (c.fail_on_slip and out["slipped"])
@@ -97,7 +99,8 @@ def judge(scenario: dict, windows: list[dict], segs: np.ndarray, t: np.ndarray, 
     written before it existed) is judged by the defaults."""
     criteria = read_criteria(Table(scenario.get("verdict", {}), "[verdict]", str(scenario.get("name", "")), KEYS))
     bank = list(scenario["bank"])
-    per = [judge_window(w, criteria, segs, t, dist, bank, saturated, slip) for w in windows]
+    sorted_ = _is_sorted(t) and _is_sorted(segs[:, 0]) and _is_sorted(segs[:, 1])
+    per = [judge_window(w, criteria, segs, t, dist, bank, saturated, slip, sorted_=sorted_) for w in windows]
     judged = [v for v in per if v["passed"] is not None]
     diverged = bool(status.get("code"))
     passed = False if diverged else (all(v["passed"] for v in judged) if judged else None)
