@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..scenarios.criteria import KEYS, read_criteria
+from ..scenarios.criteria import KEYS, Criteria, read_criteria
 from ..scenarios.tables import Table
 from .metrics import _is_sorted, _rows_in, time_on_laws
 
@@ -43,7 +43,7 @@ def admissible_laws(bank: list[str], pattern: str) -> list[int]:
     return [k + 1 for k, p in enumerate(bank) if all(a <= b for a, b in zip(p, pattern, strict=True))]
 
 
-def judge_window(w: dict, criteria, segs: np.ndarray, t: np.ndarray, dist: np.ndarray, bank: list[str],
+def judge_window(w: dict, criteria: Criteria, segs: np.ndarray, t: np.ndarray, dist: np.ndarray, bank: list[str],
                  saturated: np.ndarray | None, slip: np.ndarray | None, *, sorted_: bool = False) -> dict:
     """The verdict of one window ``w`` (a dict of :func:`~linkedftc.outputs.metrics.window_metrics`).
 
