@@ -253,6 +253,19 @@ def test_sweep_writes_its_report(sweep):
     assert "passed<br><small>rate</small>" in aggregate
 
 
+def test_a_sweep_without_verdict_columns_says_so(sweep, tmp_path):
+    """A sweep folder written before the verdict existed: its report says there is none, and why."""
+    old = tmp_path / "old"
+    shutil.copytree(sweep.folder, old, ignore=shutil.ignore_patterns(".sweep.lock"))
+    lines = (old / "runs.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    keep = [i for i, c in enumerate(head) if c not in ("identified", "compensated", "passed", "saturated", "slipped")
+            and not c.endswith(("_identified", "_compensated", "_passed"))]
+    (old / "runs.csv").write_text("\n".join(",".join(r.split(",")[i] for i in keep) for r in lines) + "\n")
+    first = write_sweep_report(old).read_text().split("<h2>")[0]
+    assert '<div class="verdict none"><b>No verdict</b>' in first and "run the spec again" in first
+
+
 # ---------------------------------------------------------------------------- in a real browser
 def test_the_browser_check_catches_errors(browser, tmp_path):
     """The guard trips: a console error, an exception and a missing image are all reported."""

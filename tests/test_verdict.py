@@ -94,6 +94,19 @@ def test_no_limits_no_slip_check_and_unjudged_windows():
                          "needs >= 90 %) (flags: error not judged in window 1 (shorter than 10 s))")
 
 
+def test_a_true_pattern_outside_the_bank_is_named():
+    segs = np.array([[0.0, 40.0, 1]])
+    t = np.arange(0.0, 40.0, 0.01)
+    windows = [_windows()[0], {**_windows()[1], "true_pattern": "0011", "true_law": 0}]
+    v = judge(_scenario(), windows, segs, t, np.zeros_like(t), OK)
+    assert v["windows"][1]["laws"] == [] and v["windows"][1]["share_identified"] == 0.0
+    assert v["text"] == ("verdict: FAILED — no law of the bank can be identified in window 2 (the true pattern is "
+                         "not in the bank; [verdict] admissible = true would accept a law that drives only working "
+                         "motors)")
+    # 0011 leaves no law of this bank admissible either
+    assert judge(_scenario(admissible=True), windows, segs, t, np.zeros_like(t), OK)["windows"][1]["laws"] == []
+
+
 def test_window_lists_and_shares_are_never_rounded_up():
     assert window_list([1, 2, 3, 5]) == "windows 1-3, 5" and window_list([4]) == "window 4"
     assert window_list([1, 2]) == "windows 1, 2"

@@ -157,7 +157,12 @@ def verdict_text(v: dict, status: dict) -> str:
     why: list[str] = []
     if status.get("code"):
         why.append(f"the run diverged at t = {status.get('time') or 0:.3f} s ({status.get('text')})")
-    bad_id = [w for w in per if w["identified"] is False]
+    bad_id = [w for w in per if w["identified"] is False and w["laws"]]
+    no_law = [w["window"] for w in per if w["identified"] is False and not w["laws"]]
+    if no_law:
+        why.append(f"no law of the bank can be identified in {window_list(no_law)} (the true pattern is not in "
+                   "the bank" + (")" if c["admissible"] else "; [verdict] admissible = true would accept a law "
+                                 "that drives only working motors)"))
     if bad_id:
         why.append(f"not identified in {window_list([w['window'] for w in bad_id])} ({law} "
                    f"{_span([w['share_identified'] for w in bad_id], _pct)} % of the window {after}; "
