@@ -20,7 +20,7 @@ from linkedftc.outputs.report import write_run_report
 from linkedftc.outputs.run_reader import read_run
 from linkedftc.outputs.verdict import admissible_laws, judge, judge_saved, window_list
 from linkedftc.scenarios.criteria import DEFAULTS
-from linkedftc.scenarios.scenario import load_scenario
+from linkedftc.scenarios.scenario import load_scenario, shipped_scenarios
 
 BANK = ["1111", "0111", "0101"]
 
@@ -260,3 +260,16 @@ def test_a_bad_verdict_criterion_is_one_line_and_writes_nothing(tmp_path, capsys
     assert code == 2 and captured.out == "" and len(lines) == 1, captured
     assert lines[0].startswith("linkedftc simulate: error: ") and all(w in lines[0] for w in words), lines[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]  # no folder, no staging sibling
+
+
+# ---------------------------------------------------------------------------- every shipped scenario
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(shipped_scenarios()))
+def test_every_shipped_scenario_passes_or_says_why_not(name):
+    """Item 2: a shipped scenario passes its verdict, or its description says that it fails and why."""
+    sc = load_scenario(name)
+    res = simulate(sc, progress=False)
+    says = "its verdict FAILS" in sc.description
+    assert res.verdict["passed"] is not says, (name, res.verdict["text"], sc.description)
+    if name == "paper":
+        assert res.verdict["identified"] is False and "does not identify" in sc.description
