@@ -75,8 +75,11 @@ def _output_folder(args, name: str) -> RunFolder:
 
 
 def print_summary(res, out: Path, files: list[Path]) -> None:
-    print(f"scenario '{res.scenario.name}': {res.status_text}"
-          + (f" at t = {res.t_fail:.3f} s" if res.status else "")
+    # "ran" is not "worked": the loop's status says only that the run reached its end (the
+    # verdict, printed last, says whether the faults were identified and compensated).
+    ran = (f"ran to t = {res.steps * res.scenario.dt:g} s" if not res.status
+           else f"{res.status_text} at t = {res.t_fail:.3f} s")
+    print(f"scenario '{res.scenario.name}': {ran}"
           + f"; {res.steps} steps in {res.loop_time:.2f} s ({res.steps_per_second / 1e6:.2f} M steps/s, {res.backend})")
     print(f"dominant switching sequence {res.dominant_sequence}; {len(res.events)} switches")
     print(f"{'window':>6} {'true':>5} {'law':>4} {'on true':>8} {'hold [s]':>9} {'max|ex|':>9} {'max|ey|':>9}"
