@@ -1,0 +1,117 @@
+"""Export a scenario's controller as embeddable C, or its plant or controller as an FMU.
+
+``linkedftc export controller SCENARIO --out DIR`` writes a standalone C99 library of the
+sampled multiple-model controller exactly as the scenario configures it (header, sources, a
+Makefile building a static library and an example program with -std=c99 -Wall -Wextra -Werror
+-pedantic, signals.json); ``--check`` then builds it with every C compiler found (gcc, clang)
+and runs it in the loop against the exported plant, comparing with ``linkedftc simulate``.
+
+``linkedftc export fmu SCENARIO --part plant|controller --out FILE.fmu`` writes an FMI 2.0
+co-simulation unit with its C sources and a Linux x86-64 binary.
+
+A folder is written whole or not at all, and replaced (--force) only when linkedftc wrote it;
+a scenario the export cannot represent is refused with the reason (exit 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+from ..errors import UsageError
+from ..scenarios.overrides import parse_override
+from ..scenarios.scenario import load_scenario
+
+HELP = "export the controller as C99, or the plant or controller as an FMI 2.0 FMU"
+
+
+def setup_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="what", metavar="WHAT", required=True)
+    c = sub.add_parser("controller", help="the sampled controller as a C99 library (a folder)",
+                       description="the sampled controller as a C99 library: header, sources, Makefile, example")
+    c.add_argument("scenario", metavar="NAME|FILE.toml", help="shipped scenario or a file")
+    c.add_argument("--out", type=Path, required=True, metavar="DIR", help="the folder to write")
+    c.add_argument("--check", action="store_true",
+                   help="build with gcc and clang (those found) and run it in the loop against the plant: "
+                        "the differences from `linkedftc simulate` of the scenario")
+    f = sub.add_parser("fmu", help="the plant or the controller as an FMI 2.0 co-simulation FMU",
+                       description="an FMI 2.0 co-simulation FMU with C sources and a Linux x86-64 binary")
+    f.add_argument("scenario", metavar="NAME|FILE.toml", help="shipped scenario or a file")
+    f.add_argument("--part", choices=("plant", "controller"), required=True, help="which part")
+    f.add_argument("--out", type=Path, required=True, metavar="FILE.fmu", help="the FMU to write")
+    for q in (c, f):
+        q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override any scenario key, e.g. --set gains.k1=2 (repeatable)")
+        q.add_argument("--force", action="store_true", help="replace the output if linkedftc wrote it")
+
+
+def _scenario(args):
+    sc = load_scenario(args.scenario)
+    overrides = dict(parse_override(item) for item in args.set)
+    return sc.with_overrides(overrides) if overrides else sc
+
+
+def _refuse_if_not_exportable(sc) -> None:
+    from ..export.controller import export_problem
+
+    if (why := export_problem(sc)) is not None:
+        raise UsageError(f"scenario '{sc.name}' cannot be exported: {why}")
+
+
+def _note_continuous(sc, command: str) -> None:
+    if sc.sampling is None:
+        print(f"linkedftc export {command}: note: scenario '{sc.name}' has a continuous controller, exported as "
+              f"digital with T_s = dt = {sc.dt:g} s; it is what `linkedftc simulate {sc.name} --set "
+              f"sampling.period={sc.dt:g}` runs (the continuous loop feeds its filters the plant's RK4 stages, "
+              "which no controller apart from the plant sees)", file=sys.stderr)
+
+
+def run_controller(args) -> int:
+    from ..export import sil
+    from ..export.controller_c import write_controller
+    from ..outputs.run_folder import RunFolder
+
+    sc = _scenario(args)
+    _refuse_if_not_exportable(sc)
+    if args.check and not sil.compilers():
+        raise UsageError("--check needs gcc or clang on PATH; install one, or export without --check")
+    with RunFolder(args.out, force=args.force, kind="export controller") as folder:
+        files = write_controller(sc, folder.path)
+    print(f"wrote {len(files)} files to {args.out} (make: liblinkedftc_controller.a and example)")
+    _note_continuous(sc, "controller")
+    if not args.check:
+        return 0
+    from ..loop.simulation import simulate
+
+    # A continuous scenario's export is its digital twin at T_s = dt (see _note_continuous).
+    twin = sc if sc.sampling else sc.with_overrides({"sampling.period": sc.dt})
+    result = simulate(twin, progress=False)
+    worst_all = 0.0
+    for cc in sil.compilers():
+        with tempfile.TemporaryDirectory(prefix="linkedftc-sil-") as tmp:
+            program = sil.build(sc, Path(tmp), cc)
+            cmp = sil.compare(sil.run(sc, program), result)
+        name, worst = cmp.worst
+        worst_all = max(worst_all, worst)
+        verdict = "identical in every column" if worst == 0 else f"largest difference {worst:.3g} ({name})"
+        print(f"{cc}: built with {' '.join(sil.STRICT)}; in the loop against the plant over {cmp.rows} logged rows, "
+              f"against `linkedftc simulate`: {verdict}")
+    return 0 if worst_all == 0.0 else 1
+
+
+def run_fmu(args) -> int:
+    from ..export.fmu import write_fmu
+
+    sc = _scenario(args)
+    _refuse_if_not_exportable(sc)
+    write_fmu(sc, args.part, args.out, force=args.force)
+    print(f"wrote {args.out} (FMI 2.0 co-simulation, {args.part} of scenario '{sc.name}')")
+    if args.part == "controller":
+        _note_continuous(sc, "fmu")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    return {"controller": run_controller, "fmu": run_fmu}[args.what](args)
