@@ -26,7 +26,7 @@ PLANT_FILES = ("linkedftc_plant.h", "linkedftc_plant.c", "lfp_casadi.c")
 
 
 def plant_step_function(st: LoopStructure) -> ca.Function:
-    """lfp_step_casadi(z, u, sigma, stuck, p, dt) -> (z one step dt on, the applied torques, wheel speeds at z)."""
+    """lfp_step_casadi(z, u, sigma, stuck, p, dt) -> (z one step dt on, the applied torques)."""
     f = load_model(st.model)
     n_q, n_w = st.n_q, st.n_wheels
     z, u, sigma = ca.SX.sym("z", n_q + st.n_eta), ca.SX.sym("u", n_w), ca.SX.sym("sigma", n_w)
@@ -34,9 +34,16 @@ def plant_step_function(st: LoopStructure) -> ca.Function:
     U = ca.vertcat(ca.SX.zeros(st.n_noise), sigma, *([stuck] if st.stuck else []))
     tau = applied_torques(st, U, u)
     z_next = rk4(lambda Z: plant_rate(f, Z[:n_q], Z[n_q:], tau, p), z, dt)
-    wheels = f["wheel_speed"](z[:n_q], z[n_q:], p)
-    return ca.Function("lfp_step_casadi", [z, u, sigma, stuck, p, dt], [z_next, tau, wheels],
-                       ["z", "u", "sigma", "stuck", "p", "dt"], ["z_next", "tau", "wheel_speed"], {"cse": True})
+    return ca.Function("lfp_step_casadi", [z, u, sigma, stuck, p, dt], [z_next, tau],
+                       ["z", "u", "sigma", "stuck", "p", "dt"], ["z_next", "tau"], {"cse": True})
+
+
+def wheel_speed_function(st: LoopStructure) -> ca.Function:
+    """lfp_wheels_casadi(z, p) -> the wheels' angular speeds B^T S eta at z."""
+    f = load_model(st.model)
+    z, p = ca.SX.sym("z", st.n_q + st.n_eta), ca.SX.sym("p", st.n_p)
+    return ca.Function("lfp_wheels_casadi", [z, p], [f["wheel_speed"](z[:st.n_q], z[st.n_q:], p)], ["z", "p"],
+                       ["wheel_speed"])
 
 
 def plant_parameters(sc) -> list[Parameter]:
@@ -62,9 +69,9 @@ def wheel_signals(st: LoopStructure) -> list[Signal]:
 def plant_files(sc) -> dict[str, str]:
     """The plant of scenario ``sc`` as C: file name -> text."""
     st = loop_structure(sc)
-    step = plant_step_function(st)
+    step, wheels = plant_step_function(st), wheel_speed_function(st)
     params = plant_parameters(sc)
-    sizes = work_sizes(step)
+    sizes = {k: max(a, b) for (k, a), b in zip(work_sizes(step).items(), work_sizes(wheels).values(), strict=True)}
     c = st.chain
     subs = {
         "version": __version__, "scenario": sc.name, "model": sc.model,
@@ -84,5 +91,5 @@ def plant_files(sc) -> dict[str, str]:
     return {
         "linkedftc_plant.h": template("plant.h").substitute(subs),
         "linkedftc_plant.c": template("plant.c").substitute(subs),
-        "lfp_casadi.c": c_source([step], "lfp_casadi.c"),
+        "lfp_casadi.c": c_source([step, wheels], "lfp_casadi.c"),
     }

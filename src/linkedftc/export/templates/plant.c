@@ -5,6 +5,7 @@
 #include <math.h>
 
 int lfp_step_casadi(const double **arg, double **res, long long *iw, double *w, int mem);
+int lfp_wheels_casadi(const double **arg, double **res, long long *iw, double *w, int mem);
 
 #define LFP_SZ_ARG ${sz_arg}
 #define LFP_SZ_RES ${sz_res}
@@ -39,13 +40,21 @@ ${packing}  s->dt = p->integrator.dt;
 }
 
 void lfp_step(lfp_state *s, const double u[LFP_N_U], const double sigma[LFP_N_U], const double stuck[LFP_N_U],
-              double tau[LFP_N_U], double wheel_speed[LFP_N_U]) {
+              double tau[LFP_N_U]) {
   const double *arg[LFP_SZ_ARG];
   double *res[LFP_SZ_RES];
   double z_next[LFP_N_Z];
   int i;
   arg[0] = s->z; arg[1] = u; arg[2] = sigma; arg[3] = stuck; arg[4] = s->p; arg[5] = &s->dt;
-  res[0] = z_next; res[1] = tau; res[2] = wheel_speed;
+  res[0] = z_next; res[1] = tau;
   lfp_step_casadi(arg, res, s->iw, s->w, 0);
   for (i = 0; i < LFP_N_Z; ++i) s->z[i] = z_next[i];
+}
+
+void lfp_wheel_speeds(lfp_state *s, double wheel_speed[LFP_N_U]) {
+  const double *arg[LFP_SZ_ARG];
+  double *res[LFP_SZ_RES];
+  arg[0] = s->z; arg[1] = s->p;
+  res[0] = wheel_speed;
+  lfp_wheels_casadi(arg, res, s->iw, s->w, 0);
 }

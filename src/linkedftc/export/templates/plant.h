@@ -13,7 +13,7 @@ extern "C" {
 ${z_lines}
 /* Torques u[LFP_N_U], robot 1 first (and the applied tau, the same order). */
 ${u_lines}
-/* Wheel speeds B^T S eta, lfp_step's wheel_speed[LFP_N_U]. */
+/* Wheel speeds B^T S eta, lfp_wheel_speeds(): wheel_speed[LFP_N_U]. */
 ${wheel_lines}
 #define LFP_N_Z ${n_z}
 #define LFP_N_U ${n_u}
@@ -42,9 +42,11 @@ const char *lfp_parameter_bound(int index);
 int lfp_init(lfp_state *s, const lfp_params *p, const double z0[LFP_N_Z]);
 /* One step dt with the commanded torques u held, sigma the true gain of each wheel (1 healthy,
  * 0 failed, in between a partial fault) and stuck the torque of each stuck motor (0 if none):
- * writes the applied torques tau and the wheel speeds at the step's start (either may be NULL). */
+ * writes the applied torques tau (may be NULL). */
 void lfp_step(lfp_state *s, const double u[LFP_N_U], const double sigma[LFP_N_U], const double stuck[LFP_N_U],
-              double tau[LFP_N_U], double wheel_speed[LFP_N_U]);
+              double tau[LFP_N_U]);
+/* The wheels' angular speeds at the present state. */
+void lfp_wheel_speeds(lfp_state *s, double wheel_speed[LFP_N_U]);
 
 #ifdef __cplusplus
 }

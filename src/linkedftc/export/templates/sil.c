@@ -70,7 +70,7 @@ int main(int argc, char **argv) {
       fwrite(&t, sizeof(double), 1, res);
       fwrite(plant.z, sizeof(double), LFP_N_Z, res);
     }
-    lfp_step(&plant, u, sigma, stuck, tau, NULL);
+    lfp_step(&plant, u, sigma, stuck, tau);
     if (k % log_every == 0) {
       row_law = law;
       lfc_outputs(&c, out);
