@@ -58,6 +58,23 @@ def test_the_generated_c_keeps_the_embedded_rules(hardware_files):
     assert includes == {"math.h", "linkedftc_controller.h"}
 
 
+@pytest.mark.skipif(shutil.which("objdump") is None, reason="objdump (binutils) is not installed")
+def test_the_built_library_has_no_writable_data(hardware_build):
+    """No mutable globals, as the linker sees them: the objects have no .data or .bss at all."""
+    folder = hardware_build[1].parent
+    text = subprocess.run(["objdump", "-h", "linkedftc_controller.o", "lfc_casadi.o"], cwd=folder,
+                          capture_output=True, text=True, check=True).stdout
+    sections = dict(re.findall(r"^\s*\d+\s+(\.\S+)\s+([0-9a-f]+)", text, re.M))
+    assert int(sections.get(".data", "0"), 16) == 0 and int(sections.get(".bss", "0"), 16) == 0, sections
+    symbols = subprocess.run(["nm", "liblinkedftc_controller.a"], cwd=folder, capture_output=True, text=True,
+                             check=True).stdout
+    undefined = {line.split()[-1] for line in symbols.splitlines() if line.strip().startswith("U ")}
+    undefined -= {line.split()[-1] for line in symbols.splitlines() if " T " in line}  # its own functions
+    assert "malloc" not in undefined and "free" not in undefined
+    assert undefined <= {"sin", "cos", "exp", "expm1", "sqrt", "atan2", "fabs", "fmax", "fmin", "tan", "atan",
+                         "pow", "log", "sincos", "floor"}, undefined  # libm only
+
+
 def test_the_rule_check_finds_what_is_forbidden():
     assert rule_problems("static double last = 0;\n")[0].startswith("a mutable global")
     assert rule_problems("  w = malloc(8);\n")[0].startswith("dynamic memory")
@@ -150,6 +167,26 @@ def test_a_model_without_a_law_is_refused_with_its_reason(tmp_path):
 
     assert export_problem(load_scenario("paper")) is None
     assert "no C form" in reference_problem("spiral")
+
+
+def test_a_chain_of_three_with_the_flat_law_in_the_loop(tmp_path):
+    """The flat law's integrators (its own states, started on the reference) and the memory
+    monitor on a model of three robots and six wheels."""
+    sc = load_scenario("chain-3").with_overrides({"duration": 2.0})
+    cmp = sil_against_simulate(sc, tmp_path, twin=sc.with_overrides({"sampling.period": sc.dt}), cflags="-O0")
+    assert cmp.max_abs == dict.fromkeys(cmp.max_abs, 0.0), cmp.max_abs
+    assert "tau_3l" in cmp.max_abs
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, model", [("paper", "massive-link"), ("paper", "friction-per-wheel"),
+                                         ("circle-limits", None), ("offset-hitch", None), ("single", None),
+                                         ("chain-4", None), ("intermittent", None)])
+def test_every_model_with_a_law_exports_and_matches(tmp_path, name, model):
+    sc = load_scenario(name).with_overrides({"duration": 5.0, **({"model": model} if model else {})})
+    twin = sc if sc.sampling else sc.with_overrides({"sampling.period": sc.dt})
+    cmp = sil_against_simulate(sc, tmp_path, twin=twin, cflags="-O1")
+    assert cmp.max_abs == dict.fromkeys(cmp.max_abs, 0.0), cmp.max_abs
 
 
 @pytest.mark.slow

@@ -103,9 +103,9 @@ def controller_parameters(sc, st: LoopStructure) -> list[Parameter]:
             Parameter("monitor", "hysteresis_margin", "", "nonnegative", m.hysteresis_margin,
                       "see hysteresis_factor", L["hysteresis"].start + 1)]
     kind = REFERENCES[sc.reference.kind]
+    ref_values = sc.reference.params[:len(kind.parameters)]  # padded to N_REF_PARAMS
     out += [Parameter("reference", n, "", "real", float(v), f"parameter {n} of the '{kind.name}' reference",
-                      L["ref"].start + i) for i, (n, v) in enumerate(zip(kind.parameters, sc.reference.params,
-                                                                              strict=True))]
+                      L["ref"].start + i) for i, (n, v) in enumerate(zip(kind.parameters, ref_values, strict=True))]
     if st.allocation:
         chain = model_chain(st.model)
         out += [Parameter("limits", f"tau_max_{w}", chain.torque_unit, "positive", float(v),
