@@ -8,6 +8,7 @@ scenario; a parameter out of its bound is refused with fmi2Error and a logged me
 from __future__ import annotations
 
 import ctypes
+import json
 import subprocess
 import sys
 import zipfile
@@ -124,6 +125,20 @@ def test_the_variables_carry_the_manifests_names_and_units(hardware_fmus):
     assert float(cv["model.m1"].start) == 30.0  # the controller's model
     assert float(pv["fault[2].sigma_2l"].start) == 0.6 and float(pv["fault[2].sigma_1r"].start) == 0.0
     assert cv["active_law"].type == "Integer"
+
+
+def test_names_and_units_are_the_same_in_the_header_the_fmus_and_the_run_files(hardware_fmus):
+    from linkedftc.export.controller_c import controller_files
+    from linkedftc.outputs.result import column_units
+
+    sc, plant, controller = hardware_fmus
+    run_units = column_units(loop_structure(sc))  # trajectory.csv's, as a run writes them
+    signals = json.loads(controller_files(sc)["signals.json"])
+    md = {v.name: v for p in (plant, controller) for v in read_model_description(str(p)).modelVariables}
+    exported = signals["measurement"] + signals["torques"] + signals["outputs"]
+    assert len(exported) == 6 + 4 + 2 + 5 + 2
+    for s in exported:
+        assert s["unit"] == run_units[s["name"]] == (md[s["name"]].unit or ""), s
 
 
 def test_a_cosimulation_of_both_fmus_reproduces_simulate(hardware_fmus):
