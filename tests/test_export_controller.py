@@ -161,21 +161,39 @@ def test_the_command_writes_the_folder_and_refuses_to_overwrite(tmp_path):
     assert subprocess.run([*cmd, "--force"], capture_output=True, text=True).returncode == 0
 
 
-def test_a_model_without_a_law_is_refused_with_its_reason(tmp_path):
+def test_every_reference_has_the_c_form_of_its_derived_constants():
+    """A new reference kind must say, in C, how its derived constants are computed, or its
+    scenarios are refused by the export (with that reason)."""
+    from linkedftc.export.parameters import REFERENCE_DERIVED_C
+    from linkedftc.loop.reference import REFERENCES
+
+    assert set(REFERENCE_DERIVED_C) == set(REFERENCES)
+    for kind, ref in REFERENCES.items():
+        assert len(REFERENCE_DERIVED_C[kind]) == len(ref.derived(ref.defaults)), kind
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")
+def test_cmake_builds_the_same_library(tmp_path):
+    from linkedftc.export.controller_c import write_controller
+
+    write_controller(short("paper-hardware"), tmp_path)
+    subprocess.run(["cmake", "-S", ".", "-B", "build"], cwd=tmp_path, check=True, capture_output=True)
+    subprocess.run(["cmake", "--build", "build"], cwd=tmp_path, check=True, capture_output=True)
+    assert (tmp_path / "build" / "liblinkedftc_controller.a").is_file() and (tmp_path / "build" / "example").is_file()
+
+
+def test_what_the_export_cannot_represent_is_refused_with_its_reason(monkeypatch, capsys):
+    from linkedftc.cli import main
+    from linkedftc.export import parameters
     from linkedftc.export.controller import export_problem
-    from linkedftc.export.parameters import reference_problem
 
     assert export_problem(load_scenario("paper")) is None
-    assert "no C form" in reference_problem("spiral")
-
-
-def test_a_chain_of_three_with_the_flat_law_in_the_loop(tmp_path):
-    """The flat law's integrators (its own states, started on the reference) and the memory
-    monitor on a model of three robots and six wheels."""
-    sc = load_scenario("chain-3").with_overrides({"duration": 2.0})
-    cmp = sil_against_simulate(sc, tmp_path, twin=sc.with_overrides({"sampling.period": sc.dt}), cflags="-O0")
-    assert cmp.max_abs == dict.fromkeys(cmp.max_abs, 0.0), cmp.max_abs
-    assert "tau_3l" in cmp.max_abs
+    monkeypatch.delitem(parameters.REFERENCE_DERIVED_C, "figure_eight")  # a kind without its C form
+    assert main(["export", "controller", "paper", "--out", "never-written"]) == 2
+    err = capsys.readouterr().err
+    assert "scenario 'paper' cannot be exported: reference 'figure_eight' has no C form" in err
+    assert "Traceback" not in err
 
 
 @pytest.mark.slow

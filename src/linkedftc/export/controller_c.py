@@ -8,8 +8,8 @@
 * ``linkedftc_controller.c``: the API around the generated code;
 * ``lfc_casadi.c``: the controller at a sample and its start, from CasADi's code generator
   (:mod:`.codegen`: no allocation, no mutable global, only <math.h>);
-* ``Makefile`` (a static library and ``example``, ``-std=c99 -Wall -Wextra -Werror -pedantic``)
-  and ``example.c``, a filter program: measurements in, torques out;
+* ``Makefile`` (a static library and ``example``, ``-std=c99 -Wall -Wextra -Werror -pedantic``),
+  the same as ``CMakeLists.txt``, and ``example.c``, a filter program: measurements in, torques out;
 * ``signals.json``: the same names, units and orders, for tools.
 
 The templates are package data (``export/templates``); the text substituted into them is made
@@ -38,7 +38,7 @@ from .parameters import (
 
 #: The files of an exported controller, in the order they are written.
 FILES = ("linkedftc_controller.h", "linkedftc_controller.c", "lfc_casadi.c", "example.c", "Makefile",
-         "signals.json")
+         "CMakeLists.txt", "signals.json")
 
 
 def substitutions(sc, st: LoopStructure, sample, start) -> dict[str, str]:
@@ -112,6 +112,7 @@ def controller_files(sc) -> dict[str, str]:
         "lfc_casadi.c": c_source([sample, start], "lfc_casadi.c"),
         "example.c": template("example.c").template,
         "Makefile": template("Makefile").substitute(subs),
+        "CMakeLists.txt": template("CMakeLists.txt").substitute(subs),
         "signals.json": json.dumps(signals_manifest(sc, st), indent=2) + "\n",
     }
 
