@@ -106,8 +106,12 @@ def run_fmu(args) -> int:
 
     sc = _scenario(args)
     _refuse_if_not_exportable(sc)
+    from ..export.fmu import binary_platform
+
     write_fmu(sc, args.part, args.out, force=args.force)
-    print(f"wrote {args.out} (FMI 2.0 co-simulation, {args.part} of scenario '{sc.name}')")
+    where = binary_platform()
+    print(f"wrote {args.out} (FMI 2.0 co-simulation, {args.part} of scenario '{sc.name}'; C sources and "
+          + (f"a {where} binary)" if where else "no binary: this is not Linux x86-64, build the sources there)"))
     if args.part == "controller":
         _note_continuous(sc, "fmu")
     return 0

@@ -23,7 +23,10 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
+import shutil
 import subprocess
+import sys
 import tempfile
 import uuid
 import zipfile
@@ -42,7 +45,7 @@ from .controller_c import controller_files
 from .ctext import c_number, template
 from .parameters import Parameter, measurement_signals, output_signals, torque_signals
 from .plant import plant_files, plant_parameters, state_signals, wheel_signals
-from .sil import STRICT
+from .sil import STRICT, BuildError
 
 #: The FMI headers shipped with the sources (the standard's, 2-clause BSD).
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -231,8 +234,16 @@ def fmu_sources(sc, part: str) -> tuple[dict[str, str], str]:
     return files, model_description(part, sc, variables, guid)
 
 
+def binary_platform() -> str | None:
+    """The FMI 2.0 platform folder of a binary built on this machine (None: none is built here)."""
+    return "linux64" if sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64") else None
+
+
 def build_binary(files: dict[str, str], identifier: str, cc: str = "cc") -> bytes:
     """The shared library of the FMU's sources, built with the strict flags."""
+    if shutil.which(cc) is None:
+        raise BuildError(f"export fmu builds the FMU's binary with a C compiler and found no '{cc}' on PATH; "
+                         "install gcc or clang (or set CC)")
     with tempfile.TemporaryDirectory(prefix="linkedftc-fmu-") as tmp:
         for name, text in files.items():
             Path(tmp, name).write_text(text, encoding="utf-8")
@@ -241,7 +252,7 @@ def build_binary(files: dict[str, str], identifier: str, cc: str = "cc") -> byte
                "-o", f"{identifier}.so"]
         proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
         if proc.returncode != 0:
-            raise RuntimeError(f"building the FMU's binary failed ({' '.join(cmd)}):\n{proc.stderr[-3000:]}")
+            raise BuildError(f"building the FMU's binary failed ({' '.join(cmd)}):\n{proc.stderr[-3000:]}")
         return Path(tmp, f"{identifier}.so").read_bytes()
 
 
@@ -253,8 +264,10 @@ def _is_our_fmu(path: Path) -> bool:
         return False
 
 
-def write_fmu(sc, part: str, out: Path, force: bool = False, cc: str = "cc") -> Path:
-    """Write the FMU of ``part`` ("plant" or "controller") of scenario ``sc`` to ``out``, whole or not at all."""
+def write_fmu(sc, part: str, out: Path, force: bool = False, cc: str | None = None) -> Path:
+    """Write the FMU of ``part`` ("plant" or "controller") of scenario ``sc`` to ``out``, whole or not at all.
+    Its binary is built with ``cc`` (default $CC, else cc) where this is Linux x86-64; elsewhere the
+    FMU carries its sources only (an FMI tool, or fmpy's ``compile_platform_binary``, builds them)."""
     out = Path(out)
     if out.suffix != ".fmu":
         raise UsageError(f"--out {out}: an FMU's file name ends in .fmu, e.g. --out {out.with_suffix('.fmu').name}")
@@ -268,7 +281,8 @@ def write_fmu(sc, part: str, out: Path, force: bool = False, cc: str = "cc") -> 
         raise UsageError(f"--out {out}: the folder {out.parent} does not exist")
     files, xml = fmu_sources(sc, part)
     identifier = f"linkedftc_{part}"
-    binary = build_binary(files, identifier, cc)
+    where = binary_platform()
+    binary = build_binary(files, identifier, cc or os.environ.get("CC") or "cc") if where else None
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent)
     os.close(fd)
     try:
@@ -276,7 +290,8 @@ def write_fmu(sc, part: str, out: Path, force: bool = False, cc: str = "cc") -> 
             z.writestr("modelDescription.xml", xml)
             for name in sorted(files):
                 z.writestr(f"sources/{name}", files[name])
-            z.writestr(f"binaries/linux64/{identifier}.so", binary)
+            if binary is not None:
+                z.writestr(f"binaries/{where}/{identifier}.so", binary)
         os.replace(tmp, out)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

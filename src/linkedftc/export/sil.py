@@ -60,6 +60,9 @@ def build(sc, folder: Path, cc: str = "cc", cflags: str = "-O2") -> Path:
 
 
 def _run(cmd: list[str], cwd: Path) -> None:
+    if shutil.which(cmd[0]) is None:
+        raise BuildError(f"building the exported C needs '{cmd[0]}' on PATH; install it "
+                         "(e.g. apt-get install make gcc)")
     proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise BuildError(f"{' '.join(cmd)} failed in {cwd}:\n{(proc.stderr or proc.stdout)[-3000:]}")
