@@ -12,6 +12,7 @@ import json
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -31,6 +32,7 @@ from linkedftc.loop.inputs import InputStream, loop_structure
 from linkedftc.loop.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario
 
+ROOT = Path(__file__).resolve().parents[1]
 SHORT = {"duration": 8.0, **{f"failures[{i}].time": 1.6 * i for i in range(1, 5)}}
 
 
@@ -191,3 +193,23 @@ def test_the_whole_paper_hardware_run_as_two_fmus(tmp_path):
     res = simulate(sc, progress=False)
     worst = {k: float(np.max(np.abs(v - res.column(k)[:len(v)]))) for k, v in rows.items()}
     assert len(rows["t"]) == 50_000 and max(worst.values()) <= 1e-9, worst
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["chain-3", "offset-hitch", "circle-limits", "stuck"])
+def test_other_models_and_a_stuck_motor_as_two_fmus(tmp_path, name):
+    """Three robots (flat law), the offset hitch (look-ahead law), friction with limits, and a
+    stuck motor (the plant's fault[j].stuck_* parameters)."""
+    if name == "stuck":
+        text = (ROOT / "src/linkedftc/scenarios/paper.toml").read_text()
+        text = text.replace('pattern = "0111"', 'pattern = "0111"\nstuck = { "1r" = 3.0 }', 1)
+        (tmp_path / "stuck.toml").write_text(text.replace('name = "paper"', 'name = "paper-stuck"'))
+        sc = load_scenario(tmp_path / "stuck.toml").with_overrides({"duration": 2.0, "failures[1].time": 1.0})
+    else:
+        sc = load_scenario(name).with_overrides({"duration": 2.0})
+    plant, controller = write_fmu(sc, "plant", tmp_path / "p.fmu"), write_fmu(sc, "controller", tmp_path / "c.fmu")
+    assert validate_fmu(str(plant)) == [] and validate_fmu(str(controller)) == []
+    rows = cosimulate(sc, plant, controller)
+    res = simulate(sc if sc.sampling else sc.with_overrides({"sampling.period": sc.dt}), progress=False)
+    worst = {k: float(np.max(np.abs(v - res.column(k)[:len(v)]))) for k, v in rows.items()}
+    assert max(worst.values()) <= 1e-9, worst
