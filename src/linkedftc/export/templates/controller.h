@@ -16,7 +16,7 @@ ${bank_lines}
  *     lfc_step(&s, t_k, y, u, &law);     y: the measurement; u: the torques to apply until the next sample
  *
  * The first lfc_step starts the filters at its measurement (eta_tilde_k = 0), as a run does.
- * A controller call costs one evaluation of every law of the bank; see `make bench`.
+ * One lfc_step evaluates every law of the bank (about 1 us on a desktop x86-64: linkedftc's `make bench`).
  */
 #ifndef LINKEDFTC_CONTROLLER_H
 #define LINKEDFTC_CONTROLLER_H
