@@ -6,8 +6,6 @@ validation and the two FMUs reproduce the run (fmpy is the test environment's, n
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
@@ -34,8 +32,7 @@ def test_the_controller_from_the_wheel_builds_and_matches_simulate(we):
 
 
 def test_the_fmus_from_the_wheel_validate_and_reproduce_the_run(we):
-    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
-    from test_export_fmu import SHORT, cosimulate
+    from test_export_fmu import SHORT, cosimulate  # tests/ is on sys.path, as for wheel_env
 
     folder = we.empty_folder("export-fmu")
     overrides = [a for k, v in SHORT.items() for a in ("--set", f"{k}={v}")]
