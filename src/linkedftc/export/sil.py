@@ -25,8 +25,6 @@ from .plant import plant_files
 
 #: The strict flags of the exported Makefile, for the SIL program too.
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
-#: Compared columns and the run's columns they are.
-COMPARED_GROUPS = ("q", "eta", "tau", "active_law", "out")
 
 
 class BuildError(LinkedFTCError):
