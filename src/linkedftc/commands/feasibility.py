@@ -28,10 +28,7 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    sc = load_scenario(args.scenario)
-    ov = dict(parse_override(item) for item in args.set)
-    if ov:
-        sc = sc.with_overrides(ov)
+    sc = load_scenario(args.scenario, dict(parse_override(item) for item in args.set))
     wheels = model_chain(sc.model).wheels
     limits = sc.limits.tau_max if sc.limits else None
     rows = []

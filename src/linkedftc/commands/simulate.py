@@ -45,16 +45,27 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
 
 
+#: The options that override one scenario key: key -> option (its source in summary.json).
+OPTION_KEYS = {"duration": "--duration", "dt": "--dt", "noise.seed": "--seed", "noise.std": "--noise-std",
+               "monitor.name": "--monitor", "switching.gamma": "--gamma"}
+
+
 def _overrides(args) -> dict:
     out = {}
-    for key, val in (("duration", args.duration), ("dt", args.dt), ("noise.seed", args.seed),
-                     ("noise.std", args.noise_std), ("monitor.name", args.monitor), ("switching.gamma", args.gamma)):
-        if val is not None:
+    for key, option in OPTION_KEYS.items():
+        if (val := getattr(args, option[2:].replace("-", "_"))) is not None:
             out[key] = val
     for item in args.set:
         key, val = parse_override(item)
         out[key] = val
     return out
+
+
+def _source(args, key: str) -> str:
+    """The option that set ``key``: its own option where one was given, else --set."""
+    if key in {parse_override(item)[0] for item in args.set}:  # --set comes after the options and wins
+        return "--set"
+    return OPTION_KEYS.get(key, "--set")
 
 
 def _output_folder(args, name: str) -> RunFolder:
@@ -91,15 +102,15 @@ def slip_warning(slip: dict | None) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    sc = load_scenario(args.scenario)
     ov = _overrides(args)
-    if ov:
-        sc = sc.with_overrides(ov)
+    sc = load_scenario(args.scenario, ov, source=lambda key: _source(args, key))
     check_run_size(sc)
     with _output_folder(args, sc.name) as folder:  # refuses a bad --out now, before the run
         out = folder.out
         res = simulate(sc, progress=None if not args.quiet else False)
         files = res.save(folder, plots=not args.no_plots, mat=args.mat)
+    for notice in sc.notices:  # what the run did not do as asked (scenarios/provenance.py; in summary.json)
+        print(f"linkedftc simulate: notice: {notice}", file=sys.stderr)
     if not args.quiet:
         print_summary(res, out, files)
     if (warning := slip_warning(res.slip)) is not None:

@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 
 from .html_page import esc, figure, key_values, media, num, page, percent, size_text, table, write_report
+from .provenance import notices_section, parameters_section
 from .run_reader import RunRecord, read_run
 from .timeline import legend, timeline_svg
 
@@ -42,8 +43,9 @@ def run_report_html(run: RunRecord) -> str:
                else f'<span class="bad">{esc(status["text"])} at t = {num(status.get("time"))} s</span>')
     sub = (f"{esc(sc.get('description', ''))}<br>model <b>{esc(sc.get('model', ''))}</b>, "
            f"{num(sc['duration'])} s, {verdict}")
-    body = [_scenario_section(sc), _run_section(run), _windows_section(run), _timeline_section(run),
-            _animation_section(run), _figures_section(run), _data_section(run)]
+    body = [notices_section(s), _scenario_section(sc), parameters_section(s), _run_section(run),
+            _windows_section(run), _timeline_section(run), _animation_section(run), _figures_section(run),
+            _data_section(run)]
     return page(f"linkedftc run: {sc.get('name', run.path.name)}", sub, "\n".join(b for b in body if b))
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import LinkedFTCError, UsageError
 from ..loop.inputs import loop_structure
+from ..scenarios.provenance import parameter_record
 from ..scenarios.scenario import bank_index_of_failures, load_scenario_dict, true_pattern_at
 from .metrics import dominant_sequence, window_metrics
 from .plots import plot_all
@@ -208,6 +209,8 @@ class SimulationResult:
         return {
             "format": RUN_FORMAT,
             "scenario": sc.to_dict(),
+            "parameters": parameter_record(sc),  # every value with its unit and source (scenarios/provenance.py)
+            "notices": list(sc.notices),
             "versions": {"linkedftc": self.version, **_versions()},
             "status": {"code": self.status, "text": self.status_text, "time": self.t_fail},
             "steps": self.steps,

@@ -44,15 +44,37 @@ def valid_keys(data: dict) -> list[str]:
     out += [k for k in (f"noise.std.{s}" for s in _signals(data)) if k not in out]
     out += [k for k in (f"gains.{g}" for g in _law_gains(data)) if k not in out]
     out += [k for k in (f"plant.{g}" for g in data.get("parameters", {})) if k not in out]
+    out += [k for k in schema_keys(data) if k not in out]
     optional = ("limits.tau_max", "limits.allocation", "sampling.period", "sampling.delay", "slip.mu",
                 "slip.load_share")  # the keys of tables that are absent until set
     out += [k for k in optional if k not in out]
     return out
 
 
+#: The keys of the tables whose keys do not depend on the model (those left out of a file too).
+FIXED_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank", "failures",
+              "controller.kinematic", "switching.gamma", "switching.T_min", "noise.std", "noise.seed",
+              "logging.interval", "reference.kind",
+              *(f"monitor.{k}" for k in ("name", "c1", "c2", "lambda", "hysteresis_factor", "hysteresis_margin")))
+
+
+def schema_keys(data: dict) -> list[str]:
+    """The keys a scenario may set whether or not its file wrote them: the fixed ones, the
+    model's parameters (and [plant]), its measured signals in [initial], the reference kind's."""
+    out = list(FIXED_KEYS)
+    model = data.get("model", "nominal")
+    if isinstance(model, str) and model in available_models():
+        names = model_manifest(model)["parameters"]
+        out += [f"parameters.{n}" for n in names] + [f"plant.{n}" for n in names]
+    out += [f"initial.{s}" for s in _signals(data)]
+    kind = REFERENCES.get(data.get("reference", {}).get("kind"))
+    out += [f"reference.{n}" for n in kind.parameters] if kind else []
+    return out
+
+
 def _law_gains(data: dict) -> tuple[str, ...]:
     """The [gains] keys of the scenario's law (the flat law's kappas also where it has a pole)."""
-    model, law = data.get("model"), data.get("controller", {}).get("kinematic")
+    model, law = data.get("model", "nominal"), data.get("controller", {}).get("kinematic")
     if not (isinstance(model, str) and model in available_models()):
         return ()
     chain = model_chain(model)
@@ -62,7 +84,7 @@ def _law_gains(data: dict) -> tuple[str, ...]:
 
 def _signals(data: dict) -> tuple[str, ...]:
     """The measured signals of the scenario's model (none for a model that does not exist)."""
-    model = data.get("model")
+    model = data.get("model", "nominal")
     return model_chain(model).measured_signals if isinstance(model, str) and model in available_models() else ()
 
 
@@ -74,6 +96,15 @@ def _parts(key: str) -> list[str | int]:
     return parts
 
 
+def current_law(data: dict) -> object:
+    """The scenario's kinematic law: [controller] kinematic, else its model's default (None: unknown)."""
+    law = data.get("controller", {}).get("kinematic")
+    model = data.get("model", "nominal")
+    if law is None and isinstance(model, str) and model in available_models() and model_chain(model).laws:
+        return model_chain(model).law_names[0]
+    return law
+
+
 def _set_law(data: dict, law: object) -> None:
     """A new kinematic law starts from its own default gains (k4 of (52) is kept)."""
     k4 = data.get("gains", {}).get("k4")
@@ -81,40 +112,51 @@ def _set_law(data: dict, law: object) -> None:
     data["gains"] = {**LAW_GAIN_DEFAULTS.get(law, {}), **({"k4": k4} if k4 is not None else {})}
 
 
+def model_change(data: dict, value: object) -> bool:
+    """True when the override ``model = value`` names another model than ``data``'s (default nominal)."""
+    return data.get("model", "nominal") != value
+
+
 def apply_override(data: dict, key: str, value: object) -> None:
-    """Set ``key`` (dotted) to ``value`` in the TOML-shaped ``data``, in place."""
+    """Set ``key`` (dotted) to ``value`` in the TOML-shaped ``data``, in place.  ``data`` is a
+    scenario's :meth:`~linkedftc.scenarios.scenario.Scenario.to_dict` or the dict of its file as read
+    (tables left out take their defaults when it is validated)."""
     if key == "model":
+        changed = model_change(data, value)
         data["model"] = value
-        if isinstance(value, str) and value in available_models():
-            # Keep the values the new model shares; the others take its manifest's defaults (and
-            # so become keys that later overrides may set); so for the measured signals of
-            # [initial] and [noise.std] (default 0).
-            old = data["parameters"]
-            data["parameters"] = {e["name"]: old.get(e["name"], e["default"])
-                                  for e in model_manifest(value)["parameter_info"]}
-            data["plant"] = {k: v for k, v in data.get("plant", {}).items() if k in data["parameters"]}
+        if changed and isinstance(value, str) and value in available_models():
+            # Another model: the values the scenario gave the old model's parameters (and its
+            # [plant]) do not carry; the new model's defaults apply, and later overrides may set
+            # them (docs/choices.md, "A model changed by an override").  The measured signals of
+            # [initial] and [noise.std] that the new model shares keep their values (others 0).
+            data["parameters"] = {e["name"]: e["default"] for e in model_manifest(value)["parameter_info"]}
+            data["plant"] = {}
             signals = model_chain(value).measured_signals
             data["initial"] = {k: data.get("initial", {}).get(k, 0.0) for k in signals}
             std = data.get("noise", {}).get("std")
             if isinstance(std, dict):
                 data["noise"]["std"] = {k: std.get(k, 0.0) for k in signals}
             law = data.get("controller", {}).get("kinematic")
-            if law not in model_chain(value).law_names:  # the new model's default law, from its defaults
-                _set_law(data, model_chain(value).law_names[0] if model_chain(value).laws else law)
+            laws = model_chain(value).law_names
+            # a law the new model lacks (or, where the file names none, gains its default law
+            # does not take) gives way to the new model's default law and its default gains
+            unfit = law not in laws if law is not None else not set(data.get("gains", {})) <= set(_law_gains(data))
+            if unfit:
+                _set_law(data, laws[0] if laws else law)
         return
     if key == "controller.kinematic":
-        if value != data.get("controller", {}).get("kinematic"):
+        if value != current_law(data):
             _set_law(data, value)
         return
     if key == "reference.kind":
-        if value != data["reference"]["kind"]:
+        if value != data.get("reference", {}).get("kind"):
             kind = REFERENCES.get(value) if isinstance(value, str) else None
             defaults = dict(zip(kind.parameters, kind.defaults, strict=True)) if kind else {}
             data["reference"] = {"kind": value, **defaults}
         return
     if key == "monitor.name":
         # A new monitor starts from its own defaults (as a new reference kind does).
-        if value != data.get("monitor", {}).get("name"):
+        if value != data.get("monitor", {}).get("name", "instantaneous"):
             kind = MONITORS.get(value) if isinstance(value, str) else None
             data["monitor"] = {"name": value, **(kind.defaults if kind else {})}
         return
@@ -136,8 +178,9 @@ def apply_override(data: dict, key: str, value: object) -> None:
                              f"({array}[0] .. {array}[{n - 1}])")
         raise UsageError(f"override '{key}': unknown key{suggest(key, valid)}")
     parts = _parts(key)
-    if parts[:2] == ["noise", "std"] and len(parts) == 3 and not isinstance(data["noise"]["std"], dict):
-        data["noise"]["std"] = dict.fromkeys(_signals(data), data["noise"]["std"])
+    noise = data.setdefault("noise", {}) if parts[0] == "noise" else {}
+    if parts[:2] == ["noise", "std"] and len(parts) == 3 and not isinstance(noise.get("std", 0.0), dict):
+        noise["std"] = dict.fromkeys(_signals(data), noise.get("std", 0.0))
     node = data
     for p in parts[:-1]:
         node = node.setdefault(p, {}) if isinstance(p, str) else node[p]  # e.g. [limits], absent until set

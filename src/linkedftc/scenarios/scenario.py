@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,7 +30,7 @@ from ..model.patterns import Pattern
 from .controller import Gains, check_feasible, gain_keys, read_controller, read_gains
 from .hardware import Sampling, Slip, read_sampling, read_slip
 from .limits import Limits, check_holdable, read_limits
-from .overrides import STRUCTURAL_KEYS, apply_override
+from .provenance import apply_tracked, file_sources, scenario_notices
 from .sections import (
     Failure,
     Initial,
@@ -99,6 +99,17 @@ class Scenario:
     allow_noncompensable: bool = False
     noise: Noise
     logging: Logging = field(default_factory=Logging)
+    #: Where each value came from (scenarios/provenance.py): (dotted key, label) pairs, e.g.
+    #: ("parameters.m2", "scenario paper.toml"); a key left out took its default.
+    sources: tuple[tuple[str, str], ...] = field(default=(), compare=False, repr=False)
+    #: What changes of model by an override dropped and carried, one line per table.
+    change_notices: tuple[str, ...] = field(default=(), compare=False, repr=False)
+
+    @property
+    def notices(self) -> tuple[str, ...]:
+        """One line per thing the user asked for that this run does not do as written: values a
+        change of model dropped or carried, failures after the end, options without effect."""
+        return (*self.change_notices, *scenario_notices(self))
 
     def parameter_dict(self) -> dict[str, float]:
         """``{"a1": 0.3, ...}`` in the model's p order."""
@@ -134,19 +145,21 @@ class Scenario:
             "failures": [f.to_dict() for f in self.failures],
         }
 
-    def with_overrides(self, overrides: Mapping[str, object]) -> Scenario:
-        """A validated copy with dotted-key overrides, e.g. ``{"gains.k1": 2, "failures[1].time": 50}``.
+    def with_overrides(self, overrides: Mapping[str, object],
+                       source: str | Callable[[str], str] = "--set") -> Scenario:
+        """A validated copy with dotted-key overrides, e.g. ``{"gains.k1": 2, "failures[1].time": 50}``;
+        ``source`` labels them in :attr:`sources` (a function of the key, or one label).
 
-        ``model``, ``reference.kind`` and ``monitor.name`` are applied first: a new model drops
-        the parameters it does not have (missing ones take their defaults), a new reference
-        kind starts from that kind's default parameters, a new monitor from its defaults.
+        ``model``, ``controller.kinematic``, ``reference.kind`` and ``monitor.name`` are applied
+        first: a new model starts from its own parameters' defaults (the values given for the old
+        model's [parameters] and [plant] do not carry; :attr:`notices` names them, and every value
+        that carries), a new law from its default gains, a new reference kind from that kind's
+        default parameters, a new monitor from its defaults.
         """
-
-        data = self.to_dict()
-        order = sorted(overrides.items(), key=lambda kv: kv[0] not in STRUCTURAL_KEYS)
-        for key, value in order:
-            apply_override(data, key, value)
-        return load_scenario_dict(data, f"{self.name} (with overrides)")
+        data, sources = self.to_dict(), dict(self.sources)
+        notices = apply_tracked(data, sources, overrides, source)
+        return load_scenario_dict(data, f"{self.name} (with overrides)", sources=sources,
+                                  change_notices=(*self.change_notices, *notices))
 
 
 # ---------------------------------------------------------------------------- loading
@@ -160,8 +173,22 @@ def shipped_scenarios() -> dict[str, str]:
     return out
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A shipped scenario by name (``"paper"``) or a scenario file (``"runs/my.toml"``)."""
+def load_scenario(name_or_path: str | Path, overrides: Mapping[str, object] | None = None,
+                  source: str | Callable[[str], str] = "--set") -> Scenario:
+    """A shipped scenario by name (``"paper"``) or a scenario file (``"runs/my.toml"``), with
+    ``overrides`` (dotted keys, labelled ``source``) applied to the file's values before anything
+    is checked: the scenario that is validated is the one that runs, so a model named by an
+    override is the only one read (the file's own model need not exist)."""
+    data, label = _read_scenario(name_or_path)
+    sources = file_sources(data, f"scenario {label}")
+    if not overrides:
+        return load_scenario_dict(data, label, sources=sources)
+    notices = apply_tracked(data, sources, overrides, source)
+    return load_scenario_dict(data, f"{label} (with overrides)", sources=sources, change_notices=tuple(notices))
+
+
+def _read_scenario(name_or_path: str | Path) -> tuple[dict, str]:
+    """The TOML dict of a scenario file (``name`` defaulting to the file's stem) and how to name it."""
     text = str(name_or_path)
     if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
         path, source = Path(name_or_path), text
@@ -182,11 +209,14 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"scenario {source}: not valid TOML ({exc})") from None
     data.setdefault("name", path.stem)
-    return load_scenario_dict(data, source)
+    return data, source
 
 
-def load_scenario_dict(data: dict, source: str) -> Scenario:
-    """Validate a TOML-shaped dict (as :func:`tomllib.loads` returns) into a :class:`Scenario`."""
+def load_scenario_dict(data: dict, source: str, *, sources: Mapping[str, str] | None = None,
+                       change_notices: tuple[str, ...] = ()) -> Scenario:
+    """Validate a TOML-shaped dict (as :func:`tomllib.loads` returns) into a :class:`Scenario`;
+    ``sources`` labels its values (default: every value it holds is from ``scenario <source>``)."""
+    sources = file_sources(data, f"scenario {source}") if sources is None else sources
     top = Table(data, "", source, TOP_KEYS)
     name = top.string("name", example='"my-run"')
     _check_name(top, name)
@@ -233,7 +263,8 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
                     slip=slip, reference=reference,
                     law=law.name, gains=gains, switching=switching,
                     monitor=monitor, initial=initial, bank=bank, failures=failures,
-                    allow_noncompensable=allow, noise=noise, logging=logging)
+                    allow_noncompensable=allow, noise=noise, logging=logging,
+                    sources=tuple(sources.items()), change_notices=tuple(change_notices))
 
 
 def _check_name(top: Table, name: str) -> None:
