@@ -50,7 +50,11 @@ def test_plant_keys_are_the_model_s_parameters_within_their_bounds(base):
         load_scenario_dict(data, "test")
 
 
-def test_a_new_model_keeps_only_the_plant_values_it_has():
+def test_a_new_model_drops_the_plant_values_with_a_notice():
+    # issue 17: values given for the old model do not carry to a new one (its defaults apply)
     sc = load_scenario("circle").with_overrides({"plant.c1": 4.0, "plant.m1": 31.0, "duration": 1.0})
     moved = sc.with_overrides({"model": "nominal"})
-    assert dict(moved.plant) == {"m1": 31.0}
+    assert moved.plant == ()
+    (line,) = [n for n in moved.notices if "[plant]" in n]
+    assert line.startswith("model friction -> nominal: [plant] of --set for friction do not carry: ")
+    assert "m1 = 31" in line and "c1 = 4" in line

@@ -154,6 +154,15 @@ def test_python_with_overrides_drops_the_old_models_values():
     assert same == load_scenario("paper-hardware") and same.notices == ()
 
 
+def test_values_a_new_monitor_or_law_resets_are_said():
+    (line,) = load_scenario("intermittent", {"monitor.name": "instantaneous"}).notices
+    assert line.startswith("monitor.name 'memory' -> 'instantaneous': no longer applies: ")
+    assert "monitor.hysteresis_factor = 0.25 (scenario intermittent.toml; now 0, default)" in line
+    (line,) = load_scenario("paper", {"controller.kinematic": "flat"}).notices
+    assert "gains.k3 = 0.5 (scenario paper.toml; not a key for controller.kinematic = 'flat')" in line
+    assert load_scenario("paper", {"monitor.name": "memory"}).notices == ()  # it set nothing of [monitor] else
+
+
 def test_shipped_scenarios_have_no_notice():
     assert {n: load_scenario(n).notices for n in shipped_scenarios()} == dict.fromkeys(shipped_scenarios(), ())
 
@@ -203,3 +212,55 @@ def test_derived_hetero_model_runs(tmp_path, capsys, monkeypatch):
     code, err, out = simulate(capsys, tmp_path, "paper", "--set", "model=hetero-2", "--duration", 1)
     assert code == 0, err
     assert summary(out)["parameters"]["parameters.m2"] == {"value": 60.0, "unit": "kg", "source": "model default"}
+
+
+# ---------------------------------------------------------------------------- sweeps
+def _sweep(**tables):
+    from linkedftc.batch.spec import sweep_from_dict
+
+    return sweep_from_dict({"base": "paper-noise-free", **tables}, "study.toml")
+
+
+def test_sweep_points_that_give_the_same_run_are_said():
+    # friction's c1 is 0 in the base: scaling it changes nothing, the three points are one run
+    spec = _sweep(set={"model": "friction", "duration": 400.5},
+                  grid={"fric": {"fields": ["parameters.c1"], "scale": [0.5, 1.0, 2.0]}})
+    same = [n for n in spec.notices if "give the same run" in n]
+    assert same == ["sweep study.toml: point 0 (fric = 0.5), point 1 (fric = 1.0), point 2 (fric = 2.0) give the "
+                    "same run (their values differ only where they have no effect); each still runs, and their "
+                    "rows agree"]
+    # the change of model is said once for every point
+    dropped = [n for n in spec.run_notices if "[parameters]" in n]
+    assert dropped == ["sweep study.toml: model nominal -> friction: [parameters] of scenario paper-noise-free.toml "
+                       "for nominal do not carry: " + ", ".join(
+                           f"{k} = {v:g} (now {v:g}, model default)" for k, v in load_scenario("paper").parameter_dict()
+                           .items())]
+    assert spec.point_scenarios[0].sources and dict(spec.point_scenarios[0].sources)["parameters.c1"] == \
+        "sweep study.toml axis fric"
+
+
+def test_sweep_points_whose_failures_never_happen_are_said():
+    spec = _sweep(grid={"duration": [50.0, 350.0, 500.0]})
+    late = [n for n in spec.run_notices if "never happen" in n]
+    assert len(late) == 2
+    assert late[0].startswith("sweep study.toml: point 0 (duration = 50.0): 4 of 5 failures start at or after")
+    assert late[1].startswith("sweep study.toml: point 1 (duration = 350.0): 1 of 5 failures start at or after")
+
+
+def test_sweep_with_a_user_model_only(only_hetero):
+    spec = _sweep(set={"model": "hetero-2", "duration": 1.0}, grid={"parameters.m1": [30.0, 40.0]})
+    sc = spec.point_scenarios[1]
+    assert sc.parameter_dict()["m2"] == 60.0 and sc.parameter_dict()["m1"] == 40.0
+    assert dict(sc.sources)["parameters.m1"] == "sweep study.toml axis parameters.m1"
+    assert any("model nominal -> hetero-2: [parameters]" in n for n in spec.run_notices)
+
+
+def test_sweep_says_what_its_runs_do_not_do_after_they_finish(tmp_path, capsys):
+    spec = tmp_path / "short.toml"
+    spec.write_text('base = "paper"\n[set]\nduration = 2.0\n[grid]\n"gains.k1" = [1.0, 2.0]\n')
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet", "--no-plots"]) == 0
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == ["linkedftc sweep: notice: sweep short.toml: 4 of 5 failures start at or after the end of the run "
+                     "(duration = 2 s) and never happen: failures[1] (0111 at 100 s), failures[2] (0101 at 200 s), "
+                     "failures[3] (0110 at 300 s), failures[4] (1100 at 400 s); set duration > 400 s (e.g. 400.001) "
+                     "to include them"]

@@ -103,10 +103,25 @@ class SweepSpec:
     base_dir: Path = Path(".")  # where a relative base path is looked up (the spec's folder)
     #: The validated scenario of each parameter point (filled while loading; seeds excluded).
     point_scenarios: list = field(default_factory=list, repr=False, compare=False)
-    #: One line per duplicate point dropped while loading (see the module docstring).
+    #: One line per duplicate point dropped, or group of points that give the same run, while
+    #: loading (see the module docstring): said before the runs.
     notices: list = field(default_factory=list, repr=False, compare=False)
+    #: What the runs do not do as asked (scenarios/provenance.py: a changed model's dropped and
+    #: carried values, failures after the end, ...), with the points they concern: said with the results.
+    run_notices: list = field(default_factory=list, repr=False, compare=False)
     #: The linked axes of [grid] (linked.py), by name; their values are in ``grid``.
     linked: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def label(self, key: str) -> str:
+        """Where a run's value of ``key`` comes from (scenarios/provenance.py): the spec's [set],
+        the grid axis (a linked axis by its name), [random] or [monte_carlo]."""
+        where = f"sweep {self.source}"
+        if key in self.fixed:
+            return f"{where} [set]"
+        axis = next((k for k, a in self.linked.items() if key in a.base_values), key)
+        if axis in self.grid:
+            return f"{where} axis {axis}"
+        return f"{where} [random]" if key in self.random else f"{where} [monte_carlo]"
 
     def expand(self, point: dict) -> dict:
         """A point's overrides: a linked axis's value becomes the values of its fields."""
@@ -312,9 +327,13 @@ def sweep_from_dict(raw: dict, source: str, base_dir: Path = Path("."), max_runs
     base_name = top.string("base", example='"paper"')
     description = top.string("description", "", example='"what this study shows"')
     candidate = base_dir / base_name
-    base = load_scenario(candidate if base_name.endswith(".toml") and candidate.is_file() else base_name)
-    base_dict = base.to_dict()
     fixed, grid_t, rnd = top.table("set"), top.table("grid"), top.table("random")
+    # a model of [set] is applied as the base is read: the base's own model need not exist
+    # (LINKEDFTC_GENERATED with only a user model), and its values for that model do not carry
+    first = {"model": fixed.data["model"]} if "model" in fixed.data else None
+    base = load_scenario(candidate if base_name.endswith(".toml") and candidate.is_file() else base_name, first,
+                         source=f"sweep {source} [set]")
+    base_dict = base.to_dict()
     mc = top.table("monte_carlo", ("seeds", "seed_start"))
     an = top.table("analysis", ("success_time", "heatmap", "curves"))
     # [set] in the order of Scenario.with_overrides (a model first: then its parameters are keys),
@@ -377,6 +396,8 @@ def _validate_points(spec: SweepSpec, log=None) -> None:
 
     points = spec.points()
     t0 = time.perf_counter()
+    runs: dict[str, list[int]] = {}  # the scenario as a text -> the points that give it
+    said: dict[str, list[int]] = {}  # a notice of the points' scenarios -> the points it is about
     for i, point in enumerate(points):
         if i == ESTIMATE_AFTER and log is not None:
             eta = (time.perf_counter() - t0) / i * (len(points) - i)
@@ -384,10 +405,46 @@ def _validate_points(spec: SweepSpec, log=None) -> None:
                 log(f"sweep {spec.source}: checking {len(points):,} parameter points before the first run "
                     f"(about {eta:.0f} s more)")
         try:
-            sc = spec.base.with_overrides({**spec.fixed, **spec.expand(point)})
+            sc = spec.base.with_overrides({**spec.fixed, **spec.expand(point)}, source=spec.label)
             check_run_size(sc)
             spec.point_scenarios.append(sc)
+            runs.setdefault(json.dumps(sc.to_dict(), sort_keys=True, default=str), []).append(i)
+            for notice in sc.notices:
+                said.setdefault(notice, []).append(i)
         except UsageError as exc:
             shown = ", ".join(f"{k} = {v!r}" for k, v in point.items())
             where = f"point {i} ({shown})" if point else "[set]"  # no grid/random: only [set] can be at fault
             raise UsageError(f"sweep {spec.source}: {where}: {exc}") from None
+    merged, about_runs = point_notices(spec, points, runs, said)
+    spec.notices.extend(merged)
+    spec.run_notices.extend(about_runs)
+
+
+#: The most notices of the points' scenarios a sweep prints (the rest are counted in one line).
+MAX_POINT_NOTICES = 20
+
+
+def point_notices(spec: SweepSpec, points: list[dict], runs: dict, said: dict) -> tuple[list[str], list[str]]:
+    """(one line per group of points that give the same run: values that differ only where they
+    have no effect, e.g. a linked axis over a parameter that is 0; one line per notice of the
+    points' scenarios, scenarios/provenance.py, with the points it concerns), each at most
+    :data:`MAX_POINT_NOTICES` lines."""
+
+    def shown(i: int) -> str:
+        return f"point {i} ({', '.join(f'{k} = {v!r}' for k, v in points[i].items())})" if points[i] else "[set]"
+
+    def bounded(lines: list[str]) -> list[str]:
+        if len(lines) <= MAX_POINT_NOTICES:
+            return lines
+        return lines[:MAX_POINT_NOTICES] + [f"sweep {spec.source}: and {len(lines) - MAX_POINT_NOTICES} more "
+                                            "notices of the same kinds"]
+
+    merged = [f"sweep {spec.source}: {', '.join(shown(i) for i in same)} give the same run (their values differ only "
+              "where they have no effect); each still runs, and their rows agree"
+              for same in (ids for ids in runs.values() if len(ids) > 1)]
+    about = []
+    for notice, ids in said.items():
+        which = "" if len(ids) == len(points) else (f"{shown(ids[0])}" if len(ids) == 1
+                                                    else f"{len(ids)} of {len(points)} points, e.g. {shown(ids[0])}")
+        about.append(f"sweep {spec.source}: {which + ': ' if which else ''}{notice}")
+    return bounded(merged), bounded(about)

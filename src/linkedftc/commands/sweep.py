@@ -39,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
                         progress=False if args.quiet else None, plots=not args.no_plots, max_runs=args.max_runs)
     except SweepInterrupted:  # the sweep has said where its results are and how to resume
         return 130
+    for notice in res.spec.run_notices:  # what the runs did not do as asked (batch/spec.py)
+        print(f"linkedftc sweep: notice: {notice}", file=sys.stderr)
     if not args.quiet:
         c = res.counts
         print(f"sweep {res.spec.source}: {c.get('done', 0)} runs ({c.get('ok', 0)} ok, {c.get('diverged', 0)} diverged,"

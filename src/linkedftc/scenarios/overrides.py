@@ -66,7 +66,7 @@ def schema_keys(data: dict) -> list[str]:
     if isinstance(model, str) and model in available_models():
         names = model_manifest(model)["parameters"]
         out += [f"parameters.{n}" for n in names] + [f"plant.{n}" for n in names]
-    out += [f"initial.{s}" for s in _signals(data)]
+        out += [f"initial.{s}" for s in model_chain(model).measured_signals]
     kind = REFERENCES.get(data.get("reference", {}).get("kind"))
     out += [f"reference.{n}" for n in kind.parameters] if kind else []
     return out

@@ -78,23 +78,39 @@ def apply_tracked(data: dict, sources: Sources, overrides: Mapping[str, object],
     labelling each ``label`` (or ``label(key)``) in ``sources``, in place.  Returns one line per
     table that a change of model dropped or carried (:func:`model_notices`)."""
     before_data, before_sources = _copy(data), dict(sources)
+    reset: dict[str, tuple[object, dict[str, str]]] = {}  # structural key -> (old value, values it dropped)
     for key, value in sorted(overrides.items(), key=lambda kv: kv[0] not in STRUCTURAL_KEYS):
+        old_value = current_law(data) if key == "controller.kinematic" else _value_at(data, key)
         resets = RESETS.get(key, ()) if _changes(data, key, value) else ()
-        for k in [k for k in sources if any(_under(k, t) for t in resets) and k != "gains.k4"]:
-            del sources[k]
+        gone = {k: sources[k] for k in sources
+                if any(_under(k, t) for t in resets) and k != "gains.k4" and not _under(k, key)}
         was = leaves(data)
         apply_override(data, key, value)
         now = leaves(data)
         # a value that the override changed elsewhere (a new law's gains) is a default now
-        for k in [k for k in sources if not _under(k, key) and any(
-                _under(leaf, k) and now.get(leaf, was) != v for leaf, v in was.items())]:
-            del sources[k]
-        for k in [k for k in sources if _under(k, key)]:
-            del sources[k]
+        changed = [leaf for leaf, v in was.items() if now.get(leaf, was) != v]  # (was: a sentinel)
+        gone.update({k: sources[k] for k in sources if not _under(k, key) and any(_under(c, k) for c in changed)})
+        for k in [*gone, *(k for k in sources if _under(k, key))]:
+            sources.pop(k, None)
         sources[key] = label(key) if callable(label) else label
+        if gone and key != "model":
+            reset[key] = (old_value, {k: v for k, v in gone.items() if _value_at(before_data, k) is not None})
+    lines = [reset_notice(key, old, gone, before_data, data, sources) for key, (old, gone) in reset.items() if gone]
     if "model" in overrides and model_change(before_data, overrides["model"]):
-        return model_notices(before_data, before_sources, data, sources)
-    return []
+        return model_notices(before_data, before_sources, data, sources) + lines
+    return lines
+
+
+def reset_notice(key: str, old: object, gone: dict[str, str], before: dict, after: dict, sources: Sources) -> str:
+    """``monitor.name 'instantaneous' -> 'memory': hysteresis_factor = 0.5 (scenario x.toml) no
+    longer applies (now 1, default)``: the values a new law, reference kind or monitor reset."""
+    parts = []
+    for k, label in gone.items():
+        value = _value_at(after, k)
+        now = (f"now {_shown(value)}, {source_of(k, sources) or DEFAULT}" if value is not None
+               else f"not a key for {key} = {_shown(_value_at(after, key))}")
+        parts.append(f"{k} = {_shown(_value_at(before, k))} ({label}; {now})")
+    return f"{key} {_shown(old)} -> {_shown(_value_at(after, key))}: no longer applies: {', '.join(parts)}"
 
 
 def _changes(data: dict, key: str, value: object) -> bool:
