@@ -106,6 +106,15 @@ def test_plant_and_hardware_values_are_recorded():
     assert p["initial.theta2"]["unit"] == "rad"
 
 
+def test_values_written_out_by_an_override_keep_their_source():
+    """One number for every signal, or the flat law's pole: setting one of them writes the others out."""
+    sc = load_scenario("chain-3", {"gains.kappa0": 2.0, "noise.std.x": 0.0})
+    p = parameter_record(sc)
+    assert p["gains.kappa0"]["source"] == p["noise.std.x"]["source"] == "--set"
+    assert p["gains.kappa3"]["source"] == p["noise.std.omega1"]["source"] == "scenario chain-3.toml"
+    assert p["noise.std.theta1"]["unit"] == "rad" and sc.notices == ()
+
+
 def test_the_override_order_is_the_order_applied(capsys, tmp_path, only_hetero):
     """A folder with only the user model: the base's own model is never read."""
     code, err, out = simulate(capsys, tmp_path, "paper", "--set", "model=hetero-2", "--duration", 1)

@@ -168,8 +168,8 @@ def apply_override(data: dict, key: str, value: object) -> None:
         if key.removeprefix("gains.") in names and isinstance(gains["pole"], (int, float)):
             data["gains"] = {**dict(zip(names, pole_gains(len(names), gains["pole"]), strict=True)),
                              **{k: v for k, v in gains.items() if k != "pole"}}
-    valid = valid_keys(data)
-    if key not in valid:
+    valid = () if _present(data, key) else valid_keys(data)  # a key the data holds is valid (and quick)
+    if valid and key not in valid:
         shape = {_INDEX.sub("[0]", k): k.split("[", 1)[0] for k in valid if "[" in k}
         array = shape.get(_INDEX.sub("[0]", key))
         if array is not None:
@@ -185,6 +185,19 @@ def apply_override(data: dict, key: str, value: object) -> None:
     for p in parts[:-1]:
         node = node.setdefault(p, {}) if isinstance(p, str) else node[p]  # e.g. [limits], absent until set
     node[parts[-1]] = value
+
+
+def _present(data: dict, key: str) -> bool:
+    """Whether ``data`` holds ``key`` (dotted, with indices) already."""
+    node: object = data
+    for p in _parts(key):
+        if isinstance(p, str) and isinstance(node, dict) and p in node:
+            node = node[p]
+        elif isinstance(p, int) and isinstance(node, list) and p < len(node):
+            node = node[p]
+        else:
+            return False
+    return True
 
 
 def parse_override(text: str) -> tuple[str, object]:

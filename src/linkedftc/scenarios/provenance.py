@@ -84,21 +84,40 @@ def apply_tracked(data: dict, sources: Sources, overrides: Mapping[str, object],
         resets = RESETS.get(key, ()) if _changes(data, key, value) else ()
         gone = {k: sources[k] for k in sources
                 if any(_under(k, t) for t in resets) and k != "gains.k4" and not _under(k, key)}
-        was = leaves(data)
+        # only these change other values than their own (apply_override): a model, law, kind or
+        # monitor resets its table, one kappa or signal's std writes out the pole or the one std
+        elsewhere = (key in STRUCTURAL_KEYS or key.startswith("gains.") and "pole" in data.get("gains", {})
+                     or key.startswith("noise.std.") and not isinstance(data.get("noise", {}).get("std"), dict))
+        was = leaves(data) if elsewhere else {}
         apply_override(data, key, value)
-        now = leaves(data)
+        now = leaves(data) if elsewhere else {}
         # a value that the override changed elsewhere (a new law's gains) is a default now
         changed = [leaf for leaf, v in was.items() if now.get(leaf, was) != v]  # (was: a sentinel)
         gone.update({k: sources[k] for k in sources if not _under(k, key) and any(_under(c, k) for c in changed)})
         for k in [*gone, *(k for k in sources if _under(k, key))]:
             sources.pop(k, None)
+        sources.update(_expanded(gone, was, now, key))
         sources[key] = label(key) if callable(label) else label
-        if gone and key != "model":
+        if gone and key in STRUCTURAL_KEYS and key != "model":
             reset[key] = (old_value, {k: v for k, v in gone.items() if _value_at(before_data, k) is not None})
     lines = [reset_notice(key, old, gone, before_data, data, sources) for key, (old, gone) in reset.items() if gone]
     if "model" in overrides and model_change(before_data, overrides["model"]):
         return model_notices(before_data, before_sources, data, sources) + lines
     return lines
+
+
+def _expanded(gone: dict[str, str], was: dict, now: dict, key: str) -> Sources:
+    """The labels that values written as one keep when an override of one of them writes them out:
+    ``noise.std = 0.025`` -> ``noise.std.x``, ... (``--set noise.std.x=0``), and a flat law's
+    ``gains.pole`` -> its kappas (``--set gains.kappa0=2``)."""
+    out = {}
+    for k, label in gone.items():
+        if k == "gains.pole" and key.startswith("gains."):
+            finer = [leaf for leaf in now if leaf.startswith("gains.kappa") and leaf not in was]
+        else:
+            finer = [leaf for leaf in now if _under(leaf, k) and leaf != k]
+        out.update({leaf: label for leaf in finer if not _under(leaf, key)})
+    return out
 
 
 def reset_notice(key: str, old: object, gone: dict[str, str], before: dict, after: dict, sources: Sources) -> str:
