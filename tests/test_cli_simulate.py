@@ -110,7 +110,12 @@ def test_save_from_python_writes_what_the_cli_writes(plain_run, tmp_path):
     timing = ("wall_time_s", "loop_time_s", "steps_per_s")
     ours, cli_summary = (json.loads((f / "summary.json").read_text()) for f in (tmp_path / "run", cli_out))
     assert {k: v for k, v in ours.items() if k not in timing} == {k: v for k, v in cli_summary.items()
-                                                                  if k not in timing}
+                                                                  if k not in timing} | {
+        "parameters": ours["parameters"]}  # the same values; their sources: --duration there, override here
+    assert {k: e["value"] for k, e in ours["parameters"].items()} == {
+        k: e["value"] for k, e in cli_summary["parameters"].items()}
+    assert (ours["parameters"]["duration"]["source"], cli_summary["parameters"]["duration"]["source"]) == (
+        "override", "--duration")
 
 
 def test_simulate_mat_and_no_plots(cli, tmp_path):

@@ -88,7 +88,8 @@ def _same_run(res, ref) -> None:
 
 
 def _lines(text: str) -> list[str]:
-    return [line for line in text.strip().splitlines() if line]
+    """The lines of stderr but the notices (a 1-s run of paper-noise-free says its failures never happen)."""
+    return [line for line in text.strip().splitlines() if line and ": notice: " not in line]
 
 
 def _truncate(so, warm, foreign):

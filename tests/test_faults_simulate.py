@@ -47,7 +47,8 @@ def cli(*args, cwd: Path, env: dict | None = None, timeout: float = 120) -> subp
 
 
 def one_line(proc: subprocess.CompletedProcess) -> str:
-    lines = proc.stderr.strip().splitlines()
+    # (a short run of a shipped scenario also says that its later failures never happen: a notice)
+    lines = [line for line in proc.stderr.strip().splitlines() if ": notice: " not in line]
     assert len(lines) == 1, proc.stderr
     assert "Traceback" not in proc.stderr
     return lines[0]
@@ -418,7 +419,8 @@ def test_progress_bar_on_a_terminal_is_redrawn_in_place():
 
 def test_cli_short_run_off_a_terminal_prints_no_progress(tmp_path):
     proc = cli("simulate", "paper-noise-free", "--duration", 2, "--out", tmp_path / "run", "--no-plots", cwd=tmp_path)
-    assert proc.returncode == 0 and proc.stderr == ""
+    assert proc.returncode == 0
+    assert [line for line in proc.stderr.splitlines() if ": notice: " not in line] == []  # the notice: 4 failures
 
 
 # ---------------------------------------------------------------------------- Ctrl-C

@@ -56,5 +56,5 @@ def test_a_new_model_drops_the_plant_values_with_a_notice():
     moved = sc.with_overrides({"model": "nominal"})
     assert moved.plant == ()
     (line,) = [n for n in moved.notices if "[plant]" in n]
-    assert line.startswith("model friction -> nominal: [plant] of --set for friction do not carry: ")
+    assert line.startswith("model friction -> nominal: [plant] of override for friction do not carry: ")
     assert "m1 = 31" in line and "c1 = 4" in line

@@ -110,7 +110,7 @@ def test_values_written_out_by_an_override_keep_their_source():
     """One number for every signal, or the flat law's pole: setting one of them writes the others out."""
     sc = load_scenario("chain-3", {"gains.kappa0": 2.0, "noise.std.x": 0.0})
     p = parameter_record(sc)
-    assert p["gains.kappa0"]["source"] == p["noise.std.x"]["source"] == "--set"
+    assert p["gains.kappa0"]["source"] == p["noise.std.x"]["source"] == "override"
     assert p["gains.kappa3"]["source"] == p["noise.std.omega1"]["source"] == "scenario chain-3.toml"
     assert p["noise.std.theta1"]["unit"] == "rad" and sc.notices == ()
 

@@ -28,7 +28,7 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    sc = load_scenario(args.scenario, dict(parse_override(item) for item in args.set))
+    sc = load_scenario(args.scenario, dict(parse_override(item) for item in args.set), source="--set")
     wheels = model_chain(sc.model).wheels
     limits = sc.limits.tau_max if sc.limits else None
     rows = []

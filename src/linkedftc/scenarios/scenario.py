@@ -146,7 +146,7 @@ class Scenario:
         }
 
     def with_overrides(self, overrides: Mapping[str, object],
-                       source: str | Callable[[str], str] = "--set") -> Scenario:
+                       source: str | Callable[[str], str] = "override") -> Scenario:
         """A validated copy with dotted-key overrides, e.g. ``{"gains.k1": 2, "failures[1].time": 50}``;
         ``source`` labels them in :attr:`sources` (a function of the key, or one label).
 
@@ -174,7 +174,7 @@ def shipped_scenarios() -> dict[str, str]:
 
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, object] | None = None,
-                  source: str | Callable[[str], str] = "--set") -> Scenario:
+                  source: str | Callable[[str], str] = "override") -> Scenario:
     """A shipped scenario by name (``"paper"``) or a scenario file (``"runs/my.toml"``), with
     ``overrides`` (dotted keys, labelled ``source``) applied to the file's values before anything
     is checked: the scenario that is validated is the one that runs, so a model named by an
