@@ -273,3 +273,9 @@ def test_sweep_says_what_its_runs_do_not_do_after_they_finish(tmp_path, capsys):
                      "(duration = 2 s) and never happen: failures[1] (0111 at 100 s), failures[2] (0101 at 200 s), "
                      "failures[3] (0110 at 300 s), failures[4] (1100 at 400 s); set duration > 400 s (e.g. 400.001) "
                      "to include them"]
+    meta = json.loads((tmp_path / "out" / "sweep.json").read_text())
+    assert meta["notices"] == [lines[0].removeprefix("linkedftc sweep: notice: ")]
+    p = meta["parameters"]
+    assert p["gains.k1"] == {"value": "varied (runs.csv)", "unit": "", "source": "sweep short.toml axis gains.k1"}
+    assert p["duration"] == {"value": 2.0, "unit": "s", "source": "sweep short.toml [set]"}
+    assert p["parameters.m2"]["source"] == "scenario paper.toml"

@@ -283,7 +283,9 @@ def _run(spec: SweepSpec, out: Path, lock: SweepLock, pool, workers, scheduler, 
                          "start this spec with another --out")
     meta = {"source": spec.source, "base_dir": str(spec.base_dir), "spec": spec.raw, "fingerprint": spec.fingerprint(),
             "versions": _versions(), "backend": "", "total_runs": len(runs), "max_runs": max_runs,
-            "status": "starting"}
+            "status": "starting",
+            # every value of the runs with its source, and what they do not do as asked (batch/spec.py)
+            "parameters": spec.parameter_record(), "notices": [*spec.notices, *spec.run_notices]}
     status, t_runs, n_new = "interrupted", time.perf_counter(), 0
     todo = deque(r for r in runs if r.run_id not in rf.done)
     bar = RunProgress(len(runs), len(runs) - len(todo), None if progress is False else

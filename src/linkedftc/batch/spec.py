@@ -56,6 +56,7 @@ import numpy as np
 from ..errors import UsageError
 from ..loop.simulation import check_run_size
 from ..scenarios.overrides import STRUCTURAL_KEYS, apply_override, valid_keys
+from ..scenarios.provenance import parameter_record
 from ..scenarios.scenario import Scenario, load_scenario
 from ..scenarios.tables import Table, is_number, suggest
 from .linked import LinkedAxis, is_linked, read_linked
@@ -122,6 +123,21 @@ class SweepSpec:
         if axis in self.grid:
             return f"{where} axis {axis}"
         return f"{where} [random]" if key in self.random else f"{where} [monte_carlo]"
+
+    def parameter_record(self) -> dict[str, dict]:
+        """Every value of the sweep's runs with its unit and source (scenarios/provenance.py), as
+        ``summary.json`` records a run's: the first point's, where the values the sweep varies read
+        ``varied`` (each run's are in runs.csv)."""
+        if not self.point_scenarios:
+            return {}
+        record = parameter_record(self.point_scenarios[0])
+        for entry in record.values():
+            if entry["source"].startswith((f"sweep {self.source} axis", f"sweep {self.source} [random]")):
+                entry["value"] = "varied (runs.csv)"
+        if self.seeds:
+            record["noise.seed"] = {"value": f"{self.seeds[0]} .. {self.seeds[-1]} (runs.csv)", "unit": "",
+                                    "source": f"sweep {self.source} [monte_carlo]"}
+        return record
 
     def expand(self, point: dict) -> dict:
         """A point's overrides: a linked axis's value becomes the values of its fields."""
