@@ -127,7 +127,7 @@ def apply_override(data: dict, key: str, value: object) -> None:
         if changed and isinstance(value, str) and value in available_models():
             # Another model: the values the scenario gave the old model's parameters (and its
             # [plant]) do not carry; the new model's defaults apply, and later overrides may set
-            # them (docs/choices.md, "A model changed by an override").  The measured signals of
+            # them (docs/choices.md, "One source of truth for parameters").  The measured signals of
             # [initial] and [noise.std] that the new model shares keep their values (others 0).
             data["parameters"] = {e["name"]: e["default"] for e in model_manifest(value)["parameter_info"]}
             data["plant"] = {}
