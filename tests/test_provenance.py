@@ -144,6 +144,17 @@ def test_a_new_models_parameter_given_by_set(capsys, tmp_path, only_hetero):
     assert "m2 = 30 (now 45, --set)" in err
 
 
+def test_a_key_only_the_validated_scenario_lists_is_applied_to_it(monkeypatch):
+    """A key of a table that the file leaves out and the raw file's keys do not list (as a table
+    added later may be): applied after the check, to the scenario's full dict, with its source."""
+    from linkedftc.scenarios import overrides
+
+    monkeypatch.setattr(overrides, "FIXED_KEYS", tuple(k for k in overrides.FIXED_KEYS if k != "monitor.c1"))
+    sc = load_scenario("paper", {"monitor.c1": 2.0, "monitor.name": "memory"}, source="--set")
+    assert sc.monitor.c1 == 2.0 and sc.monitor.name == "memory"
+    assert parameter_record(sc)["monitor.c1"]["source"] == "--set"
+
+
 def test_the_base_model_missing_is_one_line(capsys, tmp_path, only_hetero):
     code, err, out = simulate(capsys, tmp_path, "paper", "--duration", 1)
     assert code == 2

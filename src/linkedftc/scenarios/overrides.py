@@ -187,6 +187,13 @@ def apply_override(data: dict, key: str, value: object) -> None:
     node[parts[-1]] = value
 
 
+def knows(data: dict, key: str) -> bool:
+    """Whether ``key`` may be set in ``data`` as it is (:func:`apply_override` would not refuse it)."""
+    if _present(data, key) or key in valid_keys(data):
+        return True
+    return _INDEX.sub("[0]", key) in {_INDEX.sub("[0]", k) for k in valid_keys(data)}  # an index out of range
+
+
 def _present(data: dict, key: str) -> bool:
     """Whether ``data`` holds ``key`` (dotted, with indices) already."""
     node: object = data

@@ -19,7 +19,7 @@ import re
 from collections.abc import Callable, Mapping
 
 from ..model.generated import available_models, model_chain, model_manifest
-from .overrides import STRUCTURAL_KEYS, apply_override, current_law, model_change
+from .overrides import STRUCTURAL_KEYS, apply_override, current_law, knows, model_change
 
 #: The label of a value the scenario did not give: a model parameter's, and any other.
 MODEL_DEFAULT, DEFAULT = "model default", "default"
@@ -73,13 +73,19 @@ def source_of(key: str, sources: Mapping[str, str]) -> str | None:
 
 
 def apply_tracked(data: dict, sources: Sources, overrides: Mapping[str, object],
-                  label: str | Callable[[str], str]) -> list[str]:
+                  label: str | Callable[[str], str], deferred: dict | None = None) -> list[str]:
     """Apply ``overrides`` to ``data`` (structural keys first, as :meth:`Scenario.with_overrides`),
     labelling each ``label`` (or ``label(key)``) in ``sources``, in place.  Returns one line per
-    table that a change of model dropped or carried (:func:`model_notices`)."""
+    table that a change of model, law, reference kind or monitor dropped or carried
+    (:func:`model_notices`, :func:`reset_notice`).  With ``deferred`` (a dict), a key that ``data``
+    neither holds nor knows (a key of a table its file leaves out, whose keys only the validated
+    scenario lists) is put there instead, to be applied to the validated scenario."""
     before_data, before_sources = _copy(data), dict(sources)
     reset: dict[str, tuple[object, dict[str, str]]] = {}  # structural key -> (old value, values it dropped)
     for key, value in sorted(overrides.items(), key=lambda kv: kv[0] not in STRUCTURAL_KEYS):
+        if deferred is not None and key not in STRUCTURAL_KEYS and not knows(data, key):
+            deferred[key] = value
+            continue
         old_value = current_law(data) if key == "controller.kinematic" else _value_at(data, key)
         resets = RESETS.get(key, ()) if _changes(data, key, value) else ()
         gone = {k: sources[k] for k in sources

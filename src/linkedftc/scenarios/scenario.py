@@ -183,8 +183,10 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, object] | No
     sources = file_sources(data, f"scenario {label}")
     if not overrides:
         return load_scenario_dict(data, label, sources=sources)
-    notices = apply_tracked(data, sources, overrides, source)
-    return load_scenario_dict(data, f"{label} (with overrides)", sources=sources, change_notices=tuple(notices))
+    later: dict = {}  # keys of tables the file leaves out: applied to the validated scenario, which has them
+    notices = apply_tracked(data, sources, overrides, source, deferred=later)
+    sc = load_scenario_dict(data, f"{label} (with overrides)", sources=sources, change_notices=tuple(notices))
+    return sc.with_overrides(later, source) if later else sc
 
 
 def _read_scenario(name_or_path: str | Path) -> tuple[dict, str]:
