@@ -29,7 +29,8 @@ RESETS = {"model": ("parameters", "plant"), "controller.kinematic": ("gains",), 
 #: Units of the values that are not a model parameter or a measured signal.
 UNITS = {"duration": "s", "dt": "s", "switching.gamma": "1/s", "switching.T_min": "s", "monitor.lambda": "1/s",
          "limits.tau_max": "N m", "sampling.period": "s", "sampling.delay": "samples", "logging.interval": "s",
-         "failures.time": "s", "failures.stuck": "N m", "gains.pole": "1/s", "gains.ell": "m"}
+         "failures.time": "s", "failures.stuck": "N m", "gains.pole": "1/s", "gains.ell": "m",
+         "verdict.settle": "s", "verdict.error_settle": "s", "verdict.max_error": "m"}  # [verdict], if present
 #: Keys of a scenario that are text about it, not values it uses.
 NOT_VALUES = ("name", "description")
 _INDEX = re.compile(r"\[\d+\]")
