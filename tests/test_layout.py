@@ -22,7 +22,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "linkedftc"
 PARTS = ("model", "loop", "scenarios", "batch", "outputs")
-TOP = {"__init__", "__main__", "cli", "errors", "interrupts", "locks", "commands", *PARTS}
+TOP = {"__init__", "__main__", "cli", "errors", "interrupts", "locks", "user_files", "commands", *PARTS}
 
 
 def _name(path: Path) -> str:

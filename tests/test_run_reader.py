@@ -100,7 +100,7 @@ def test_what_is_not_a_run_is_refused(tmp_path, copy):
 
 def test_an_incomplete_or_damaged_run_is_refused(copy):
     (copy / "summary.json").write_text("{not json")
-    _refused(copy, "summary.json: cannot read summary.json", "re-run `linkedftc simulate`")
+    _refused(copy, "summary.json is damaged or incomplete", "re-run `linkedftc simulate`")
     (copy / "summary.json").unlink()
     _refused(copy, "has no summary.json", "re-run `linkedftc simulate`")
 

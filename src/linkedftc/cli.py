@@ -3,7 +3,8 @@
 Errors meant for the user (:class:`~linkedftc.errors.LinkedFTCError`) print one line and
 exit with their code (2 for usage errors); argparse usage errors also exit 2.  A Ctrl-C at
 any moment — while NumPy and CasADi load, while the loop compiles, while results are
-written — prints ``linkedftc <command>: interrupted`` and exits 130; so this module imports
+written — prints ``linkedftc <command>: interrupted`` and exits 130; SIGTERM and SIGHUP are
+handled the same way (``linkedftc <command>: stopped by SIGTERM``, exit 143; SIGHUP 129); so this module imports
 nothing heavy at its top and :func:`main` loads the commands inside its guard.  An OS error
 that a command meets on the user's disk (no space, read-only, no permission, a file where a
 folder should be) prints the path and the fix; any other exception is a bug and keeps its
@@ -21,7 +22,14 @@ from typing import TYPE_CHECKING
 
 from . import __version__
 from .errors import LinkedFTCError
-from .interrupts import interrupted, raise_if_interrupted, watching_interrupts
+from .interrupts import (
+    ignore_stop_signals,
+    interrupted,
+    raise_if_interrupted,
+    stop_exit_code,
+    stop_line,
+    watching_interrupts,
+)
 
 if TYPE_CHECKING:
     import argparse
@@ -163,6 +171,15 @@ def _command_guards():
         sys.stderr, sys.unraisablehook = real_stderr, real_hook
 
 
+def _say(line: str) -> None:
+    """The last line of a stopped command; a terminal that hung up (SIGHUP) cannot take it."""
+    try:
+        print(line, file=sys.stderr)
+        sys.stderr.flush()
+    except OSError:
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     who, args = _command_of(argv), None
@@ -180,8 +197,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{who}: error: {exc}", file=sys.stderr)
             return exc.exit_code
         except KeyboardInterrupt:
-            print(f"{who}: interrupted", file=sys.stderr)
-            return 130
+            _say(stop_line(who))
+            return stop_exit_code()
         except BrokenPipeError:  # e.g. `linkedftc verify | head`: the reader left; nothing to report
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             return 0
@@ -189,8 +206,8 @@ def main(argv: list[str] | None = None) -> int:
             # Ctrl-C inside a C extension surfaces as, e.g., SystemError (CasADi) or ImportError
             # (NumPy's import of its C part): after a Ctrl-C, any error is that Ctrl-C.
             if _interrupt_inside(exc) or interrupted():
-                print(f"{who}: interrupted", file=sys.stderr)
-                return 130
+                _say(stop_line(who))
+                return stop_exit_code()
             known = os_error_line(exc, who, args) if isinstance(exc, OSError) else None
             if known is None:
                 raise
@@ -199,12 +216,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def console_main() -> int:
-    """The program (``linkedftc``, ``python -m linkedftc``): :func:`main`, after which a Ctrl-C
-    is ignored, so that one arriving while the interpreter shuts down prints no traceback."""
+    """The program (``linkedftc``, ``python -m linkedftc``): :func:`main`, after which every stop
+    signal is ignored, so that one arriving while the interpreter shuts down prints no traceback
+    and does not change the exit code."""
     code = main()
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    ignore_stop_signals()
     # A KeyboardInterrupt that ended code run by exec/eval of a string (namedtuple and
     # dataclasses build their methods so) sets CPython's "unhandled Ctrl-C" flag even when it is
     # caught later, and under ``python -m`` the interpreter then kills itself with SIGINT

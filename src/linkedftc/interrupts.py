@@ -1,4 +1,11 @@
-"""Ctrl-C at the moments where it must wait: a pair of renames, a fork, the cleanup of a sweep.
+"""Ctrl-C, SIGTERM and SIGHUP at the moments where they must wait: a pair of renames, a fork,
+the cleanup of a sweep.
+
+Every stop signal is handled like Ctrl-C: SIGTERM (a polite kill, a job scheduler's stop) and
+SIGHUP (the terminal closed) raise ``KeyboardInterrupt`` too, so that the same cleanup runs
+(locks released, staged folders removed); :func:`stop_signal` says which one arrived, and the
+command line exits 128 + its number (130, 143, 129) with one line (:func:`stop_line`).  A stop
+signal that the process inherited as ignored (``nohup`` ignores SIGHUP) stays ignored.
 
 A Ctrl-C is a ``KeyboardInterrupt`` that Python raises wherever the main thread happens to be.
 Between two steps that must happen together (two renames that swap folders, the fork of a
@@ -20,42 +27,82 @@ import contextlib
 import signal
 import threading
 
-#: The signals that end a run from outside: Ctrl-C and a polite kill.
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The signals that end a run from outside: Ctrl-C, a polite kill, a terminal that closed.
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+#: How the one line of the command line names each stop signal ("linkedftc simulate: interrupted").
+STOP_WORDS = {signal.SIGINT: "interrupted",
+              **{getattr(signal, n): f"stopped by {n}" for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)}}
 
 
-_seen = False  # a SIGINT arrived while watching_interrupts() was active
+_seen = 0  # the first stop signal that arrived while watching_interrupts() was active (0: none)
+
+
+def _remember(signum: int) -> None:
+    global _seen
+    if not _seen:
+        _seen = signum
 
 
 def _remember_and_raise(signum, frame):
-    global _seen
-    _seen = True
+    _remember(signum)
     raise KeyboardInterrupt
+
+
+def _install(handler) -> dict:
+    """``handler`` for every stop signal not inherited as ignored; the handlers it replaced."""
+    old = {}
+    for sig in STOP_SIGNALS:
+        if sig != signal.SIGINT and signal.getsignal(sig) == signal.SIG_IGN:
+            continue  # nohup, or a parent that wants it ignored: keep ignoring it
+        old[sig] = signal.signal(sig, handler)
+    return old
+
+
+def _restore(old: dict) -> None:
+    for sig, handler in old.items():
+        signal.signal(sig, handler)
 
 
 @contextlib.contextmanager
 def watching_interrupts():
-    """Ctrl-C raises KeyboardInterrupt as usual and is also remembered (main thread only)."""
+    """Every stop signal raises KeyboardInterrupt, as Ctrl-C does, and is remembered (main thread only)."""
     global _seen
-    _seen = False
+    _seen = 0
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGINT, _remember_and_raise)
+    old = _install(_remember_and_raise)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        _restore(old)
 
 
 def interrupted() -> bool:
-    """Whether a Ctrl-C arrived while :func:`watching_interrupts` was active (even one that third-
-    party code turned into another exception: NumPy's import raises ImportError for it)."""
-    return _seen
+    """Whether a stop signal arrived while :func:`watching_interrupts` was active (even one that
+    third-party code turned into another exception: NumPy's import raises ImportError for it)."""
+    return bool(_seen)
+
+
+def stop_signal() -> int:
+    """The stop signal that arrived first (SIGINT for a KeyboardInterrupt that no handler saw)."""
+    return _seen or signal.SIGINT
+
+
+def stop_exit_code() -> int:
+    """The exit code of a program ended by :func:`stop_signal`: 128 + its number (130, 143, 129)."""
+    return 128 + int(stop_signal())
+
+
+def stop_line(who: str) -> str:
+    """The one line a stopped command prints: ``linkedftc simulate: interrupted`` for Ctrl-C,
+    ``linkedftc simulate: stopped by SIGTERM`` for SIGTERM, ..."""
+    return f"{who}: {STOP_WORDS.get(stop_signal(), 'interrupted')}"
 
 
 def raise_if_interrupted() -> None:
-    """Raise KeyboardInterrupt if a Ctrl-C arrived and was swallowed on its way (see above)."""
+    """Raise KeyboardInterrupt if a stop signal arrived and was swallowed on its way (see above)."""
     if _seen:
         raise KeyboardInterrupt
 
@@ -79,23 +126,28 @@ def unblock_stop_signals() -> None:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, set(STOP_SIGNALS))
 
 
+def ignore_stop_signals() -> None:
+    """From now on every stop signal is ignored (a program that is about to exit with its code)."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
 class FirstInterrupt:
-    """Ctrl-C raises KeyboardInterrupt once; a second one while the caller cleans up is ignored,
-    so the cleanup (stopping workers, writing sweep.json) always completes."""
+    """The first stop signal (Ctrl-C, SIGTERM, SIGHUP) raises KeyboardInterrupt once; any further
+    one while the caller cleans up is ignored, so the cleanup (stopping workers, writing
+    sweep.json) always completes."""
 
     def __enter__(self):
-        self.old = None
+        self.old = {}
         if threading.current_thread() is threading.main_thread():
-            self.old = signal.signal(signal.SIGINT, self._handler)
+            self.old = _install(self._handler)
         return self
 
-    @staticmethod
-    def _handler(signum, frame):
-        global _seen
-        _seen = True
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    def _handler(self, signum, frame):
+        _remember(signum)
+        for sig in self.old:
+            signal.signal(sig, signal.SIG_IGN)
         raise KeyboardInterrupt
 
     def __exit__(self, *exc):
-        if self.old is not None:
-            signal.signal(signal.SIGINT, self.old)
+        _restore(self.old)

@@ -34,7 +34,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import LinkedFTCError, UsageError
-from ..interrupts import FirstInterrupt
+from ..interrupts import FirstInterrupt, stop_line
 from ..loop.compiled import get_loop
 from ..loop.inputs import loop_structure
 from .cluster import ClusterLost, DaskPool
@@ -72,7 +72,7 @@ class SweepResult:
 
 
 class SweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a sweep, after the sweep said where its results are and how to resume."""
+    """Ctrl-C (or SIGTERM, SIGHUP) during a sweep, after the sweep said where its results are and how to resume."""
 
 
 class SweepWriteError(LinkedFTCError):
@@ -324,7 +324,7 @@ def _run(spec: SweepSpec, out: Path, lock: SweepLock, pool, workers, scheduler, 
                 plot_sweep(spec, rows, agg, out)
             write_sweep_report(out)  # last: it reads the files above
     except KeyboardInterrupt:
-        log(f"linkedftc sweep: interrupted; what finished is in {out / 'runs.csv'}; continue with "
+        log(f"{stop_line('linkedftc sweep')}; what finished is in {out / 'runs.csv'}; continue with "
             f"`linkedftc sweep --resume {out}`")
         raise SweepInterrupted from None
     except ClusterLost as exc:

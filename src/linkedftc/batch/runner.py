@@ -111,9 +111,15 @@ def _worker_main(conn, parent_pid: int, inherited: list) -> None:
     Forked, it holds copies of the parent's ends of every pipe (its own included) and of the
     sweep's lock; they are closed first, so the parent's death closes the pipe (recv ends
     with EOFError) and releases the lock.  Ctrl-C is the parent's to handle: a worker ignores
-    SIGINT and is stopped by its parent, so an interrupt prints no worker traceback.
+    SIGINT and SIGHUP (a closed terminal reaches every process of its group) and is stopped by
+    its parent, so an interrupt prints no worker traceback; SIGTERM, which the parent's handler
+    would turn into a KeyboardInterrupt here too, kills it silently again (its parent's
+    ``terminate`` and the kernel's death signal send it).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "SIGHUP"):
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     unblock_stop_signals()  # forked with them held back (LocalPool._spawn)
     for obj in inherited:
         try:

@@ -58,6 +58,7 @@ from ..loop.simulation import check_run_size
 from ..scenarios.overrides import STRUCTURAL_KEYS, apply_override, valid_keys
 from ..scenarios.scenario import Scenario, load_scenario
 from ..scenarios.tables import Table, is_number, suggest
+from ..user_files import read_user_text
 from .linked import LinkedAxis, is_linked, read_linked
 from .metrics import RUN_METRICS
 
@@ -294,14 +295,13 @@ def load_sweep(path: str | Path, max_runs: int = MAX_RUNS, log=None) -> SweepSpe
     path = Path(path)
     if not path.is_file() and (SWEEP_DIR / f"{path}.toml").is_file() and path.suffix != ".toml":
         path = SWEEP_DIR / f"{path}.toml"
-    if not path.is_file():
+    if not path.exists() and not path.is_symlink():
         raise UsageError(f"sweep spec {path}: no such file; shipped specs: {', '.join(shipped_sweeps())}")
+    text = read_user_text(path, "sweep spec")  # a regular file below a size bound, or one line
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"sweep spec {path}: not valid TOML ({exc})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"sweep spec {path}: cannot read it ({exc})") from None
     return sweep_from_dict(raw, path.name, base_dir=path.parent, max_runs=max_runs, log=log)
 
 

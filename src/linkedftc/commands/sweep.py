@@ -5,7 +5,7 @@ runs finish), aggregate.csv (statistics per parameter point), sweep.json and the
 An interrupted sweep continues with --resume DIR and runs only what is missing; one process
 at a time works in a folder.  Exit 0 when every run finished (diverged runs included: they
 are results), 1 when some failed or the Dask cluster was lost (resume it), 2 for a mistake in
-the spec or the options, 130 on Ctrl-C (resume it).
+the spec or the options, 130 on Ctrl-C, 143 on SIGTERM, 129 on SIGHUP (resume it).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ..batch.engine import SweepInterrupted, run_sweep
 from ..batch.spec import MAX_RUNS, shipped_sweeps
+from ..interrupts import stop_exit_code
 
 HELP = "run a sweep spec (grid, random sampling, Monte Carlo) on all cores or a Dask cluster"
 
@@ -38,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
         res = run_sweep(args.spec, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                         progress=False if args.quiet else None, plots=not args.no_plots, max_runs=args.max_runs)
     except SweepInterrupted:  # the sweep has said where its results are and how to resume
-        return 130
+        return stop_exit_code()
     if not args.quiet:
         c = res.counts
         print(f"sweep {res.spec.source}: {c.get('done', 0)} runs ({c.get('ok', 0)} ok, {c.get('diverged', 0)} diverged,"

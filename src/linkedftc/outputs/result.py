@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import LinkedFTCError, UsageError
 from ..loop.inputs import loop_structure
 from ..scenarios.scenario import bank_index_of_failures, load_scenario_dict, true_pattern_at
+from .matlab import cell, mat_name, mat_struct
 from .metrics import dominant_sequence, window_metrics
 from .plots import plot_all
 from .report import write_run_report
@@ -181,24 +182,34 @@ class SimulationResult:
         """trajectory.mat: every column as a variable (as in the CSV) and, for a MATLAB user,
         ``columns`` (cell), ``units`` (struct: column -> unit), ``bank`` (cell of '1011'-like
         patterns) with ``bank_sigma`` (laws x wheels), the true schedule ``failure_times`` and
-        ``true_patterns`` with ``true_sigma``, ``switch_time`` and ``switch_law``, ``status``
-        (struct), ``scenario`` (struct) and ``scenario_json`` (the same as text)."""
+        ``true_patterns`` with ``true_sigma``, the partial faults as ``true_gain`` (windows x
+        wheels: each wheel's share of its command, the digit times its effectiveness) and
+        ``stuck_torque`` (windows x wheels, N m), ``wheels`` (cell), ``switch_time`` and
+        ``switch_law``, ``status`` (struct), ``scenario`` (struct; keys that are not MATLAB names
+        as :func:`~linkedftc.outputs.matlab.mat_name` writes them, ``2l`` -> ``x2l``) and
+        ``scenario_json`` (the exact scenario as text)."""
         from scipy.io import savemat
+
+        from ..model.generated import model_chain
+        from ..scenarios.faults import stuck_torques, true_gains
 
         names, data = self.table()
         sc = self.scenario
         units = column_units(self.structure)
-        out: dict[str, object] = {n: data[:, i] for i, n in enumerate(names)}
+        wheels = model_chain(sc.model).wheels
+        out: dict[str, object] = {mat_name(n): data[:, i] for i, n in enumerate(names)}
         out.update(
-            columns=_cell(names), units={n: units[n] for n in names},
-            bank=_cell(p.label for p in sc.bank), bank_sigma=np.array([p.sigma for p in sc.bank], dtype=float),
+            columns=cell(names), units={mat_name(n): units[n] for n in names}, wheels=cell(wheels),
+            bank=cell(p.label for p in sc.bank), bank_sigma=np.array([p.sigma for p in sc.bank], dtype=float),
             failure_times=np.array([f.time for f in sc.failures]),
-            true_patterns=_cell(f.pattern.label for f in sc.failures),
+            true_patterns=cell(f.pattern.label for f in sc.failures),
             true_sigma=np.array([f.pattern.sigma for f in sc.failures], dtype=float),
+            true_gain=np.array([true_gains(f.pattern, f.effectiveness, wheels) for f in sc.failures], dtype=float),
+            stuck_torque=np.array([stuck_torques(f.stuck, wheels) for f in sc.failures], dtype=float),
             switch_time=self.events[:, 0] * sc.dt, switch_law=self.events[:, 1].astype(float) + 1,
             status={"code": float(self.status), "text": self.status_text,
                     "time": float("nan") if self.t_fail is None else self.t_fail},
-            scenario=_mat_struct(sc.to_dict()), scenario_json=json.dumps(sc.to_dict()),
+            scenario=mat_struct(sc.to_dict()), scenario_json=json.dumps(sc.to_dict()),
         )
         savemat(path, out, do_compression=True, long_field_names=True)
         return Path(path)
@@ -286,27 +297,6 @@ def _versions() -> dict:
     import numpy
 
     return {"casadi": casadi.__version__, "numpy": numpy.__version__}
-
-
-def _cell(items) -> np.ndarray:
-    """A MATLAB cell array (of strings) for savemat."""
-    return np.array(list(items), dtype=object)
-
-
-def _mat_struct(value):
-    """A TOML-shaped value for savemat: tables -> structs, arrays of strings -> cells, arrays of
-    tables with the same keys -> a struct of arrays (``failures.time``, ``failures.pattern``)."""
-    if isinstance(value, dict):
-        return {k: _mat_struct(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        if value and all(isinstance(v, dict) for v in value) and len({tuple(v) for v in value}) == 1:
-            return {k: _mat_struct([v[k] for v in value]) for k in value[0]}
-        if all(isinstance(v, str) for v in value):
-            return np.array(list(value), dtype=object)
-        return np.array(value, dtype=float)
-    if isinstance(value, bool):
-        return value
-    return value
 
 
 def _json_default(o):

@@ -7,6 +7,12 @@ no compiled loop): the marker :data:`~linkedftc.outputs.run_folder.MARKER`, ``su
 then only as seen at the logging rate).  A folder that is not a run, or one written by a
 version that lacked what is needed, is refused with one line naming the version and the fix.
 
+Damaged files (a partial copy, an interrupted sync, flipped bytes): a ``trajectory.npz`` that
+cannot be read whole (its zip structure, a CRC, an array cut short, columns of unequal
+length) is replaced by an intact ``trajectory.csv`` beside it, with a one-line notice, and the
+other way round; when neither is intact, or ``summary.json`` is damaged, the folder is refused
+with one line naming the file and the fix (:class:`~linkedftc.errors.UsageError`, exit 2).
+
     >>> run = read_run("runs/paper")
     >>> run.t, run.column("x"), run.scenario["model"], run.law_segments()
 """
@@ -14,6 +20,9 @@ version that lacked what is needed, is refused with one line naming the version 
 from __future__ import annotations
 
 import json
+import sys
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -108,9 +117,13 @@ def _fix(version: str) -> str:
 def _read_json(path: Path, what: str) -> dict:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise UsageError(f"{path}: cannot read {what} ({getattr(exc, 'strerror', None) or exc}); "
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot read {what} ({exc.strerror or exc}); "
                          "re-run `linkedftc simulate` to write the folder again") from None
+    except (UnicodeDecodeError, ValueError) as exc:
+        why = "it is empty" if not path.stat().st_size else _why(exc)
+        raise UsageError(f"{path} is damaged or incomplete ({why}); copy the run folder again, or re-run "
+                         "`linkedftc simulate` to write it again") from None
     if not isinstance(data, dict):
         raise UsageError(f"{path}: {what} is not a JSON object; re-run `linkedftc simulate` to write it again")
     return data
@@ -122,40 +135,138 @@ def _check_format(value, known: int, path: Path, version: str) -> None:
                          f"linkedftc ({__version__}) reads; upgrade linkedftc to read it")
 
 
+class DamagedFile(UsageError):
+    """A data file of the run that cannot be read whole (cut short, bytes changed, empty)."""
+
+    def __init__(self, path: Path, why: str):
+        super().__init__(f"{path} is damaged or incomplete ({why}); copy the run folder again, or re-run "
+                         "`linkedftc simulate` to write it again")
+        self.path, self.why = path, why
+
+
+#: What reading a damaged zip (trajectory.npz) can raise: its structure, a CRC, a short member.
+_ZIP_ERRORS = (OSError, ValueError, EOFError, KeyError, IndexError, TypeError, zipfile.BadZipFile, zlib.error)
+
+
+def _why(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
 def _read_npz(path: Path, version: str) -> tuple[dict, dict, np.ndarray, np.ndarray]:
     try:
         with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise UsageError(f"{path}: cannot read it ({exc}); re-run `linkedftc simulate` to write it again") from None
-    fmt = int(arrays["_format"]) if "_format" in arrays else None
+            arrays = {k: z[k] for k in z.files}  # every member read, so every CRC checked
+    except _ZIP_ERRORS as exc:
+        raise DamagedFile(path, _why(exc)) from None
+    try:
+        fmt = int(arrays["_format"]) if "_format" in arrays else None
+    except (TypeError, ValueError) as exc:
+        raise DamagedFile(path, f"_format: {_why(exc)}") from None
     _check_format(fmt, NPZ_FORMAT_READ, path, version)
     missing = [k for k in ("_format", "_columns", "_units", "_switch_step", "_switch_law") if k not in arrays]
     if missing:
         raise UsageError(f"{path} lacks {', '.join(missing)}: {_fix(version)}")
-    names = [str(n) for n in arrays["_columns"]]
+    names = [str(n) for n in np.atleast_1d(arrays["_columns"])]
+    absent = [n for n in names if n not in arrays]
+    if absent or len(np.atleast_1d(arrays["_units"])) != len(names):
+        raise DamagedFile(path, f"the column{'s' * (len(absent) > 1)} {', '.join(absent)} listed but absent"
+                          if absent else "a unit per column expected")
     columns = {n: arrays[n] for n in names}
-    units = dict(zip(names, (str(u) for u in arrays["_units"]), strict=True))
+    _check_columns(path, columns)
+    if arrays["_switch_step"].shape != arrays["_switch_law"].shape or arrays["_switch_step"].ndim != 1:
+        raise DamagedFile(path, "the switching events are not pairs of step and law")
+    units = dict(zip(names, (str(u) for u in np.atleast_1d(arrays["_units"])), strict=True))
     return columns, units, arrays["_switch_step"], arrays["_switch_law"]
+
+
+def _check_columns(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """Every column one-dimensional and as long as the others, the time finite and increasing."""
+    lengths = {c.shape for c in columns.values()}
+    if len(lengths) > 1 or any(len(s) != 1 for s in lengths):
+        raise DamagedFile(path, "its columns are not of one length")
+    t = columns.get("t")
+    if t is not None and len(t) and (not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0)):
+        raise DamagedFile(path, "its time column is not increasing")
 
 
 def _read_csv(path: Path, version: str) -> dict[str, np.ndarray]:
     try:
         with path.open(encoding="utf-8") as fh:
-            names = fh.readline().strip().split(",")
+            header = fh.readline()
+            names = header.strip().split(",")
+            if not header.endswith("\n") and "t" in names:
+                raise ValueError("it ends inside its header")
             data = np.loadtxt(fh, delimiter=",", ndmin=2)
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise UsageError(f"{path}: cannot read it ({exc}); re-run `linkedftc simulate` to write it again") from None
-    if "t" not in names or (len(data) and data.shape[1] != len(names)):
+    except UnicodeDecodeError as exc:
+        raise DamagedFile(path, f"not UTF-8 text at byte {exc.start}") from None
+    except ValueError as exc:
+        raise DamagedFile(path, _why(exc)) from None
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot read it ({exc.strerror or exc}); re-run `linkedftc simulate` to write it "
+                         "again") from None
+    if "t" not in names:
+        if not header.strip():
+            raise DamagedFile(path, "it is empty")
         raise UsageError(f"{path} is not a trajectory.csv of linkedftc: {_fix(version)}")
+    if len(data) and data.shape[1] != len(names):
+        raise DamagedFile(path, f"{data.shape[1]} values a row for {len(names)} columns")
     data = data.reshape(-1, len(names))
-    return {n: data[:, i].astype(np.int64) if n in ("true_pattern", "active_law") else data[:, i]
-            for i, n in enumerate(names)}
+    columns = {n: data[:, i].astype(np.int64) if n in ("true_pattern", "active_law") else data[:, i]
+               for i, n in enumerate(names)}
+    _check_columns(path, columns)
+    return columns
 
 
-def read_run(path) -> RunRecord:
+def _notice(line: str) -> None:
+    print(f"linkedftc: notice: {line}", file=sys.stderr)
+
+
+def _read_trajectory(path: Path, summary: dict, version: str, notice) -> tuple:
+    """(columns, units, switch_time, switch_law) from trajectory.npz, else trajectory.csv; a
+    damaged one is replaced by an intact other with a notice (see the module's docstring)."""
+    npz, csv = path / "trajectory.npz", path / "trajectory.csv"
+    damaged = None
+    if npz.is_file():
+        try:
+            columns, units, steps, laws = _read_npz(npz, version)
+            return columns, units, steps.astype(float) * summary["scenario"]["dt"], laws.astype(np.int64)
+        except DamagedFile as exc:
+            if not csv.is_file():
+                raise
+            damaged = exc
+    if csv.is_file():
+        try:
+            columns = _read_csv(csv, version)
+        except DamagedFile as exc:
+            if damaged is not None:
+                raise UsageError(f"{path}: both trajectory files are damaged or incomplete (trajectory.npz: "
+                                 f"{damaged.why}; trajectory.csv: {exc.why}); copy the run folder again, or "
+                                 "re-run `linkedftc simulate` to write it again") from None
+            raise
+        if damaged is not None:
+            notice(f"{npz} is damaged or incomplete ({damaged.why}); read trajectory.csv instead (switches only "
+                   "as logged)")
+        return columns, {}, None, None
+    raise UsageError(f"{path} has neither trajectory.npz nor trajectory.csv; re-run `linkedftc simulate`")
+
+
+def _check_summary(summary: dict, path: Path) -> None:
+    """The types of what summary.json must hold, so that a damaged one is one line, not a traceback."""
+    kinds = {"scenario": dict, "status": (dict, int), "steps": int, "windows": list}
+    wrong = [k for k, kind in kinds.items() if not isinstance(summary[k], kind) or isinstance(summary[k], bool)]
+    if not wrong and not (summary["steps"] >= 0 and isinstance(summary["scenario"].get("dt"), int | float)
+                          and not isinstance(summary["scenario"].get("dt"), bool) and summary["scenario"]["dt"] > 0):
+        wrong = ["steps" if summary["steps"] < 0 else "scenario.dt"]
+    if wrong:
+        raise UsageError(f"{path} is damaged ({', '.join(wrong)} not what linkedftc writes); copy the run folder "
+                         "again, or re-run `linkedftc simulate` to write it again")
+
+
+def read_run(path, notice=None) -> RunRecord:
     """The run in folder ``path``; :class:`~linkedftc.errors.UsageError` (one line) when it is
-    not a run folder or lacks what this version needs."""
+    not a run folder, lacks what this version needs or is damaged.  ``notice(line)`` hears that a
+    damaged trajectory file was replaced by its intact sibling (default: a line on stderr)."""
     path = Path(path)
     if not path.is_dir():
         what = "does not exist" if not path.exists() else "is a file, not a folder"
@@ -175,14 +286,8 @@ def read_run(path) -> RunRecord:
     missing = [k for k in SUMMARY_KEYS if k not in summary]
     if missing:
         raise UsageError(f"{summary_path} lacks {', '.join(repr(k) for k in missing)}: {_fix(version)}")
-    switch_time = switch_law = None
-    if (path / "trajectory.npz").is_file():
-        columns, units, steps, laws = _read_npz(path / "trajectory.npz", version)
-        switch_time, switch_law = steps.astype(float) * summary["scenario"]["dt"], laws.astype(np.int64)
-    elif (path / "trajectory.csv").is_file():
-        columns, units = _read_csv(path / "trajectory.csv", version), {}
-    else:
-        raise UsageError(f"{path} has neither trajectory.npz nor trajectory.csv; re-run `linkedftc simulate`")
+    _check_summary(summary, summary_path)
+    columns, units, switch_time, switch_law = _read_trajectory(path, summary, version, notice or _notice)
     if "t" not in columns:
         raise UsageError(f"{path}: the trajectory has no time column: {_fix(version)}")
     figures = tuple(sorted(p for p in path.glob("*.png") if p.is_file()))

@@ -27,6 +27,7 @@ import numpy as np
 from ..errors import UsageError
 from ..model.generated import available_models, model_chain, model_manifest
 from ..model.patterns import Pattern
+from ..user_files import read_user_text
 from .controller import Gains, check_feasible, gain_keys, read_controller, read_gains
 from .hardware import Sampling, Slip, read_sampling, read_slip
 from .limits import Limits, check_holdable, read_limits
@@ -170,13 +171,10 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         if not path.is_file():
             raise UsageError(f"unknown scenario '{text}'{suggest(text, shipped_scenarios())}; shipped: "
                              f"{', '.join(shipped_scenarios())} (or give a path to a .toml file)")
-    try:
-        raw = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    if not path.exists() and not path.is_symlink():
         raise UsageError(f"scenario file {source}: not found (shipped scenarios: "
-                         f"{', '.join(shipped_scenarios())})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"scenario file {source}: cannot read it ({exc})") from None
+                         f"{', '.join(shipped_scenarios())})")
+    raw = read_user_text(path, "scenario file")  # a regular file below a size bound, or one line
     try:
         data = tomllib.loads(raw)
     except tomllib.TOMLDecodeError as exc:
