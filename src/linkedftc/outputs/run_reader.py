@@ -20,7 +20,9 @@ with one line naming the file and the fix (:class:`~linkedftc.errors.UsageError`
 from __future__ import annotations
 
 import json
+import struct
 import sys
+import warnings
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -145,7 +147,8 @@ class DamagedFile(UsageError):
 
 
 #: What reading a damaged zip (trajectory.npz) can raise: its structure, a CRC, a short member.
-_ZIP_ERRORS = (OSError, ValueError, EOFError, KeyError, IndexError, TypeError, zipfile.BadZipFile, zlib.error)
+_ZIP_ERRORS = (OSError, ValueError, EOFError, KeyError, IndexError, TypeError, RuntimeError, NotImplementedError,
+               MemoryError, struct.error, zipfile.BadZipFile, zlib.error)
 
 
 def _why(exc: BaseException) -> str:
@@ -155,7 +158,7 @@ def _why(exc: BaseException) -> str:
 
 def _read_npz(path: Path, version: str) -> tuple[dict, dict, np.ndarray, np.ndarray]:
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:  # closed even when np.load fails
             arrays = {k: z[k] for k in z.files}  # every member read, so every CRC checked
     except _ZIP_ERRORS as exc:
         raise DamagedFile(path, _why(exc)) from None
@@ -195,9 +198,13 @@ def _read_csv(path: Path, version: str) -> dict[str, np.ndarray]:
         with path.open(encoding="utf-8") as fh:
             header = fh.readline()
             names = header.strip().split(",")
+            if not header:
+                raise ValueError("it is empty")
             if not header.endswith("\n") and "t" in names:
                 raise ValueError("it ends inside its header")
-            data = np.loadtxt(fh, delimiter=",", ndmin=2)
+            with warnings.catch_warnings():  # a header and no row: a run that logged nothing
+                warnings.simplefilter("ignore", UserWarning)
+                data = np.loadtxt(fh, delimiter=",", ndmin=2)
     except UnicodeDecodeError as exc:
         raise DamagedFile(path, f"not UTF-8 text at byte {exc.start}") from None
     except ValueError as exc:
@@ -218,6 +225,19 @@ def _read_csv(path: Path, version: str) -> dict[str, np.ndarray]:
     return columns
 
 
+def _check_length(path: Path, columns: dict[str, np.ndarray], summary: dict) -> None:
+    """A trajectory cut at a row boundary reads well: its last time must reach the run's end
+    (``steps * dt``, less one logging interval)."""
+    t, sc = columns.get("t"), summary["scenario"]
+    interval = (sc.get("logging") or {}).get("interval") if isinstance(sc.get("logging"), dict) else None
+    if t is None or not isinstance(interval, int | float) or not summary["steps"]:
+        return
+    end = summary["steps"] * sc["dt"]
+    last = float(t[-1]) if len(t) else 0.0
+    if last < end - interval - 2 * sc["dt"] - 1e-9 * end:
+        raise DamagedFile(path, f"it ends at t = {last:g} s; the run logged until {end:g} s")
+
+
 def _notice(line: str) -> None:
     print(f"linkedftc: notice: {line}", file=sys.stderr)
 
@@ -230,6 +250,7 @@ def _read_trajectory(path: Path, summary: dict, version: str, notice) -> tuple:
     if npz.is_file():
         try:
             columns, units, steps, laws = _read_npz(npz, version)
+            _check_length(npz, columns, summary)
             return columns, units, steps.astype(float) * summary["scenario"]["dt"], laws.astype(np.int64)
         except DamagedFile as exc:
             if not csv.is_file():
@@ -238,6 +259,7 @@ def _read_trajectory(path: Path, summary: dict, version: str, notice) -> tuple:
     if csv.is_file():
         try:
             columns = _read_csv(csv, version)
+            _check_length(csv, columns, summary)
         except DamagedFile as exc:
             if damaged is not None:
                 raise UsageError(f"{path}: both trajectory files are damaged or incomplete (trajectory.npz: "
