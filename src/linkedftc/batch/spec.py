@@ -46,6 +46,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -65,6 +66,12 @@ from .metrics import RUN_METRICS
 #: Largest number of runs a spec may ask for without ``--max-runs`` (about 3 h of 500-s runs on
 #: 2 cores at 10 runs/s; a larger study is usually a mistake in a range's step or num).
 MAX_RUNS = 100_000
+#: The memory a sweep may keep in its process without LINKEDFTC_MAX_SWEEP_GB (GiB), and what each
+#: parameter point (its checked scenario, ~4 KB measured) and each run (its spec, ~0.4 KB, and its
+#: row of runs.csv kept for the aggregate, ~8 KB) are counted for, rounded up.
+MAX_SWEEP_GB = 2.0
+BYTES_PER_POINT = 8 << 10
+BYTES_PER_RUN = 12 << 10
 TOP_KEYS = ("base", "description", "set", "grid", "random", "monte_carlo", "analysis")
 
 
@@ -229,13 +236,47 @@ def _random_range(rnd: Table, key: str) -> tuple[float, float, bool]:
     return lo, hi, log
 
 
+def max_sweep_bytes() -> int:
+    """The memory a sweep's bookkeeping may take: ``LINKEDFTC_MAX_SWEEP_GB`` (GiB) or :data:`MAX_SWEEP_GB`."""
+    text = os.environ.get("LINKEDFTC_MAX_SWEEP_GB")
+    if text is None:
+        return int(MAX_SWEEP_GB * 2**30)
+    try:
+        gb = float(text)
+    except ValueError:
+        gb = math.nan
+    if not gb > 0 or not math.isfinite(gb):
+        raise UsageError(f"LINKEDFTC_MAX_SWEEP_GB = {text!r}: must be a positive number of GiB, e.g. 8")
+    return int(gb * 2**30)
+
+
+def sweep_bytes(n_points: int, n_runs: int) -> int:
+    """An upper estimate of the memory a sweep keeps in its process (docs/choices.md, "Limits of a sweep")."""
+    return n_points * BYTES_PER_POINT + n_runs * BYTES_PER_RUN
+
+
 def _check_size(top: Table, sizes: dict, n_random: int, n_seeds: int, max_runs: int) -> None:
     parts = [f"{n} {k}" for k, n in sizes.items()] + [f"{n_random} random draws"] * bool(n_random)
     parts += [f"{n_seeds} seeds"] * bool(n_seeds)
-    total = math.prod(sizes.values()) * max(n_random, 1) * max(n_seeds, 1)
+    points = math.prod(sizes.values()) * max(n_random, 1)
+    total = points * max(n_seeds, 1)
     if total > max_runs:
         raise top.fail_whole(f"{' x '.join(parts)} = {total:,} runs, more than the limit of {max_runs:,}; make the "
                              f"grid coarser or split the study, or allow it with --max-runs {total}")
+    need, limit = sweep_bytes(points, total), max_sweep_bytes()
+    if need > limit:  # estimated before any point is built: a huge --max-runs must not spend hours first
+        fits = limit // (BYTES_PER_RUN + BYTES_PER_POINT * points / total)
+        raise top.fail_whole(f"{' x '.join(parts)} = {total:,} runs would need about {_bytes_text(need)} of memory "
+                             f"for their points and rows, above the limit of {_bytes_text(limit)} "
+                             f"(LINKEDFTC_MAX_SWEEP_GB); split the study into sweeps of at most {int(fits):,} runs")
+
+
+def _bytes_text(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    raise AssertionError  # pragma: no cover
 
 
 def _check_field(t: Table, key: str, value, base_dict: dict) -> None:

@@ -7,7 +7,10 @@ stuck) and outlined while the law in force drives it, the reference, the tracked
 trail, the time, the true pattern and the active law.  Without ffmpeg (the package
 imageio-ffmpeg ships one) a GIF is written instead, after one notice.  The file appears only
 when complete.  Exit 0 when written, 2 for a folder that is not a run (or one from an older
-version), an existing file without --force or a bad option, 130 on Ctrl-C (nothing is left).
+version, or damaged: a damaged trajectory file is read from its intact sibling, with a
+notice), an existing file without --force, an --out folder that cannot be written, a bad option
+or an animation too long (checked before any drawing), 130 on Ctrl-C, 143 on SIGTERM, 129 on
+SIGHUP (nothing is left).
 """
 
 from __future__ import annotations
@@ -30,9 +33,10 @@ def _size(text: str) -> tuple[int, int]:
 def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a folder that `linkedftc simulate` wrote")
     p.add_argument("--speed", type=float, default=20.0, metavar="X",
-                   help="simulated seconds per second of video (default 20)")
-    p.add_argument("--fps", type=float, metavar="N", help="frames per second (default 25; GIF 10)")
-    p.add_argument("--size", type=_size, metavar="WxH", help="picture size in pixels (default 1280x720; GIF 800x450)")
+                   help="simulated seconds per second of video (default 20; at most 100,000 frames, a GIF's in 2 GiB)")
+    p.add_argument("--fps", type=float, metavar="N", help="frames per second, 1 to 120 (default 25; GIF 10)")
+    p.add_argument("--size", type=_size, metavar="WxH",
+                   help="picture size in pixels, 320x180 to 7680x4320 (default 1280x720; GIF 800x450)")
     p.add_argument("--start", type=float, metavar="T", help="first simulated time shown [s] (default: the run's start)")
     p.add_argument("--end", type=float, metavar="T", help="last simulated time shown [s] (default: the run's end)")
     p.add_argument("--gif", action="store_true", help="write a GIF (Pillow) instead of an MP4")

@@ -3,8 +3,9 @@
 
 ``simulate`` and ``sweep`` write it themselves; this rebuilds it, for example after files were
 added (an animation) or removed.  The new report replaces the old one whole (a temporary file
-renamed over it).  Exit 0 when written, 2 for a folder that is neither a run nor a sweep, or a
-run written by a version that lacked what the report needs (re-run it).
+renamed over it).  Exit 0 when written, 2 for a folder that is neither a run nor a sweep, a
+run written by a version that lacked what the report needs (re-run it), or a damaged one (a
+damaged trajectory file is read from its intact sibling, with a notice).
 """
 
 from __future__ import annotations

@@ -4,11 +4,12 @@ Writes, into DIR (default runs/<scenario>-<timestamp>): trajectory.csv, trajecto
 same table, binary, with units and the scenario), summary.json, the paper's figures (Figs.
 4-8) as PNG and, with --mat, trajectory.mat.  The folder appears only when complete, and
 --force replaces only a folder that linkedftc wrote (it holds a .linkedftc-run marker).  The
-output folder, the scenario and the run's size (at most 2 GiB of logged rows; set
-LINKEDFTC_MAX_RUN_GB to change it) are checked before any work.  Exit 0 when the run
-completed, 3 when it diverged (what was computed is kept and summary.json says when and
-why), 2 for a mistake in the scenario or the options, 130 on Ctrl-C (nothing is left
-half-written, and a folder being replaced stays as it was).
+output folder, the scenario and the run's size (at most 2 GiB of logged rows and 10^10 time
+steps; LINKEDFTC_MAX_RUN_GB and LINKEDFTC_MAX_RUN_STEPS change them) are checked before any
+work.  Exit 0 when the run completed, 3 when it diverged (what was computed is kept and
+summary.json says when and why), 2 for a mistake in the scenario or the options, 130 on
+Ctrl-C, 143 on SIGTERM, 129 on SIGHUP (nothing is left half-written, and a folder being
+replaced stays as it was).
 """
 
 from __future__ import annotations

@@ -31,6 +31,10 @@ from .inputs import InputStream, initial_state, loop_structure, pack_parameters
 CHUNK_STEPS = 20_000
 #: Default limit of the memory a run's results may take (see :func:`run_bytes`).
 MAX_RUN_GB = 2.0
+#: Default limit of a run's time steps (LINKEDFTC_MAX_RUN_STEPS), about 1.5 h of the compiled
+#: loop at the rate measured on the paper's run (docs/choices.md, "Run outputs").
+MAX_RUN_STEPS = 10**10
+STEPS_PER_S_ESTIMATE = 1.8e6
 
 
 def max_run_bytes() -> int:
@@ -58,10 +62,26 @@ def run_bytes(sc) -> int:
     return math.ceil(_bytes_per_second(sc, len(loop_structure(sc).log_names)) * sc.duration)
 
 
+def max_run_steps() -> int:
+    """The most time steps one run may take: ``LINKEDFTC_MAX_RUN_STEPS`` or :data:`MAX_RUN_STEPS`."""
+    text = os.environ.get("LINKEDFTC_MAX_RUN_STEPS")
+    if text is None:
+        return MAX_RUN_STEPS
+    try:
+        n = float(text)
+    except ValueError:
+        n = float("nan")
+    if not n >= 1 or not math.isfinite(n):
+        raise UsageError(f"LINKEDFTC_MAX_RUN_STEPS = {text!r}: must be a number of steps, e.g. 1e11")
+    return int(n)
+
+
 def check_run_size(sc) -> None:
-    """Refuse, before any work, a run whose results would not fit :func:`max_run_bytes`."""
+    """Refuse, before any work, a run of more than :func:`max_run_steps` steps (a tiny dt would
+    run for ever) or whose results would not fit :func:`max_run_bytes`."""
     need, limit = run_bytes(sc), max_run_bytes()
     if need <= limit:
+        _check_steps(sc)
         return
     n_log = len(loop_structure(sc).log_names)
     longest = limit / _bytes_per_second(sc, n_log)
@@ -73,6 +93,17 @@ def check_run_size(sc) -> None:
     raise UsageError(f"duration = {sc.duration:g} s would need about {_size(need)} of memory for the logged rows "
                      f"({n_log} values every {sc.logging.interval:g} s), above the limit of {_size(limit)} "
                      f"(LINKEDFTC_MAX_RUN_GB); {fix}")
+
+
+def _check_steps(sc) -> None:
+    """Refuse a run of more than :func:`max_run_steps` steps (its log may be small, its time not)."""
+    steps, most = sc.duration / sc.dt, max_run_steps()
+    if steps > most:
+        raise UsageError(f"duration = {sc.duration:g} s in steps of dt = {sc.dt:g} s is {steps:.3g} steps, more than "
+                         f"the {most:.3g} a run may take (about {most / STEPS_PER_S_ESTIMATE / 3600:.2g} h at "
+                         f"{STEPS_PER_S_ESTIMATE / 1e6:g} M steps/s; LINKEDFTC_MAX_RUN_STEPS); use dt = "
+                         f"{_short(sc.duration / most * 1.001)} s or more, or a duration of at most "
+                         f"{_short(most * sc.dt)} s")
 
 
 def _size(n: float) -> str:

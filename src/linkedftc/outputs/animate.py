@@ -35,6 +35,15 @@ from .video import FFmpegWriter, GifWriter, find_ffmpeg
 DEFAULTS = {"mp4": {"fps": 25.0, "size": (1280, 720)}, "gif": {"fps": 10.0, "size": (800, 450)}}
 #: Points of the trail and of the reference path (decimated; the path is smooth at that scale).
 MAX_PATH_POINTS = 6000
+#: The picture sizes the layout of :mod:`.scene` draws (each side, pixels; 8K UHD at most; below
+#: about 480x270 its text crowds, but every panel is there).
+SIZE_RANGE = {"width": (320, 7680), "height": (180, 4320)}
+#: Frame rates: at least one frame a second (a GIF stores a frame's duration in 1/100 s).
+FPS_RANGE = (1.0, 120.0)
+#: The most frames an animation may have (67 min of video at 25 fps), and the most memory the
+#: frames of a GIF may take (held until written, one byte a pixel): refused before any drawing.
+MAX_FRAMES = 100_000
+MAX_GIF_BYTES = 2 << 30
 
 
 @dataclass(frozen=True)
@@ -65,11 +74,14 @@ def plan(run, *, speed: float, fps: float | None, size: tuple[int, int] | None, 
         out, kind = (out or run.path / "animation.mp4").with_suffix(".gif"), "gif"
     out = out if out is not None else run.path / f"animation.{kind}"
     fps = DEFAULTS[kind]["fps"] if fps is None else fps
-    if not (0 < fps <= 120):
-        raise UsageError(f"--fps {fps:g}: must be a frame rate in (0, 120], e.g. --fps 25")
+    if not (FPS_RANGE[0] <= fps <= FPS_RANGE[1]):
+        raise UsageError(f"--fps {fps:g}: must be a frame rate from {FPS_RANGE[0]:g} to {FPS_RANGE[1]:g}, "
+                         "e.g. --fps 25")
     W, H = DEFAULTS[kind]["size"] if size is None else size
-    if not (64 <= W <= 7680 and 64 <= H <= 4320):
-        raise UsageError(f"--size {W}x{H}: each side must be 64 to 7680 (width) / 4320 (height) pixels")
+    (w0, w1), (h0, h1) = SIZE_RANGE["width"], SIZE_RANGE["height"]
+    if not (w0 <= W <= w1 and h0 <= H <= h1):
+        raise UsageError(f"--size {W}x{H}: the width must be {w0} to {w1} pixels and the height {h0} to {h1}, "
+                         "e.g. --size 1280x720")
     t = run.t
     if not len(t):
         raise UsageError(f"{run.path}: the run logged no row (it stopped at t = 0); nothing to animate")
@@ -79,12 +91,31 @@ def plan(run, *, speed: float, fps: float | None, size: tuple[int, int] | None, 
     if not (t0 <= a < b <= t1 + 1e-9):
         raise UsageError(f"--start {a:g} --end {b:g}: must satisfy {t0:g} <= start < end <= {t1:g} "
                          "(the logged times of this run)")
-    times = a + np.arange(int(np.floor((b - a) * fps / speed + 1e-9)) + 1) * (speed / fps)
+    size = (W + W % 2, H + H % 2)
+    n = _check_frames(b - a, speed, fps, kind, size)
+    times = a + np.arange(n) * (speed / fps)
     _check_destination(out, force)
     if fallback:  # once every option is known to be right
         notice(f"no ffmpeg found (pip install imageio-ffmpeg, or install ffmpeg); writing a GIF instead: {out}")
-    return Plan(out=out, kind=kind, fps=float(fps), size=(W + W % 2, H + H % 2), times=times, speed=speed,
-                window=(a, b))
+    return Plan(out=out, kind=kind, fps=float(fps), size=size, times=times, speed=speed, window=(a, b))
+
+
+def _check_frames(span: float, speed: float, fps: float, kind: str, size: tuple[int, int]) -> int:
+    """The number of frames of ``span`` simulated seconds, refused (with what would fit) when
+    more than :data:`MAX_FRAMES` or, for a GIF, more than :data:`MAX_GIF_BYTES` of frames."""
+    frames = span * fps / speed  # a float: a tiny --speed must not overflow an integer first
+    limit = MAX_FRAMES if kind == "mp4" else min(MAX_FRAMES, MAX_GIF_BYTES // (size[0] * size[1]))
+    if not frames + 1 <= limit:
+        count = f"{frames + 1:,.0f}" if frames < 1e15 else f"{frames + 1:.3g}"
+        need = f"{count} frames ({frames / fps / 3600:,.3g} h of video at {fps:g} fps"
+        need += f", {(frames + 1) * size[0] * size[1] / 2**30:,.3g} GiB held until written)" if kind == "gif" else ")"
+        what = "an MP4 may have" if kind == "mp4" else \
+            f"a {size[0]}x{size[1]} GIF may have in {MAX_GIF_BYTES >> 30} GiB"
+        least = span * fps / (limit - 1) * 1.005  # rounded up below, never under what fits
+        raise UsageError(f"--speed {speed:g}: the animation would need {need}, more than the {limit:,} frames {what}; "
+                         f"use --speed {least:.3g} or more, fewer --fps, or a shorter --start/--end"
+                         + (", or a smaller --size or an MP4" if kind == "gif" else ""))
+    return int(np.floor(frames + 1e-9)) + 1
 
 
 def _check_destination(out: Path, force: bool) -> None:
@@ -94,6 +125,13 @@ def _check_destination(out: Path, force: bool) -> None:
         raise UsageError(f"{out} exists; pass --force to replace it, or choose another --out")
     if not out.parent.is_dir():
         raise UsageError(f"--out {out}: the folder {out.parent} does not exist; create it or choose another --out")
+    probe = out.with_name(f".{out.stem}.{os.getpid()}.probe")
+    try:  # the folder must take the file now, not after the drawing (a read-only disk, no permission)
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+        os.unlink(probe)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot write in {out.parent} ({exc.strerror or exc}); choose a writable "
+                         "folder with --out") from None
 
 
 REQUIRED = ("t", "x_d", "y_d", "active_law")
