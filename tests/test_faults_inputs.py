@@ -7,6 +7,8 @@
   flipped, emptied, removed; ``summary.json`` likewise.  A damaged trajectory file is read from
   its intact sibling with a one-line notice (the same numbers); with no intact one, or a damaged
   summary, ``report`` and ``animate`` print one line and exit 2, and write nothing.
+* A sweep folder whose runs.csv or aggregate.csv was cut short: one line, exit 2; `--resume`
+  repairs it.
 * A scenario or sweep spec that is a FIFO, a device, a folder, a file over the size bound or not
   UTF-8 is refused in one line, exit 2, before anything is read.
 """
@@ -255,3 +257,29 @@ def test_read_user_text_bounds_what_it_reads(tmp_path):
         read_user_text(tmp_path / "absent.toml", "scenario file")
     (tmp_path / "ok.toml").write_text("a = 1\n")
     assert read_user_text(tmp_path / "ok.toml", "scenario file") == "a = 1\n"
+
+
+# ---------------------------------------------------------------------------- damaged sweep folders
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("sweep")
+    spec = folder / "s.toml"
+    spec.write_text('base = "paper-noise-free"\n[set]\nduration = 1.0\n[monte_carlo]\nseeds = 2\n', encoding="utf-8")
+    assert cli_main(["sweep", str(spec), "--out", str(folder / "out"), "--workers", "1", "--quiet", "--no-plots"]) == 0
+    return folder / "out"
+
+
+@pytest.mark.parametrize("name, fraction", [("runs.csv", 0.75), ("runs.csv", 0.0), ("aggregate.csv", 0.0)])
+def test_a_cut_sweep_table_is_one_line_and_resume_repairs_it(name, fraction, sweep_dir, tmp_path, capsys):
+    folder = Path(shutil.copytree(sweep_dir, tmp_path / "sweep"))
+    _truncate(folder / name, fraction)
+    before = (folder / "report.html").read_bytes()
+    assert cli_main(["report", str(folder)]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert line.startswith(f"linkedftc report: error: {folder / name} is damaged") and "--resume" in line, line
+    assert (folder / "report.html").read_bytes() == before
+    assert cli_main(["sweep", "--resume", str(folder), "--quiet", "--no-plots", "--workers", "1"]) == 0
+    assert cli_main(["report", str(folder)]) == 0
+    capsys.readouterr()
+    for table in ("runs.csv", "aggregate.csv"):
+        assert len((folder / table).read_text().splitlines()) == len((sweep_dir / table).read_text().splitlines())

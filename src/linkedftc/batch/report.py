@@ -61,6 +61,20 @@ def read_meta(folder: Path) -> dict:
     return meta
 
 
+def _check_complete(folder: Path, meta: dict, rows: list[dict], agg: list[dict]) -> None:
+    """A runs.csv with fewer whole rows than sweep.json counts, or a finished sweep without its
+    aggregate, was cut short (a partial copy): one line, not a report that silently shows less."""
+    done = (meta.get("counts") or {}).get("done")
+    whole = sum(1 for r in rows if None not in r.values() and None not in r)
+    if isinstance(done, int) and whole < done:
+        raise UsageError(f"{folder / 'runs.csv'} is damaged or incomplete ({whole} whole rows where sweep.json "
+                         f"counts {done}); copy the sweep folder again, or run `linkedftc sweep --resume {folder}` "
+                         "to run what is missing")
+    if meta.get("status") == "complete" and rows and not agg:
+        raise UsageError(f"{folder / 'aggregate.csv'} is damaged or missing in a finished sweep; copy the sweep "
+                         f"folder again, or run `linkedftc sweep --resume {folder}` to write it again")
+
+
 def ranking_metric(spec: dict) -> str:
     analysis = spec.get("analysis") or {}
     heat = analysis.get("heatmap") or {}
@@ -72,6 +86,7 @@ def sweep_report_html(folder: Path) -> str:
     spec = meta["spec"]
     cols, rows = _read_csv(folder / "runs.csv")
     agg_cols, agg = _read_csv(folder / "aggregate.csv")
+    _check_complete(folder, meta, rows, agg)
     varied = cols[3:cols.index("status")] if "status" in cols else []
     counts = meta.get("counts") or {}
     sub = (f"{esc(spec.get('description', ''))}<br>base scenario <b>{esc(spec.get('base', ''))}</b>; "
