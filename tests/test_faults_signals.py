@@ -177,3 +177,28 @@ def test_the_first_stop_signal_names_the_exit_and_a_second_is_ignored_during_cle
         assert interrupts.stop_line("linkedftc sweep") == "linkedftc sweep: stopped by SIGTERM"
         interrupts._seen = 0  # what is remembered must not stop the next test's run folders
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_a_terminal_that_hung_up_does_not_stop_the_cleanup():
+    """After SIGHUP, writing to the terminal's stderr raises EIO: the messages are dropped, as for a
+    reader of a pipe that left, so the cleanup and the exit code are not lost to a traceback."""
+    import errno
+
+    from linkedftc.cli import _ForgivingStderr
+
+    class HungUp:
+        def write(self, text):
+            raise OSError(errno.EIO, "Input/output error")
+
+        flush = write
+
+    err = _ForgivingStderr(HungUp())
+    assert err.write("linkedftc sweep: stopped by SIGHUP\n") == 35 and err.broken
+    err.flush()
+
+    class Other(HungUp):
+        def write(self, text):
+            raise OSError(errno.EBADF, "Bad file descriptor")
+
+    with pytest.raises(OSError):  # any other error is not a reader that left
+        _ForgivingStderr(Other()).write("x")

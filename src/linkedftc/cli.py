@@ -80,9 +80,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: What writing to stderr raises once its reader has gone: a closed pipe, a terminal that hung up.
+_READER_GONE = (errno.EPIPE, errno.EIO)
+
+
 class _ForgivingStderr:
-    """``sys.stderr`` while a command runs: once its reader has gone (BrokenPipeError), the
-    remaining messages are dropped instead of aborting the run before its results are written."""
+    """``sys.stderr`` while a command runs: once its reader has gone (BrokenPipeError, or EIO
+    from a terminal that hung up), the remaining messages are dropped instead of aborting the
+    run before its results are written, or its cleanup after a SIGHUP."""
 
     def __init__(self, stream):
         self._stream, self.broken = stream, False
@@ -98,7 +103,9 @@ class _ForgivingStderr:
         if not self.broken:
             try:
                 return self._stream.write(text)
-            except BrokenPipeError:
+            except OSError as exc:
+                if exc.errno not in _READER_GONE:
+                    raise
                 self._gone()
         return len(text)
 
@@ -106,7 +113,9 @@ class _ForgivingStderr:
         if not self.broken:
             try:
                 self._stream.flush()
-            except BrokenPipeError:
+            except OSError as exc:
+                if exc.errno not in _READER_GONE:
+                    raise
                 self._gone()
 
     def __getattr__(self, name):
