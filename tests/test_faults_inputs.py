@@ -269,7 +269,8 @@ def sweep_dir(tmp_path_factory) -> Path:
     return folder / "out"
 
 
-@pytest.mark.parametrize("name, fraction", [("runs.csv", 0.75), ("runs.csv", 0.0), ("aggregate.csv", 0.0)])
+@pytest.mark.parametrize("name, fraction", [("runs.csv", 0.75), pytest.param("runs.csv", 0.0, marks=pytest.mark.slow),
+                                            pytest.param("aggregate.csv", 0.0, marks=pytest.mark.slow)])
 def test_a_cut_sweep_table_is_one_line_and_resume_repairs_it(name, fraction, sweep_dir, tmp_path, capsys):
     folder = Path(shutil.copytree(sweep_dir, tmp_path / "sweep"))
     _truncate(folder / name, fraction)

@@ -108,19 +108,24 @@ def _stopped(proc: subprocess.Popen, sig: int, who: str) -> str:
 @linux_only
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
 def test_a_stop_signal_during_a_run_cleans_up_like_ctrl_c(sig, env, tmp_path):
-    old = tmp_path / "out"  # a folder of an earlier run, being replaced: it must stay as it was
-    proc = subprocess.run([sys.executable, "-m", "linkedftc", "simulate", "paper-noise-free", "--duration", "0.5",
-                           "--no-plots", "--quiet", "--out", old], env=env, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    before = {p.name: p.read_bytes() for p in old.iterdir()}
+    old = tmp_path / "out"  # SIGTERM: a folder of an earlier run, being replaced, must stay as it was
+    if sig == signal.SIGTERM:
+        proc = subprocess.run([sys.executable, "-m", "linkedftc", "simulate", "paper-noise-free", "--duration", "0.5",
+                               "--no-plots", "--quiet", "--out", old], env=env, capture_output=True, text=True,
+                              timeout=120)
+        assert proc.returncode == 0, proc.stderr
+    before = {p.name: p.read_bytes() for p in old.iterdir()} if old.exists() else None
     proc = _start(["simulate", "paper-noise-free", "--duration", "3000", "--no-plots", "--quiet", "--out", old,
                    "--force"], env, tmp_path)
     _wait_for(proc, _mapped(proc.pid, "loop-"), "the time loop")  # past start-up: the compiled loop runs
     _wait_for(proc, lambda: (tmp_path / ".out.lock").exists() and (tmp_path / ".out.partial").exists(),
               "the staged folder")
     assert _stopped(proc, sig, "linkedftc simulate") == f"linkedftc simulate: {CODES[sig][1]}"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no .out.lock, no .out.partial
-    assert {p.name: p.read_bytes() for p in old.iterdir()} == before
+    left = sorted(p.name for p in tmp_path.iterdir())  # no .out.lock, no .out.partial
+    if before is None:
+        assert left == []
+    else:
+        assert left == ["out"] and {p.name: p.read_bytes() for p in old.iterdir()} == before
 
 
 LONG_SWEEP = 'base = "paper-noise-free"\n[set]\nduration = 3000.0\n[monte_carlo]\nseeds = 6\n'

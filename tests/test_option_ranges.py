@@ -42,8 +42,8 @@ def run_dir(tmp_path_factory) -> Path:
 
 (W0, W1), (H0, H1) = anim.SIZE_RANGE["width"], anim.SIZE_RANGE["height"]
 CORNERS = [(W0, H0), (W1, H0), (W0, H1), (W1, H1)]
-#: The largest picture takes seconds a frame (33 Mpixel): slow.
-_SLOW = {(W1, H1)}
+#: The largest picture takes seconds a frame (33 Mpixel), the two long sides about a second: slow.
+_SLOW = {(W1, H1), (W1, H0), (W0, H1)}
 
 
 @pytest.mark.parametrize("size", [pytest.param(c, marks=pytest.mark.slow) if c in _SLOW else c for c in CORNERS],
@@ -62,7 +62,7 @@ def test_the_smallest_and_largest_mp4_encode(size, run_dir, tmp_path):
     assert out.stat().st_size > 0
 
 
-@pytest.mark.parametrize("fps", anim.FPS_RANGE)
+@pytest.mark.parametrize("fps", [anim.FPS_RANGE[0], pytest.param(anim.FPS_RANGE[1], marks=pytest.mark.slow)])
 def test_both_ends_of_the_frame_rate_work(fps, run_dir, tmp_path):
     out = animate_run(run_dir, gif=True, fps=fps, speed=20.0, size=(W0, H0), out=tmp_path / "a.gif")
     with Image.open(out) as im:
