@@ -205,7 +205,7 @@ def animate_run(run_dir, *, speed: float = 20.0, fps: float | None = None, size:
     from ..loop.simulation import Progress
 
     notice = notice or (lambda line: print(f"linkedftc animate: {line}", file=sys.stderr))
-    run = read_run(run_dir)
+    run = read_run(run_dir, notice=notice)
     try:
         sc = run.load_scenario()
     except UsageError as exc:
