@@ -4,7 +4,9 @@ A real ``python -m linkedftc`` process receives the real signal once it is past 
 compiled loop mapped, or a sweep's workers running, polled for, never slept for): it exits
 143 (SIGTERM) or 129 (SIGHUP) with one line, no traceback, and leaves no ``.NAME.lock``, no
 ``.NAME.partial`` and no half-written output (a sweep: its folder resumable, its workers gone).
-A stop signal that the process inherited as ignored (``nohup``) stays ignored.
+A stop signal that the process inherited as ignored (``nohup``) stays ignored.  ``simulate``
+and ``sweep`` run in the default suite; ``animate`` (no partial file, no ffmpeg left) and
+``derive`` (the folder as it was) are marked slow.
 """
 
 from __future__ import annotations
@@ -207,3 +209,39 @@ def test_a_terminal_that_hung_up_does_not_stop_the_cleanup():
 
     with pytest.raises(OSError):  # any other error is not a reader that left
         _ForgivingStderr(Other()).write("x")
+
+
+@linux_only
+@pytest.mark.slow
+def test_sigterm_during_an_animation_leaves_no_partial_file_and_no_ffmpeg(env, tmp_path):
+    run = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "linkedftc", "simulate", "paper-noise-free", "--duration", "20",
+                           "--no-plots", "--quiet", "--out", run], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    before = sorted(p.name for p in run.iterdir())
+    proc = _start(["animate", run, "--speed", "0.5", "--size", "320x180", "--quiet"], env, tmp_path)
+    _wait_for(proc, lambda: any(p.name.startswith(".animation.") for p in run.iterdir()), "the partial file")
+    encoders = _children(proc.pid)  # ffmpeg (or none: a GIF)
+    _stopped(proc, signal.SIGTERM, "linkedftc animate")
+    assert sorted(p.name for p in run.iterdir()) == before
+    assert not _alive(encoders)
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process, from /proc (SymPy, pure Python, maps no library to wait for)."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return 0.0
+    fields = text[text.rindex(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@linux_only
+@pytest.mark.slow
+def test_sighup_during_a_derivation_leaves_the_folder_as_it_was(env, tmp_path):
+    out = tmp_path / "gen"
+    proc = _start(["derive", "--model", "friction", "--out", out], env, tmp_path)
+    _wait_for(proc, lambda: _cpu_seconds(proc.pid) > 4.0, "4 s of derivation", timeout=180)  # past the imports
+    _stopped(proc, signal.SIGHUP, "linkedftc derive")
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == []
