@@ -60,8 +60,8 @@ def _install(handler) -> dict:
 
 
 def _restore(old: dict) -> None:
-    for sig, handler in old.items():
-        signal.signal(sig, handler)
+    for sig, handler in old.items():  # None: a handler installed from C, which Python cannot put back
+        signal.signal(sig, signal.SIG_DFL if handler is None else handler)
 
 
 @contextlib.contextmanager
