@@ -2,8 +2,8 @@
 compiled-loop cache must know about it.
 
 The parts (``src/linkedftc/``): ``model`` (access to generated/), ``loop`` (the closed loop),
-``scenarios``, ``batch`` (sweeps) and ``outputs``; ``cli``, ``commands``, ``errors``,
-``interrupts`` and ``locks`` stay at the top.  Imports are read from the source (every
+``scenarios``, ``batch`` (sweeps), ``outputs`` and ``logs`` (bags, offline diagnosis); ``cli``,
+``commands``, ``errors``, ``interrupts`` and ``locks`` stay at the top.  Imports are read from the source (every
 ``import`` statement, those inside functions included), so a cycle hidden behind an import
 inside a function counts as one.
 """
@@ -21,7 +21,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "linkedftc"
-PARTS = ("model", "loop", "scenarios", "batch", "outputs")
+PARTS = ("model", "loop", "scenarios", "batch", "outputs", "logs")
 TOP = {"__init__", "__main__", "cli", "errors", "interrupts", "locks", "commands", *PARTS}
 
 

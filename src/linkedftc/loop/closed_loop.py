@@ -95,6 +95,6 @@ def build_step(st: LoopStructure) -> ca.Function:
     Z_next = rk4(rhs, ca.vertcat(q, eta, *eta_hat, *mu), dt)
     slip_state, slip_log = slip_terms(st, f, P, X, q, eta, tau, p_plant, dt)
     X_next = ca.vertcat(Z_next, c.xi_next, *slip_state, c.new_active, ca.if_else(c.switch, dt, since + dt))
-    log = log_row(st, f, P, t, q, eta, ref, tau, c.new_active, c.eta_c, c.J, c.report, slip_log)
+    log = log_row(st, f, P, t, q, eta, ref, tau, c.new_active, c.eta_c, c.J, c.report, slip_log, u)
     return ca.Function("lf_step", [X, P, t, U], [X_next, log, ca.vertcat(stop_status(st, q, ref), c.switch)],
                        ["X", "P", "t", "U"], ["X_next", "log", "flags"], {"cse": True})

@@ -110,7 +110,7 @@ def plant_function(st: LoopStructure, f) -> ca.Function:
     Z_next = rk4(lambda Z: plant_rate(f, Z[:st.n_q], Z[st.n_q:], tau, p_plant), ca.vertcat(q, eta), dt)
     slip_state, slip_log = slip_terms(st, f, P, X, q, eta, tau, p_plant, dt)
     ref = reference_at(st, t, P)
-    log = log_row(st, f, P, t, q, eta, ref, tau, active, eta_c, J, report, slip_log)
+    log = log_row(st, f, P, t, q, eta, ref, tau, active, eta_c, J, report, slip_log, u)
     return ca.Function("lf_plant", [X, P, t, U, block, active],
                        [Z_next, ca.vertcat(*slip_state), log, stop_status(st, q, ref)], {"cse": True})
 

@@ -23,7 +23,8 @@ def loop_structure(sc) -> LoopStructure:
     return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy,
                          law=sc.law, stuck=any(f.stuck for f in sc.failures),
                          allocation=sc.limits.allocation if sc.limits else None, plant_mismatch=bool(sc.plant),
-                         sampling_delay=sc.sampling.delay if sc.sampling else None, slip=sc.slip is not None)
+                         sampling_delay=sc.sampling.delay if sc.sampling else None, slip=sc.slip is not None,
+                         log_commanded=sc.logging.commanded)
 
 
 def pack_parameters(sc, st: LoopStructure) -> np.ndarray:

@@ -55,10 +55,12 @@ def stop_status(st: LoopStructure, q, ref) -> ca.SX:
     return status
 
 
-def log_row(st: LoopStructure, f, P, t, q, eta, ref, tau, active, eta_c, J, report, slip) -> ca.SX:
-    """The logged row, in the order of ``LoopStructure.log_groups``."""
+def log_row(st: LoopStructure, f, P, t, q, eta, ref, tau, active, eta_c, J, report, slip, u=None) -> ca.SX:
+    """The logged row, in the order of ``LoopStructure.log_groups`` (``u``: the commanded torques,
+    logged with ``log_commanded``)."""
     law, L = st.tracking_law, st.p_layout
     logged_ref = [ref[REF_NAMES.index(name)] for name in LOGGED_REFERENCE]
     k_kin = P[L["k"]][:len(law.gains)]
     own = [] if st.chain.tracks_q(law) else [f[law.functions["output"]](q, k_kin, P[L["p"]])]
-    return ca.vertcat(t, q, eta, *logged_ref, *own, tau, active + 1, eta_c, *J, *report, *slip)
+    commanded = [u] if st.log_commanded else []
+    return ca.vertcat(t, q, eta, *logged_ref, *own, tau, active + 1, eta_c, *J, *report, *slip, *commanded)

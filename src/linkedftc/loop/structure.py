@@ -58,6 +58,8 @@ class LoopStructure:
     sampling_delay: int | None = None
     #: Whether the run checks the no-slip assumption ([slip], loop/slip.py).
     slip: bool = False
+    #: Whether the log ends with the commanded torques u (``logging.commanded``: diagnosis).
+    log_commanded: bool = False
 
     @cached_property
     def chain(self) -> Chain:
@@ -178,7 +180,13 @@ class LoopStructure:
                 ("tau", c.torques), ("active_law", ("active_law",)), ("eta_c", tuple(f"{e}_c" for e in c.eta)),
                 ("J", tuple(f"J_{k + 1}" for k in range(self.n_laws))),
                 *([("allocation", ALLOCATION_LOG)] if self.allocation else []),
-                *([("slip", tuple(f"slip_{i + 1}" for i in range(self.n_robots)))] if self.slip else [])]
+                *([("slip", tuple(f"slip_{i + 1}" for i in range(self.n_robots)))] if self.slip else []),
+                *([("commanded", self.commanded_columns)] if self.log_commanded else [])]
+
+    @property
+    def commanded_columns(self) -> tuple[str, ...]:
+        """The columns of the commanded torques u (tau = sigma_true u, (19)): u_1r, u_1l, ..."""
+        return tuple(f"u_{w}" for w in self.chain.wheels)
 
     @property
     def tracked_columns(self) -> list[tuple[str, str]]:
@@ -203,7 +211,7 @@ class LoopStructure:
         units.update(zip(LOGGED_REFERENCE, (units[c.coordinates[0]], units[c.coordinates[1]],
                                             units[c.tracked_heading]), strict=True))
         units.update(dict.fromkeys(TRACKED_OUTPUT, units[c.coordinates[0]]))
-        units.update(dict.fromkeys(c.torques, c.torque_unit))
+        units.update(dict.fromkeys((*c.torques, *self.commanded_columns), c.torque_unit))
         units.update((f"{e}_c", u) for e, u in zip(c.eta, c.eta_units, strict=True))
         cost = "cost (63): " + " + ".join(f"({u})^2" for u in c.eta_units)
         units.update((f"J_{k + 1}", cost) for k in range(self.n_laws))

@@ -45,7 +45,7 @@ def valid_keys(data: dict) -> list[str]:
     out += [k for k in (f"gains.{g}" for g in _law_gains(data)) if k not in out]
     out += [k for k in (f"plant.{g}" for g in data.get("parameters", {})) if k not in out]
     optional = ("limits.tau_max", "limits.allocation", "sampling.period", "sampling.delay", "slip.mu",
-                "slip.load_share")  # the keys of tables that are absent until set
+                "slip.load_share", "logging.commanded")  # the keys of tables that are absent until set
     out += [k for k in optional if k not in out]
     return out
 

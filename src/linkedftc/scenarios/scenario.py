@@ -130,7 +130,7 @@ class Scenario:
                         "hysteresis_factor": m.hysteresis_factor, "hysteresis_margin": m.hysteresis_margin},
             "initial": self.initial.named(),
             "noise": {"std": n.named(), "seed": n.seed},
-            "logging": {"interval": self.logging.interval},
+            "logging": {"interval": self.logging.interval, **({"commanded": True} if self.logging.commanded else {})},
             "failures": [f.to_dict() for f in self.failures],
         }
 
@@ -220,7 +220,7 @@ def load_scenario_dict(data: dict, source: str) -> Scenario:
     i = top.table("initial", chain.measured_signals)
     initial = read_initial(i, chain)
     noise = read_noise(top.table("noise", ("std", "seed")), chain)
-    logging = read_logging(top.table("logging", ("interval",)), dt)
+    logging = read_logging(top.table("logging", ("interval", "commanded")), dt)
 
     theta_d0 = check_reference(top, reference, duration, dt)
     check_feasible(top.origin, law, model, reference.kind, reference.params, parameters, duration, dt, chain)

@@ -124,6 +124,9 @@ class Noise:
 @dataclass(frozen=True)
 class Logging:
     interval: float = 0.01
+    #: Whether the log also has the torques the controller commanded (u of (19), before a failed
+    #: motor drops them): what an offline diagnosis needs (`linkedftc diagnose`, `simulate --bag`).
+    commanded: bool = False
 
 
 
@@ -159,7 +162,7 @@ def read_logging(t: Table, dt: float) -> Logging:
     steps = max(1, round(interval / dt))
     if abs(interval - steps * dt) > 1e-9 * interval:
         raise t.fail("interval", f"not a multiple of dt = {dt!r}; e.g. interval = {steps * dt:g}", interval)
-    return Logging(interval)
+    return Logging(interval, t.boolean("commanded", False))
 
 
 def read_reference(t: Table) -> Reference:
