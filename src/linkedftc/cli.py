@@ -37,6 +37,8 @@ COMMANDS = {
     "models": "models",
     "feasibility": "feasibility",
     "animate": "animate",
+    "diagnose": "diagnose",
+    "export-bag": "export_bag",
 }
 
 #: errno -> (exit code, the fix) of the OS errors a command may meet on the user's disk.

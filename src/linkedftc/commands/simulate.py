@@ -41,6 +41,8 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
                    help="override any scenario key, e.g. --set gains.k1=2 (repeatable)")
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")
     p.add_argument("--mat", action="store_true", help="also write trajectory.mat (MATLAB)")
+    p.add_argument("--bag", action="store_true",
+                   help="also write bag/, a ROS 2 bag (MCAP), and log the commanded torques (needs linkedftc[ros])")
     p.add_argument("--force", action="store_true", help="replace DIR if it exists")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
 
@@ -93,6 +95,11 @@ def slip_warning(slip: dict | None) -> str | None:
 def run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario)
     ov = _overrides(args)
+    if args.bag:  # the bag carries the commands a diagnosis needs; refused now if rosbags is missing
+        from ..logs.bag_writer import rosbags_modules
+
+        rosbags_modules()
+        ov["logging.commanded"] = True
     if ov:
         sc = sc.with_overrides(ov)
     check_run_size(sc)
@@ -100,6 +107,10 @@ def run(args: argparse.Namespace) -> int:
         out = folder.out
         res = simulate(sc, progress=None if not args.quiet else False)
         files = res.save(folder, plots=not args.no_plots, mat=args.mat)
+        if args.bag:
+            from ..logs.bag_writer import write_run_bag
+
+            files.append(out / write_run_bag(folder.path).name)
     if not args.quiet:
         print_summary(res, out, files)
     if (warning := slip_warning(res.slip)) is not None:

@@ -134,12 +134,21 @@ def _verdict_status(verdict) -> tuple:
     return (T.VERDICT, str(verdict), [])
 
 
+def is_bag_folder(path: Path) -> bool:
+    """A rosbag2 folder: metadata.yaml and storage files only (what --force may replace)."""
+    return path.is_dir() and (path / "metadata.yaml").is_file() and all(
+        p.is_file() and (p.name == "metadata.yaml" or p.suffix in (".mcap", ".db3")) for p in path.iterdir())
+
+
 def write_bag(run: RunRecord, path: Path, *, force: bool = False) -> Path:
     """Write the bag of ``run`` to folder ``path`` (rosbag2: metadata.yaml and one .mcap)."""
     Writer, StoragePlugin, ts = rosbags_modules()
     path = Path(path)
     if path.exists() and not force:
         raise UsageError(f"{path} exists; choose another path or add --force to replace it")
+    if path.exists() and not is_bag_folder(path):
+        raise UsageError(f"{path} exists and is not a bag (a folder of metadata.yaml and .mcap files); "
+                         "it is never replaced: choose another path")
     sc, cols = run.scenario, run.columns
     from ..model.generated import model_chain
 
@@ -177,9 +186,12 @@ def write_bag(run: RunRecord, path: Path, *, force: bool = False) -> Path:
     diag = [(int(stamps_ns(np.array([te]))[0]), st) for te, st in diagnostic_events(run)]
     diag_bytes = [bytes(serialize(msgs.diagnostics(n, st))) for n, st in diag]
 
-    stage = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    shutil.rmtree(stage, ignore_errors=True)
+    # Staged in a hidden sibling, under the final name (the .mcap file is named after its folder).
+    stage_dir = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    stage = stage_dir / path.name
+    shutil.rmtree(stage_dir, ignore_errors=True)
     try:
+        stage_dir.mkdir()
         w = Writer(stage, version=9, storage_plugin=StoragePlugin.MCAP)
         w.open()
         try:
@@ -200,10 +212,14 @@ def write_bag(run: RunRecord, path: Path, *, force: bool = False) -> Path:
         if path.exists():
             shutil.rmtree(path)
         os.replace(stage, path)
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
+    finally:
+        shutil.rmtree(stage_dir, ignore_errors=True)
     return path
+
+
+def write_run_bag(run_dir: Path) -> Path:
+    """The bag of the run in folder ``run_dir`` (complete but for it), as ``run_dir/bag``."""
+    return write_bag(read_run(run_dir), Path(run_dir) / "bag", force=True)
 
 
 def export_bag(run_dir: Path, out: Path | None = None, *, force: bool = False) -> Path:

@@ -42,3 +42,59 @@ def serialize_many(serialize: Callable[[object], bytes], build: Callable[[dict],
         col = np.ascontiguousarray(np.asarray(values[name]).astype(dtype))
         out[:, at:at + col.itemsize] = col.view(np.uint8).reshape(n, col.itemsize)
     return [row.tobytes() for row in out]
+
+
+def field_value(msg, path: str):
+    """``msg.a.b`` for ``"a.b"``, ``msg.effort[1]`` for ``"effort[1]"``."""
+    for part in path.split("."):
+        name, _, index = part.partition("[")
+        msg = getattr(msg, name)
+        if index:
+            msg = msg[int(index[:-1])]
+    return msg
+
+
+def _set(msg, path: str, value) -> None:
+    *head, last = path.split(".")
+    for part in head:
+        msg = getattr(msg, part)
+    name, _, index = last.partition("[")
+    if index:
+        arr = np.array(getattr(msg, name), dtype=float)
+        arr[int(index[:-1])] = value
+        setattr(msg, name, arr)
+    else:
+        setattr(msg, name, value)
+
+
+def decode_many(raws: list[bytes], first, serialize: Callable[[object], bytes], deserialize: Callable[[bytes], object],
+                fields: dict[str, str], checks: int = 64) -> dict[str, np.ndarray] | None:
+    """The numeric ``fields`` (dotted paths, kinds as :func:`serialize_many`) of every message of
+    ``raws``, read at the offsets a sentinel copy of ``first`` (the first message, deserialised)
+    puts them at; None where the messages do not share one layout (then deserialise each).  The
+    offsets are checked on ``checks`` messages spread over the list, deserialised in full."""
+    import copy
+
+    n = len(raws)
+    template_msg = copy.deepcopy(first)
+    sentinels = {p: _sentinel(kind, k) for k, (p, kind) in enumerate(fields.items())}
+    for p, v in sentinels.items():
+        _set(template_msg, p, v)
+    template = bytes(serialize(template_msg))
+    if any(len(r) != len(template) for r in raws):
+        return None
+    buf = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(n, len(template))
+    out = {}
+    for p, kind in fields.items():
+        fmt, dtype, _ = _KINDS[kind]
+        key = struct.pack(fmt, sentinels[p])
+        at = template.find(key)
+        if at < 0 or template.find(key, at + 1) >= 0:
+            return None
+        size = struct.calcsize(fmt)
+        out[p] = np.ascontiguousarray(buf[:, at:at + size]).view(dtype).reshape(n).astype(float)
+    for i in np.unique(np.linspace(0, n - 1, min(checks, n)).astype(int)):
+        m = deserialize(raws[i])
+        if any(float(field_value(m, p)) != out[p][i] for p in fields):
+            return None
+    return out

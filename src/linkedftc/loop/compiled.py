@@ -111,8 +111,8 @@ class VirtualMachineLoop:
 
     backend = "CasADi virtual machine"
 
-    def __init__(self, st: LoopStructure):
-        self.structure, self.step = st, build_step(st)
+    def __init__(self, st: LoopStructure, step: ca.Function | None = None):
+        self.structure, self.step = st, step if step is not None else build_step(st)
         self._maps: dict[int, ca.Function] = {}
 
     def run(self, x, P, U, i0, dt, log_every, n_log):
@@ -136,7 +136,12 @@ class VirtualMachineLoop:
 
 def _codegen_and_compile(st: LoopStructure, cc: str) -> bytes:
     """The shared library of ``st``, built in a temporary folder; its bytes."""
-    step = build_step(st)
+    return compile_step(build_step(st), cc)
+
+
+def compile_step(step: ca.Function, cc: str) -> bytes:
+    """The shared library of ``loop.c`` around ``step`` (any function (X, P, t, U) -> (X_next,
+    log row, [status, switched]) named ``lf_step``), built in a temporary folder; its bytes."""
     with tempfile.TemporaryDirectory(prefix="linkedftc-build-") as tmp:
         cg = ca.CodeGenerator("lf_step.c", {"with_header": False})
         cg.add(step)
@@ -172,6 +177,30 @@ def get_loop(st: LoopStructure, log=lambda s: print(s, file=sys.stderr)):
         log(f"linkedftc: compiling the closed loop with {cc} failed ({first}); "
             "running in CasADi's virtual machine (slower)")
         return VirtualMachineLoop(st)
+
+
+def get_step_loop(what: str, build, sources: tuple[str, ...] = (),
+                  log=lambda s: print(s, file=sys.stderr)):
+    """The C time loop (loop.c) around another step function than the closed loop's, e.g. the
+    offline monitor (logs/monitor.py): ``build()`` gives it, ``what`` (text) names everything it is
+    made from, ``sources`` (relative to linkedftc/) the runtime files that compose it.  Cached as a
+    closed loop is (the key also covers loop.c, this module, the compiler and CasADi); without a
+    compiler, CasADi's virtual machine."""
+    cc = find_compiler()
+    if cc is None:
+        log("linkedftc: no C compiler found (set CC); running in CasADi's virtual machine (slower)")
+        return VirtualMachineLoop(None, build())
+    h = hashlib.sha256(what.encode())
+    for name in (*sources, "loop/loop.c", "loop/compiled.py"):
+        h.update((PACKAGE / name).read_bytes())
+    h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())
+    try:
+        return cached_loop(h.hexdigest()[:24], lambda: compile_step(build(), cc), lambda so, sha: _load(None, so, sha),
+                           log)
+    except (RuntimeError, OSError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        log(f"linkedftc: compiling with {cc} failed ({first}); running in CasADi's virtual machine (slower)")
+        return VirtualMachineLoop(None, build())
 
 
 def worker_loop(st: LoopStructure, so_name: str, blob=None, log=lambda s: print(s, file=sys.stderr)):

@@ -100,6 +100,27 @@ def bank_sigmas(st: LoopStructure) -> list[ca.SX]:
     return [ca.diag(ca.SX(ca.DM(sigma))) for sigma in st.bank]
 
 
+def monitor_costs(monitor: str, L: dict, P, eta_m, eta_hat, mu) -> list:
+    """The costs J_k (63) of the monitor from eta_tilde_k = eta_m - eta_hat_k (60)."""
+    mon = MONITORS[monitor]
+    return [mon.cost(ca.sumsqr(eta_m - eta_hat[k]), mu[k], P[L["monitor"]]) for k in range(len(eta_hat))]
+
+
+def switching(L: dict, P, J: list, active, since, T):
+    """(the law in force from now on, 1 when it changed) by (64)-(65): the arg-min replaces the
+    active law when the waiting time T_min has passed and it beats the active cost by the hysteresis.
+    ``L`` names the slices of ``P`` (T_min, hysteresis); ``T`` is the period the waiting time counts in."""
+    T_min, (h_factor, h_margin) = P[L["T_min"]], ca.vertsplit(P[L["hysteresis"]])
+    best, J_best = ca.SX(0), J[0]
+    for k in range(1, len(J)):
+        better = J[k] < J_best
+        best, J_best = ca.if_else(better, k, best), ca.if_else(better, J[k], J_best)
+    J_active = select(active, J)
+    switch = ca.logic_and(ca.logic_and(since + 0.5 * T >= T_min, best != active),
+                          J_best * (1 + h_factor) + h_margin < J_active)
+    return ca.if_else(switch, best, active), switch
+
+
 class Control(NamedTuple):
     """What the controller decides at one instant."""
 
@@ -117,23 +138,13 @@ class Control(NamedTuple):
 def control(st: LoopStructure, f, P, ref, q_m, eta_m, eta_hat, mu, xi, active, since, T) -> Control:
     """The controller's decision from the measurement (q_m, eta_m), the filters' eta_hat_k, the
     monitor's states mu_k, the law's states xi and the switching state (active, since)."""
-    N, L = st.n_laws, st.p_layout
-    mon = MONITORS[st.monitor]
+    L = st.p_layout
     p, gains = P[L["p"]], P[L["k"]]
-    T_min = P[L["T_min"]]
-    Pmon, (h_factor, h_margin) = P[L["monitor"]], ca.vertsplit(P[L["hysteresis"]])
     sigmas = bank_sigmas(st)
 
     # (63)-(65): costs, arg-min and the waiting time.
-    J = [mon.cost(ca.sumsqr(eta_m - eta_hat[k]), mu[k], Pmon) for k in range(N)]
-    best, J_best = ca.SX(0), J[0]
-    for k in range(1, N):
-        better = J[k] < J_best
-        best, J_best = ca.if_else(better, k, best), ca.if_else(better, J[k], J_best)
-    J_active = select(active, J)
-    switch = ca.logic_and(ca.logic_and(since + 0.5 * T >= T_min, best != active),
-                          J_best * (1 + h_factor) + h_margin < J_active)
-    new_active = ca.if_else(switch, best, active)
+    J = monitor_costs(st.monitor, L, P, eta_m, eta_hat, mu)
+    new_active, switch = switching(L, P, J, active, since, T)
 
     # The kinematic law (its gains first, as many as the manifest names) and the dynamic laws
     # (52) (the gain after them, k4).

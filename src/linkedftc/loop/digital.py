@@ -53,6 +53,19 @@ def _block(st: LoopStructure) -> slice:
     return slice(XL["eta_hat"].start, XL["u_delayed"].stop)
 
 
+def held_filters_step(mon, Pmon, gamma, T, eta_m, F0, G, sigmas, u, eta_hat, mu) -> tuple[list, list]:
+    """(eta_hat_k, mu_k) one period T on, solved exactly with eta_m, F0, G and u held over it."""
+    decay = ca.exp(-gamma * T)
+    hats, mus = [], []
+    for k, sigma in enumerate(sigmas):
+        target = eta_m + (F0 + G @ sigma @ u) / gamma  # c of the exact solution
+        hats.append(target + decay * (eta_hat[k] - target))
+        if mon.n_states:
+            a, b = eta_m - target, target - eta_hat[k]
+            mus.append(mon.exact_step(ca.sumsqr(a), ca.dot(a, b), ca.sumsqr(b), gamma, mu[k], Pmon, T))
+    return hats, mus
+
+
 def controller_function(st: LoopStructure, f) -> ca.Function:
     """At a sample: (X, P, t, U) -> (the controller's block of X one period on, active, since, switched)."""
     X, P, t, U = _symbols(st)
@@ -70,14 +83,7 @@ def controller_function(st: LoopStructure, f) -> ca.Function:
     active, since = X[XL["active"]], X[XL["since"]]
     c = control(st, f, P, reference_at(st, t, P), q_m, eta_m, eta_hat, mu, X[XL["xi"]], active, since, T)
     u_then = u_buf[:n_w] if d else c.u  # the torque applied over [t_(k-d), t_(k-d+1)]
-    decay = ca.exp(-gamma * T)
-    hats, mus = [], []
-    for k, sigma in enumerate(bank_sigmas(st)):
-        target = eta_m + (c.F0 + c.G @ sigma @ u_then) / gamma  # c of the exact solution
-        hats.append(target + decay * (eta_hat[k] - target))
-        if mon.n_states:
-            a, b = eta_m - target, target - eta_hat[k]
-            mus.append(mon.exact_step(ca.sumsqr(a), ca.dot(a, b), ca.sumsqr(b), gamma, mu[k], Pmon, T))
+    hats, mus = held_filters_step(mon, Pmon, gamma, T, eta_m, c.F0, c.G, bank_sigmas(st), u_then, eta_hat, mu)
     held = ca.vertcat(c.u, c.eta_c, *c.J, *c.report)
     y_next = ca.vertcat(y_buf[n_y:], y_now) if d else ca.SX(0, 1)
     u_next = ca.vertcat(u_buf[n_w:], c.u) if d else ca.SX(0, 1)
