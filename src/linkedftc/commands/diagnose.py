@@ -115,7 +115,7 @@ def print_table(s: dict) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..logs.diagnosis import diagnose
     from ..logs.page import write_diagnosis
-    from ..logs.recording import read_recording
+    from ..logs.reading import read_recording
 
     sc = _scenario(args)
     out = args.out or Path("diagnoses") / f"{args.log.stem or 'log'}-{time.strftime('%Y%m%d-%H%M%S')}"

@@ -1,7 +1,7 @@
 """A recorded run, as the offline monitor takes it: sample times, measured q and eta, the
 commanded torques u, and, where the log has it, the true failure pattern over time.
 
-Three sources (:func:`read_recording`): a run folder of ``linkedftc simulate`` (its
+Three sources (:func:`linkedftc.logs.reading.read_recording`): a run folder of ``linkedftc simulate`` (its
 trajectory.npz), a CSV with documented columns (:data:`CSV_DOC`) and a ROS 2 bag
 (:mod:`.bag_reader`).  Every refusal is one line naming what is wrong and how to fix it:
 missing columns or topics, time stamps that are not strictly increasing, units that do not
@@ -195,19 +195,3 @@ def read_run_folder(path: Path, model: str) -> Recording:
     return Recording(model, str(path), t, stack(chain.coordinates), stack(chain.eta),
                      stack([f"u_{w}" for w in chain.wheels]), truth, law,
                      ("the run folder's state is the true one (no sensor noise)",))
-
-
-def read_recording(path: Path, model: str, bank: list[str], bag_options=None) -> Recording:
-    """The log at ``path``: a run folder, a bag (a folder with metadata.yaml, or an .mcap file) or a CSV."""
-    path = Path(path)
-    if not path.exists():
-        raise UsageError(f"{path} does not exist; give a bag, a CSV or a run folder")
-    if path.is_dir() and (path / "summary.json").is_file():
-        return read_run_folder(path, model)
-    if (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix == ".mcap":
-        from .bag_reader import read_bag
-
-        return read_bag(path, model, bag_options)
-    if path.is_file():
-        return read_csv(path, model, bank)
-    raise UsageError(f"{path} is a folder but neither a run folder (summary.json) nor a bag (metadata.yaml)")
