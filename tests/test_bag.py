@@ -12,6 +12,7 @@ import pytest
 import linkedftc
 from linkedftc.logs import topics as T
 from linkedftc.logs.bag_writer import export_bag
+from linkedftc.loop.inputs import InputStream
 from linkedftc.outputs.drawing import points_at
 from linkedftc.outputs.run_reader import read_run
 
@@ -23,7 +24,7 @@ typesys = pytest.importorskip("rosbags.typesys")
 def run_and_bag(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bag")
     sc = linkedftc.load_scenario("paper").with_overrides(
-        {"duration": 120.0, "monitor.name": "memory", "logging.commanded": True})
+        {"duration": 105.0, "monitor.name": "memory", "logging.commanded": True})
     linkedftc.simulate(sc, progress=False).save(tmp / "run", plots=False)
     bag = export_bag(tmp / "run", tmp / "run.bag")
     return read_run(tmp / "run"), bag
@@ -56,8 +57,15 @@ def test_the_bag_is_mcap_with_the_documented_topics(run_and_bag):
 def test_every_topic_matches_the_trajectory(run_and_bag):
     run, bag = run_and_bag
     _, msgs = _messages(bag)
-    c = run.columns
+    c = dict(run.columns)
     n, t_ns = len(c["t"]), np.rint(c["t"] * 1e9).astype(np.int64)
+    # Odometry is what the sensors gave: the logged state plus the run's noise, drawn again.
+    sc = run.load_scenario()
+    steps = np.rint(c["t"] / sc.dt).astype(np.int64)
+    noise = InputStream(sc).next(0, int(steps[-1]) + 1)[steps, :6]
+    assert np.abs(noise).max() > 0.05
+    for j, k in enumerate(("x", "y", "theta2", "theta1", "v2", "omega1")):
+        c[k] = c[k] + noise[:, j]
     q = np.column_stack([c[k] for k in ("x", "y", "theta2", "theta1")])
     _, xy = points_at("nominal", q, list(run.scenario["parameters"].values()))
     p = run.scenario["parameters"]

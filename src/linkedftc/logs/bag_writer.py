@@ -1,10 +1,11 @@
 """A run folder as a ROS 2 bag (rosbag2, MCAP storage), written with ``rosbags`` (no ROS install).
 
 The topics and frames are :mod:`.topics`'s; every logged row becomes one message per topic,
-stamped (header and bag time) with the row's simulation time.  The numbers are the run's own
-(trajectory.npz): the true state, the delivered torques tau, and, where the run logged them
-(``logging.commanded``, which ``simulate --bag`` turns on), the commanded torques u, without
-which a bag cannot be diagnosed.  The bag is staged as a hidden sibling and renamed into place
+stamped (header and bag time) with the row's simulation time.  Odometry and wheel speeds are
+what the run's sensors gave (the logged state of trajectory.npz plus the run's own sensor
+noise, :mod:`.measurement`), the reference and the torques are the run's (the delivered tau
+and, where the run logged them, ``logging.commanded``, which ``simulate --bag`` turns on, the
+commanded u, without which a bag cannot be diagnosed).  The bag is staged as a hidden sibling and renamed into place
 when complete.
 """
 
@@ -21,6 +22,7 @@ from ..outputs.run_reader import RunRecord, read_run
 from . import topics as T
 from .cdr import serialize_many
 from .kinematics import robot_motion
+from .measurement import measured_columns
 
 
 def rosbags_modules():
@@ -156,8 +158,9 @@ def write_bag(run: RunRecord, path: Path, *, force: bool = False) -> Path:
     t = cols["t"]
     ns = stamps_ns(t)
     stamp = _stamp_fields(ns)
-    q = np.column_stack([cols[c] for c in chain.coordinates])
-    eta = np.column_stack([cols[c] for c in chain.eta])
+    measured = measured_columns(run)
+    q = np.column_stack([measured[c] for c in chain.coordinates])
+    eta = np.column_stack([measured[c] for c in chain.eta])
     motion = robot_motion(sc["model"], q, eta, list(sc["parameters"].values()))
     msgs = _Messages(ts)
     serialize = lambda m: ts.serialize_cdr(m, m.__msgtype__)  # noqa: E731

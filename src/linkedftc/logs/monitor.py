@@ -10,14 +10,12 @@ cached like a closed loop: loop/compiled.py, loop/cache.py); one call runs a who
 Sampling.  The recording is a sequence of samples at times t_0 < t_1 < ... (any spacing: a
 sampling period unlike the model's dt, jitter, dropped samples).  At sample k the costs compare
 eta_m(t_k) with the filters' eta_hat_k(t_k), the switching rule decides (its waiting time counts
-the recorded time), and the filters and the memory advance to t_(k+1) exactly for a measurement
-that is linear between samples and a model rate F0 + G sigma_k u held at sample k's (the command
-u is held over [t_k, t_(k+1)), as a controller holds it): the residual e_k = eta_m - eta_hat_k
-then obeys e' = -gamma e + (eta_m(t_(k+1)) - eta_m(t_k)) / T - (F0 + G sigma_k u), solved as
-e(s) = a + b exp(-gamma s), and the memory's integral of |e|^2 is the closed form of
-loop/monitors.py.  Holding the measurement instead (the digital controller's discretisation)
-biases the matched model by about eta_dot T / 2, enough at T = 10 ms to break the ties between
-equivalent laws the wrong way without noise (docs/choices.md).
+the recorded time), and the filters and the memory advance exactly to t_(k+1) with the sample's
+eta_m, F0, G and command u held over [t_k, t_(k+1)): the digital controller's discretisation
+(loop/digital.py), exact for the command, which a controller holds, and for a measurement noise
+held over the sample, as the closed loop's is.  Interpolating the measurement linearly instead
+changes the noise the memory integrates, and identified the paper's windows worse on noisy logs
+(docs/choices.md, "Offline diagnosis").
 """
 
 from __future__ import annotations
@@ -31,6 +29,7 @@ import numpy as np
 
 from ..loop.compiled import get_step_loop
 from ..loop.control import bank_sigmas, filter_terms, monitor_costs, split, switching
+from ..loop.digital import held_filters_step
 from ..loop.monitors import MONITORS
 from ..model.generated import load_model, model_chain, model_manifest
 
@@ -88,8 +87,8 @@ class MonitorStructure:
 
     @property
     def u_layout(self) -> dict[str, slice]:
-        """U per sample: q_m, eta_m, the commanded u, the time to the next sample and eta_m there."""
-        return _layout([("q", self.n_q), ("eta", self.n_eta), ("u", self.n_wheels), ("T", 1), ("eta_next", self.n_eta)])
+        """U per sample: q_m, eta_m, the commanded u, the time to the next sample."""
+        return _layout([("q", self.n_q), ("eta", self.n_eta), ("u", self.n_wheels), ("T", 1)])
 
     @property
     def x_layout(self) -> dict[str, slice]:
@@ -120,16 +119,8 @@ def build_monitor_step(ms: MonitorStructure) -> ca.Function:
     J = monitor_costs(ms.monitor, L, P, eta_m, eta_hat, mu)
     new_active, switch = switching(L, P, J, active, since, T)
     _, F0, G = filter_terms(f, P[L["p"]], q_m, eta_m)
-    gamma, Pmon, slope = P[L["gamma"]], P[L["monitor"]], (U[UL["eta_next"]] - eta_m) / T
-    hats, mus = [], []
-    for k, sigma in enumerate(bank_sigmas(ms)):
-        # The residual e = eta_m - eta_hat obeys e' = -gamma e + eta_m' - (F0 + G sigma u): with
-        # eta_m linear over the interval and the model's rate held, e(s) = a + b exp(-gamma s).
-        a = (slope - (F0 + G @ sigma @ u)) / gamma
-        b = (eta_m - eta_hat[k]) - a
-        hats.append(U[UL["eta_next"]] - (a + ca.exp(-gamma * T) * b))
-        if mon.n_states:
-            mus.append(mon.exact_step(ca.sumsqr(a), ca.dot(a, b), ca.sumsqr(b), gamma, mu[k], Pmon, T))
+    hats, mus = held_filters_step(mon, P[L["monitor"]], P[L["gamma"]], T, eta_m, F0, G, bank_sigmas(ms), u,
+                                  eta_hat, mu)
     X_next = ca.vertcat(*hats, *mus, new_active, ca.if_else(switch, T, since + T))
     return ca.Function("lf_step", [X, P, t, U], [X_next, ca.vertcat(new_active + 1, *J), ca.vertcat(0, switch)],
                        ["X", "P", "t", "U"], ["X_next", "log", "flags"], {"cse": True})
@@ -182,7 +173,6 @@ def run_monitor(ms: MonitorStructure, s: MonitorSettings, q: np.ndarray, eta: np
     U[:, UL["q"]], U[:, UL["eta"]], U[:, UL["u"]] = q, eta, u
     T = np.diff(t)
     U[:, UL["T"].start] = np.append(T, T[-1] if len(T) else 0.0)
-    U[:, UL["eta_next"]] = np.vstack([eta[1:], eta[-1:]])
     X = np.zeros(ms.size(XL))
     X[XL["eta_hat"]] = np.tile(eta[0], ms.n_laws)
     if ms.n_mu:

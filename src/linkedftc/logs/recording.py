@@ -92,7 +92,7 @@ def expected_units(model: str) -> dict[str, str]:
 
 def _wheel_count_problem(model: str, wheels: list[str]) -> str | None:
     chain = model_chain(model)
-    if sorted(wheels) != sorted(chain.wheels):
+    if len(wheels) > len(chain.wheels):  # fewer: the missing columns are named instead
         return (f"the log has {len(wheels)} wheel(s) ({', '.join(wheels) or 'none'}) where model '{model}' has "
                 f"{len(chain.wheels)} ({', '.join(chain.wheels)}); pick the model of the robots that were recorded "
                 "(--model)")
@@ -170,9 +170,10 @@ def _pattern_label(text: str, bank: list[str], path) -> str:
 
 
 def read_run_folder(path: Path, model: str) -> Recording:
-    """A folder of ``linkedftc simulate``: its logged state (the true one: no sensor noise) and
+    """A folder of ``linkedftc simulate``: what its sensors gave (:mod:`.measurement`), its
     commanded torques, the true pattern and the law its own monitor applied (every switch)."""
     from ..outputs.run_reader import read_run
+    from .measurement import measured_columns
 
     run = read_run(path)
     if run.scenario["model"] != model:
@@ -191,7 +192,8 @@ def read_run_folder(path: Path, model: str) -> Recording:
         if "true_pattern" in c else ()
     seg = run.law_segments()
     law = tuple((float(a), int(k)) for i, (a, _, k) in enumerate(seg) if i == 0 or k != seg[i - 1][2])
-    stack = lambda names: np.column_stack([np.asarray(c[n], dtype=float) for n in names])  # noqa: E731
+    m = {**c, **measured_columns(run)}
+    stack = lambda names: np.column_stack([np.asarray(m[n], dtype=float) for n in names])  # noqa: E731
     return Recording(model, str(path), t, stack(chain.coordinates), stack(chain.eta),
                      stack([f"u_{w}" for w in chain.wheels]), truth, law,
-                     ("the run folder's state is the true one (no sensor noise)",))
+                     ("the measurement: the run's logged state plus its sensor noise, drawn again from its seed",))
