@@ -47,10 +47,11 @@ verify: $(STAMP)  ## the verification report of the paper's equations
 lint: $(STAMP)  ## ruff over the whole tree
 	$(PY) -m ruff check derivation src tests
 
-bench: $(STAMP)  ## speed: compiled loop vs the NumPy per-step baseline, sweep throughput, animation
+bench: $(STAMP)  ## speed: compiled loop vs the NumPy per-step baseline, sweep throughput, animation, diagnosis
 	$(PY) benchmarks/bench_simulate.py
 	$(PY) benchmarks/bench_sweep.py
 	$(PY) benchmarks/bench_animate.py
+	$(PY) benchmarks/bench_diagnose.py
 
 wheel:  ## build the wheel (runtime, linkedftc.derivation, generated/) into dist/
 	rm -rf build
