@@ -161,3 +161,26 @@ def test_done_when_the_paper_bag_damaged_gives_its_five_patterns(tmp_path, capsy
     got = [w["time_to_hold_true_law"] for w in s["windows"]]
     assert s["all_identified"] and [w["identified_law"] for w in s["windows"]] == [1, 2, 3, 4, 5], s["windows"]
     assert max(got) <= max(own) + 0.1, (got, own)
+
+
+@pytest.mark.slow
+def test_from_the_installed_wheel_in_an_empty_folder(tmp_path_factory):
+    """The wheel with its `ros` extra, in a fresh venv, from an empty folder: `simulate --bag`
+    of the paper (its windows shortened to 8 s, logged at 1 kHz), then `diagnose` of the bag."""
+    from wheel_env import _offline, _retrying, installed_wheel
+
+    we = installed_wheel(tmp_path_factory.mktemp("wheel"))
+    python = str(we.bin / "python")
+    _retrying(lambda: _offline("--python", python, "install", f"{we.wheel}[ros]"), (f"{we.wheel}[ros]",))
+    here = we.empty_folder("bags")
+    sets = [x for k, v in {"duration": 40, "logging.interval": 0.001,
+                            **{f"failures[{i}].time": 8 * i for i in range(1, 5)}}.items()
+            for x in ("--set", f"{k}={v}")]
+    sim = we.run("simulate", "paper", "--monitor", "memory", "--bag", *sets, "--no-plots", "--quiet", "--out", "run",
+                 cwd=here)
+    assert sim.returncode == 0, sim.stderr[-2000:]
+    diag = we.run("diagnose", "run/bag", "--monitor", "memory", "--json", "--out", "d", cwd=here)
+    assert diag.returncode == 0, diag.stderr[-2000:]
+    s = json.loads(diag.stdout)
+    assert s["all_identified"] and [w["identified_law"] for w in s["windows"]] == [1, 2, 3, 4, 5]
+    assert sorted(p.name for p in here.iterdir()) == ["d", "run"]
