@@ -161,6 +161,11 @@ def test_logs_that_cannot_be_diagnosed_are_refused_with_one_line(fast_run, tmp_p
     assert "does not exist" in _refusal(capsys, ["diagnose", str(tmp_path / "nope.csv"), "--out", out])
     (tmp_path / "e.csv").write_text("")
     assert "empty" in _refusal(capsys, ["diagnose", str(tmp_path / "e.csv"), "--out", out])
+    bad = _write_csv(tmp_path / "b.csv", t, cols)
+    text = bad.read_text().splitlines()
+    text[4] = text[4].replace(",", ",oops", 1)
+    bad.write_text("\n".join(text) + "\n")
+    assert "line 5 is not a row of numbers" in _refusal(capsys, ["diagnose", str(bad), "--out", out])
     assert "TOPIC=SECONDS" in _refusal(capsys, ["diagnose", str(six), "--offset", "/robot1/odom", "--out", out])
     assert not (tmp_path / "d").exists()  # nothing half-written
 

@@ -113,12 +113,12 @@ def read_csv(path: Path, model: str, bank: list[str]) -> Recording:
     chain = model_chain(model)
     try:
         with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
+            first = next(csv.reader(fh), None)
     except UnicodeDecodeError:
         raise UsageError(f"{path}: not a text CSV file; give a CSV with the columns {CSV_DOC}") from None
-    if not rows:
+    if not first:
         raise UsageError(f"{path}: empty; give a CSV with the columns {CSV_DOC}")
-    heads = [_split_unit(h) for h in rows[0]]
+    heads = [_split_unit(h) for h in first]
     names = [h for h, _ in heads]
     units = expected_units(model)
     for name, unit in heads:
@@ -132,13 +132,8 @@ def read_csv(path: Path, model: str, bank: list[str]) -> Recording:
     missing = [n for n in need if n not in names]
     if missing:
         raise UsageError(f"{path}: no column {', '.join(missing)}; the columns are {CSV_DOC}")
-    body = [r for r in rows[1:] if r]
     col = {n: i for i, n in enumerate(names)}
-    try:
-        data = np.array([[float(r[col[n]]) for n in need] for r in body], dtype=float)
-    except (ValueError, IndexError) as exc:
-        line = next(i for i, r in enumerate(body, 2) if len(r) < len(names) or not _floats(r, [col[n] for n in need]))
-        raise UsageError(f"{path}: line {line} is not a row of numbers ({exc}); fix or remove it") from None
+    data, body = _numbers(path, [col[n] for n in need], len(names))
     data = data.reshape(-1, len(need))
     t = data[:, 0]
     check_stamps(t, str(path))
@@ -146,9 +141,28 @@ def read_csv(path: Path, model: str, bank: list[str]) -> Recording:
     n_q, n_eta = len(chain.coordinates), len(chain.eta)
     truth: tuple = ()
     if "true_pattern" in col:
-        truth = truth_changes(t, [_pattern_label(r[col["true_pattern"]], bank, path) for r in body])
+        if body is None:
+            body = np.loadtxt(path, delimiter=",", skiprows=1, usecols=[col["true_pattern"]], dtype=str, ndmin=1)
+        else:
+            body = [r[col["true_pattern"]] for r in body]
+        labels = {v: _pattern_label(v, bank, path) for v in set(body)}
+        truth = truth_changes(t, [labels[v] for v in body])
     return Recording(model, str(path), t, data[:, 1:1 + n_q], data[:, 1 + n_q:1 + n_q + n_eta],
                      data[:, 1 + n_q + n_eta:], truth)
+
+
+def _numbers(path: Path, idx: list[int], n_cols: int):
+    """(rows x idx numbers, None) by NumPy; on a bad line, that line named (the rows read by csv)."""
+    try:
+        return np.loadtxt(path, delimiter=",", skiprows=1, usecols=idx, ndmin=2, encoding="utf-8"), None
+    except ValueError:
+        pass
+    with path.open(newline="", encoding="utf-8") as fh:
+        body = [r for r in list(csv.reader(fh))[1:] if r]
+    for line, r in enumerate(body, 2):
+        if len(r) < n_cols or not _floats(r, idx):
+            raise UsageError(f"{path}: line {line} is not a row of numbers; fix or remove it")
+    return np.array([[float(r[i]) for i in idx] for r in body], dtype=float).reshape(-1, len(idx)), body
 
 
 def _floats(row, idx) -> bool:
