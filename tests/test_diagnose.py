@@ -175,3 +175,20 @@ def test_a_run_without_commanded_torques_is_refused(tmp_path, capsys):
     linkedftc.simulate(sc, progress=False).save(tmp_path / "run", plots=False)
     line = _refusal(capsys, ["diagnose", str(tmp_path / "run"), "--out", str(tmp_path / "d")])
     assert "did not log the commanded torques" in line and "--bag" in line
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["chain-3", "circle", "offset-hitch"])
+def test_other_models_from_their_run_folders(name, tmp_path):
+    """Three robots (flat law), the friction model on the circle, the offset hitch (the
+    instantaneous monitor, tens of thousands of switches): from the run folder (logged at dt, with
+    the commands), the offline monitor holds the true law when the loop did, to 10 ms."""
+    sc = linkedftc.load_scenario(name)
+    sc = sc.with_overrides({"logging.commanded": True, "logging.interval": sc.dt})
+    res = linkedftc.simulate(sc, progress=False)
+    res.save(tmp_path / "run", plots=False)
+    s = diagnose(read_recording(tmp_path / "run", sc.model, [b.label for b in sc.bank]), sc).summary()
+    for w, o in zip(s["windows"], own_delays(res), strict=True):
+        if o is not None:
+            assert w["time_to_hold_true_law"] == pytest.approx(o, abs=0.01), (s["windows"], own_delays(res))
+    assert abs(s["switches"] - len(res.events)) <= max(2, len(res.events) // 1000)
