@@ -15,6 +15,7 @@ import pytest
 
 import linkedftc
 from linkedftc.cli import main
+from linkedftc.errors import UsageError
 from linkedftc.logs.diagnosis import diagnose
 from linkedftc.logs.reading import read_recording
 from linkedftc.logs.recording import Recording, truth_changes
@@ -192,3 +193,10 @@ def test_other_models_from_their_run_folders(name, tmp_path):
         if o is not None:
             assert w["time_to_hold_true_law"] == pytest.approx(o, abs=0.01), (s["windows"], own_delays(res))
     assert abs(s["switches"] - len(res.events)) <= max(2, len(res.events) // 1000)
+
+
+def test_a_measurement_the_model_cannot_take_is_one_line():
+    t = np.arange(50) * 1e-3
+    cols = {**{n: np.zeros(50) for n in Q + ETA}, **{n: np.full(50, 1e300) for n in U}}
+    with pytest.raises(UsageError, match="became non-finite at sample 0 .* check the units"):
+        diagnose(recording(t, cols, ["1111"] * 50), _scenario())

@@ -27,6 +27,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from ..errors import UsageError
 from ..loop.compiled import get_step_loop
 from ..loop.control import bank_sigmas, filter_terms, monitor_costs, split, switching
 from ..loop.digital import held_filters_step
@@ -181,6 +182,7 @@ def run_monitor(ms: MonitorStructure, s: MonitorSettings, q: np.ndarray, eta: np
     _, done, status, logs, events = loop.run(X, P, U, 0, 1.0, 1, 1 + ms.n_laws)
     if status or done != n:
         bad = int(done)
-        raise FloatingPointError(f"the monitor's state became non-finite at sample {bad} (t = {t[bad]:.6g} s)")
+        raise UsageError(f"the monitor's filters became non-finite at sample {bad} (t = {t[min(bad, n - 1)]:.6g} s): "
+                         "the measurement there is not one the model can take; check the units and the model")
     switches = np.column_stack([events[:, 0], events[:, 1] + 1]) if len(events) else np.zeros((0, 2), np.int64)
     return MonitorRun(logs[:, 0].astype(np.int64), logs[:, 1:], switches.astype(np.int64), loop.backend)
