@@ -22,7 +22,8 @@ SHORT = {"duration": 12.0, "monitor.name": "memory", "logging.commanded": True, 
          "failures[1].time": 8.0, "failures[2].time": 20.0, "failures[3].time": 30.0, "failures[4].time": 40.0}
 
 
-def rewrite(src, dst, rng, *, drop=0.0, jitter=0.0, offsets=None, rename=None, extra_robot=False, swap=None):
+def rewrite(src, dst, rng, *, drop=0.0, jitter=0.0, offsets=None, rename=None, extra_robot=False, swap=None,
+            storage=None):
     """Copy bag ``src`` to ``dst``: each non-diagnostic message dropped with probability ``drop``, its
     header stamp moved by U(-jitter, jitter) plus ``offsets[topic]`` [s], topics renamed, robot 2's
     topics also published as robot 3's, or the stamps of messages ``swap = (topic, i)`` and i+1
@@ -37,7 +38,7 @@ def rewrite(src, dst, rng, *, drop=0.0, jitter=0.0, offsets=None, rename=None, e
         ra, rb = bytearray(msgs[a][3]), bytearray(msgs[b][3])
         ra[4:12], rb[4:12] = msgs[b][3][4:12], msgs[a][3][4:12]
         msgs[a], msgs[b] = (*msgs[a][:3], bytes(ra)), (*msgs[b][:3], bytes(rb))
-    w = rosbag2.Writer(dst, version=9, storage_plugin=rosbag2.StoragePlugin.MCAP)
+    w = rosbag2.Writer(dst, version=9, storage_plugin=storage or rosbag2.StoragePlugin.MCAP)
     w.open()
     conns = {}
     for topic, mtype, t, raw in msgs:
@@ -93,6 +94,12 @@ def test_a_damaged_bag_with_a_clock_offset_and_renamed_topics(short_bag, tmp_pat
                                  "--command-topics", "/robot1/joint_commands,/rear/effort_cmd",
                                  "--offset", "/front/odom=-0.25", "--out", str(tmp_path / "e")])
     assert [w["time_to_hold_true_law"] for w in s2["windows"]] == got
+    # A bag that the fast MCAP walk does not take (SQLite storage) is read by rosbags: the same result.
+    lite = rewrite(bad, tmp_path / "lite", np.random.default_rng(0), storage=rosbag2.StoragePlugin.SQLITE3)
+    assert list(lite.glob("*.db3"))
+    s3 = _diagnose_json(capsys, ["diagnose", str(lite), "--mapping", str(tmp_path / "map.toml"),
+                                 "--out", str(tmp_path / "f")])
+    assert [w["time_to_hold_true_law"] for w in s3["windows"]] == got
 
 
 def _refusal(capsys, argv) -> str:

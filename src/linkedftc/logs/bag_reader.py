@@ -29,6 +29,7 @@ from ..errors import UsageError
 from ..model.generated import model_chain
 from . import topics as T
 from .cdr import decode_many, field_value
+from .mcap_scan import scan_topics
 from .recording import Recording, check_finite, check_stamps, truth_changes
 
 
@@ -66,13 +67,43 @@ class BagOptions:
                    {str(k): float(v) for k, v in off.items()})
 
 
-def _open(path: Path):
+def _typestore():
     try:
-        from rosbags.rosbag2 import Reader
         from rosbags.typesys import Stores, get_typestore
     except ImportError:
         raise UsageError("reading a bag needs the package rosbags: pip install 'linkedftc[ros]'") from None
-    return Reader(path), get_typestore(Stores.ROS2_HUMBLE)
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def _bag_messages(path: Path, wanted: set[str]):
+    """({topic: message type} of the bag, a function: topics -> {topic: raw messages in order}).
+    An uncompressed single MCAP file is walked at once (:mod:`.mcap_scan`); any other bag is read
+    with rosbags."""
+    _typestore()  # rosbags is needed either way (the messages are deserialised with it)
+    files = [path] if path.suffix == ".mcap" else sorted(path.glob("*.mcap")) if path.is_dir() else []
+    if len(files) == 1 and (fast := scan_topics(files[0], wanted)) is not None:
+        out, types = fast
+        return types, lambda topics: {t: out.get(t, []) for t in topics}
+    from rosbags.rosbag2 import Reader
+
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as exc:  # rosbags' own errors: not a bag, damaged
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise UsageError(f"{path}: cannot be read as a ROS 2 bag ({first})") from None
+    conns = {c.topic: c for c in reader.connections}
+
+    def messages(topics):
+        out = {t: [] for t in topics}
+        try:
+            for conn, _, raw in reader.messages(connections=[conns[t] for t in topics]):
+                out[conn.topic].append(bytes(raw))
+        finally:
+            reader.close()
+        return out
+
+    return {t: c.msgtype for t, c in conns.items()}, messages
 
 
 def _yaw(qx, qy, qz, qw):
@@ -90,36 +121,24 @@ def read_bag(path: Path, model: str, options: BagOptions | None = None) -> Recor
         if len(got) != N:
             raise UsageError(f"{path}: {len(got)} {what} topic(s) given for the {N} robots of model '{model}'; "
                              f"give one per robot, robot 1 first")
-    try:
-        reader, ts = _open(path)
-        reader.open()
-    except UsageError:
-        raise
-    except Exception as exc:  # rosbags' own errors: not a bag, damaged
-        raise UsageError(f"{path}: cannot be read as a ROS 2 bag ({str(exc).splitlines()[0] if str(exc) else exc})") \
-            from None
-    try:
-        present = {c.topic: c for c in reader.connections}
-        robots_in_bag = sorted({int(t.split("/")[1][5:]) for t in present
-                                if t.startswith("/robot") and t.split("/")[1][5:].isdigit()})
-        if opt.odom is None and robots_in_bag and len(robots_in_bag) != N:
-            raise UsageError(f"{path}: the bag has {len(robots_in_bag)} robot(s) ({2 * len(robots_in_bag)} wheels) "
-                             f"where model '{model}' has {N} ({len(chain.wheels)} wheels); pick the model of the "
-                             "robots that were recorded (--model)")
-        missing = [t for t in odom + cmds if t not in present]
-        if missing:
-            raise UsageError(f"{path}: no topic {', '.join(missing)} (the bag has {', '.join(sorted(present))}); "
-                             "map the topics with --odom-topics/--command-topics or --mapping FILE")
-        for t, want in [(t, T.ODOM) for t in odom] + [(t, T.JOINT_COMMANDS) for t in cmds]:
-            if present[t].msgtype != want:
-                raise UsageError(f"{path}: topic {t} is {present[t].msgtype}, not {want}")
-        want = set(odom + cmds) | ({opt.diagnostics} if opt.diagnostics in present else set())
-        raws: dict[str, list] = {t: [] for t in want}
-        for conn, _, raw in reader.messages(connections=[present[t] for t in want]):
-            raws[conn.topic].append(bytes(raw))
-    finally:
-        reader.close()
-    types = {t: present[t].msgtype for t in want}
+    present, messages = _bag_messages(path, set(odom + cmds) | ({opt.diagnostics} if opt.diagnostics else set()))
+    robots_in_bag = sorted({int(t.split("/")[1][5:]) for t in present
+                            if t.startswith("/robot") and t.split("/")[1][5:].isdigit()})
+    if opt.odom is None and robots_in_bag and len(robots_in_bag) != N:
+        raise UsageError(f"{path}: the bag has {len(robots_in_bag)} robot(s) ({2 * len(robots_in_bag)} wheels) "
+                         f"where model '{model}' has {N} ({len(chain.wheels)} wheels); pick the model of the "
+                         "robots that were recorded (--model)")
+    missing = [t for t in odom + cmds if t not in present]
+    if missing:
+        raise UsageError(f"{path}: no topic {', '.join(missing)} (the bag has {', '.join(sorted(present))}); "
+                         "map the topics with --odom-topics/--command-topics or --mapping FILE")
+    for t, want_type in [(t, T.ODOM) for t in odom] + [(t, T.JOINT_COMMANDS) for t in cmds]:
+        if present[t] != want_type:
+            raise UsageError(f"{path}: topic {t} is {present[t]}, not {want_type}")
+    want = set(odom + cmds) | ({opt.diagnostics} if opt.diagnostics in present else set())
+    raws = messages(want)
+    ts = _typestore()
+    types = {t: present[t] for t in want}
     streams = {t: _stream(path, t, raws[t], ts, types[t], opt.offsets.get(t, 0.0)) for t in odom + cmds}
     data = {t: [ts.deserialize_cdr(r, types[t]) for r in raws[t]] for t in want if types[t] == T.DIAGNOSTICS}
     for i, t in enumerate(cmds):
