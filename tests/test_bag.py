@@ -30,6 +30,11 @@ def run_and_bag(tmp_path_factory):
     return read_run(tmp / "run"), bag
 
 
+@pytest.fixture(scope="module")
+def parsed(run_and_bag):
+    return _messages(run_and_bag[1])
+
+
 def _messages(bag):
     ts = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
     out: dict[str, list] = {}
@@ -44,19 +49,19 @@ def _stamp(msg) -> int:
     return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
 
 
-def test_the_bag_is_mcap_with_the_documented_topics(run_and_bag):
+def test_the_bag_is_mcap_with_the_documented_topics(run_and_bag, parsed):
     run, bag = run_and_bag
     assert len(list(bag.glob("*.mcap"))) == 1 and (bag / "metadata.yaml").is_file()
-    types, _ = _messages(bag)
+    types, _ = parsed
     assert types == {T.odom_topic(1): T.ODOM, T.odom_topic(2): T.ODOM,
                      T.joint_states_topic(1): T.JOINT_STATES, T.joint_states_topic(2): T.JOINT_STATES,
                      T.joint_commands_topic(1): T.JOINT_COMMANDS, T.joint_commands_topic(2): T.JOINT_COMMANDS,
                      T.REFERENCE_TOPIC: T.POSE, T.DIAGNOSTICS_TOPIC: T.DIAGNOSTICS}
 
 
-def test_every_topic_matches_the_trajectory(run_and_bag):
+def test_every_topic_matches_the_trajectory(run_and_bag, parsed):
     run, bag = run_and_bag
-    _, msgs = _messages(bag)
+    _, msgs = parsed
     c = dict(run.columns)
     n, t_ns = len(c["t"]), np.rint(c["t"] * 1e9).astype(np.int64)
     # Odometry is what the sensors gave: the logged state plus the run's noise, drawn again.
@@ -106,9 +111,9 @@ def test_every_topic_matches_the_trajectory(run_and_bag):
     np.testing.assert_array_equal([m.pose.position.y for m in ref], c["y_d"])
 
 
-def test_diagnostics_carry_the_true_pattern_and_every_switch(run_and_bag):
+def test_diagnostics_carry_the_true_pattern_and_every_switch(run_and_bag, parsed):
     run, bag = run_and_bag
-    _, msgs = _messages(bag)
+    _, msgs = parsed
     diag = msgs[T.DIAGNOSTICS_TOPIC]
     stamps = [s for s, _ in diag]
     assert stamps == sorted(stamps) and stamps[0] == 0

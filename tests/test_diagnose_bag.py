@@ -23,15 +23,24 @@ SHORT = {"duration": 12.0, "monitor.name": "memory", "logging.commanded": True, 
 
 
 def rewrite(src, dst, rng, *, drop=0.0, jitter=0.0, offsets=None, rename=None, extra_robot=False, swap=None,
-            storage=None):
+            storage=None, thin=1):
     """Copy bag ``src`` to ``dst``: each non-diagnostic message dropped with probability ``drop``, its
     header stamp moved by U(-jitter, jitter) plus ``offsets[topic]`` [s], topics renamed, robot 2's
     topics also published as robot 3's, or the stamps of messages ``swap = (topic, i)`` and i+1
-    swapped.  The stamp is the header's first field: bytes 4-12 of the CDR message."""
+    swapped; only every ``thin``-th message of a topic kept.  The stamp is the header's first
+    field: bytes 4-12 of the CDR message."""
     ts = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
     offsets, rename = offsets or {}, rename or {}
     with rosbag2.Reader(src) as r:
         msgs = [(c.topic, c.msgtype, t, bytes(raw)) for c, t, raw in r.messages()]
+    if thin > 1:
+        count: dict[str, int] = {}
+        kept = []
+        for m in msgs:
+            count[m[0]] = count.get(m[0], -1) + 1
+            if m[0] == "/diagnostics" or count[m[0]] % thin == 0:
+                kept.append(m)
+        msgs = kept
     if swap:
         idx = [i for i, m in enumerate(msgs) if m[0] == swap[0]][swap[1]:swap[1] + 2]
         (a, b) = idx
@@ -113,15 +122,15 @@ def test_bags_that_cannot_be_diagnosed(short_bag, tmp_path, capsys):
     _, bag, tmp = short_bag
     out = str(tmp_path / "d")
     rng = np.random.default_rng(0)
-    renamed = rewrite(bag, tmp_path / "r", rng, rename={"/robot2/joint_commands": "/x"})
+    renamed = rewrite(bag, tmp_path / "r", rng, rename={"/robot2/joint_commands": "/x"}, thin=20)
     assert "no topic /robot2/joint_commands" in _refusal(capsys, ["diagnose", str(renamed), "--out", out])
-    three = rewrite(bag, tmp_path / "3", rng, extra_robot=True)
+    three = rewrite(bag, tmp_path / "3", rng, extra_robot=True, thin=20)
     assert "the bag has 3 robot(s) (6 wheels) where model 'nominal' has 2 (4 wheels)" in _refusal(
         capsys, ["diagnose", str(three), "--out", out])
-    unsorted = rewrite(bag, tmp_path / "u", rng, swap=("/robot1/joint_commands", 100))
+    unsorted = rewrite(bag, tmp_path / "u", rng, swap=("/robot1/joint_commands", 100), thin=20)
     assert "topic /robot1/joint_commands: time stamps not increasing (unsorted) at sample 101" in _refusal(
         capsys, ["diagnose", str(unsorted), "--out", out])
-    far = rewrite(bag, tmp_path / "f", rng, offsets={"/robot1/odom": 100.0})
+    far = rewrite(bag, tmp_path / "f", rng, offsets={"/robot1/odom": 100.0}, thin=20)
     assert "do not overlap in time" in _refusal(capsys, ["diagnose", str(far), "--out", out])
     assert "is /robot1/odom" not in _refusal(capsys, ["diagnose", str(bag), "--odom-topics", "/robot1/odom",
                                                       "--out", out])
