@@ -6,8 +6,9 @@ offline monitor, beside the closed loop of `simulate paper` that made it, in one
 Times (best of --repeat): the loop of `simulate paper --monitor memory` (its ``loop_time``, the
 C loop alone), the offline monitor on that run's measured signals and commands (the compiled
 step over every sample, warm cache), the whole diagnosis of the run folder (reading
-trajectory.npz, the noise drawn again, the monitor, the windows), and the reading of a bag of
-the same run written at --bag-rate (rosbags' MCAP reader and the decoding of the messages).
+trajectory.npz, the noise drawn again, the monitor, the windows), and the writing (rosbags) and
+reading (logs/mcap_scan.py, then the decoding of the messages) of a bag of the same run logged at
+--bag-rate.
 Target: the monitor in at most the loop's time.
 """
 
@@ -70,7 +71,7 @@ def main() -> int:
     print(f"{'whole diagnosis of the run folder (read, noise, monitor)':<62} {whole:9.3f} {whole / loop:8.2f}")
     n = brec.n
     print(f"{f'bag at {args.bag_rate:g} s ({n} samples, 7 topics): write':<62} {write:9.3f}")
-    print(f"{f'bag at {args.bag_rate:g} s: read 4 topics (rosbags MCAP reader), decode, align':<62} {read:9.3f}")
+    print(f"{f'bag at {args.bag_rate:g} s: read 4 topics (MCAP walk), decode, align':<62} {read:9.3f}")
     print(f"all five failures identified: {ok}; {d.run.backend}; "
           f"{rec.n / monitor / 1e6:.2f} M samples/s offline, {res.steps / loop / 1e6:.2f} M steps/s in the loop")
     return 0 if ok else 1
