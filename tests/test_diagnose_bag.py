@@ -23,11 +23,12 @@ SHORT = {"duration": 12.0, "monitor.name": "memory", "logging.commanded": True, 
 
 
 def rewrite(src, dst, rng, *, drop=0.0, jitter=0.0, offsets=None, rename=None, extra_robot=False, swap=None,
-            storage=None, thin=1):
+            storage=None, thin=1, scale_w=None):
     """Copy bag ``src`` to ``dst``: each non-diagnostic message dropped with probability ``drop``, its
     header stamp moved by U(-jitter, jitter) plus ``offsets[topic]`` [s], topics renamed, robot 2's
     topics also published as robot 3's, or the stamps of messages ``swap = (topic, i)`` and i+1
-    swapped; only every ``thin``-th message of a topic kept.  The stamp is the header's first
+    swapped; only every ``thin``-th message of a topic kept; ``scale_w = (topic, k)``: the pose's
+    quaternion scaled by k (an Odometry, deserialised and serialised again).  The stamp is the header's first
     field: bytes 4-12 of the CDR message."""
     ts = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
     offsets, rename = offsets or {}, rename or {}
@@ -47,6 +48,13 @@ def rewrite(src, dst, rng, *, drop=0.0, jitter=0.0, offsets=None, rename=None, e
         ra, rb = bytearray(msgs[a][3]), bytearray(msgs[b][3])
         ra[4:12], rb[4:12] = msgs[b][3][4:12], msgs[a][3][4:12]
         msgs[a], msgs[b] = (*msgs[a][:3], bytes(ra)), (*msgs[b][:3], bytes(rb))
+    if scale_w:
+        for i, m in enumerate(msgs):
+            if m[0] == scale_w[0]:
+                msg = ts.deserialize_cdr(m[3], m[1])
+                o = msg.pose.pose.orientation
+                o.x, o.y, o.z, o.w = (scale_w[1] * v for v in (o.x, o.y, o.z, o.w))
+                msgs[i] = (*m[:3], bytes(ts.serialize_cdr(msg, m[1])))
     w = rosbag2.Writer(dst, version=9, storage_plugin=storage or rosbag2.StoragePlugin.MCAP)
     w.open()
     conns = {}
@@ -130,6 +138,9 @@ def test_bags_that_cannot_be_diagnosed(short_bag, tmp_path, capsys):
     unsorted = rewrite(bag, tmp_path / "u", rng, swap=("/robot1/joint_commands", 100), thin=20)
     assert "topic /robot1/joint_commands: time stamps not increasing (unsorted) at sample 101" in _refusal(
         capsys, ["diagnose", str(unsorted), "--out", out])
+    doubled = rewrite(bag, tmp_path / "q", rng, thin=20, scale_w=("/robot2/odom", 2.0))
+    assert "topic /robot2/odom: the orientation of message 0 is not a unit quaternion (|q| = 2)" in _refusal(
+        capsys, ["diagnose", str(doubled), "--out", out])
     far = rewrite(bag, tmp_path / "f", rng, offsets={"/robot1/odom": 100.0}, thin=20)
     assert "do not overlap in time" in _refusal(capsys, ["diagnose", str(far), "--out", out])
     assert "is /robot1/odom" not in _refusal(capsys, ["diagnose", str(bag), "--odom-topics", "/robot1/odom",

@@ -217,6 +217,10 @@ def _stream(path, topic: str, raws: list, ts, msgtype: str, offset: float) -> di
         t = d["header.stamp.sec"] + d["header.stamp.nanosec"] * 1e-9 + offset
         check_stamps(t, f"{path}: topic {topic}")
         o = [d[f"pose.pose.orientation.{c}"] for c in "xyzw"]
+        norm = np.sqrt(sum(c * c for c in o))
+        if (bad := np.flatnonzero(np.abs(norm - 1) > 1e-3)).size:
+            raise UsageError(f"{path}: topic {topic}: the orientation of message {bad[0]} is not a unit quaternion "
+                             f"(|q| = {norm[bad[0]]:.6g}); a pose's orientation must be a rotation")
         vals = np.column_stack([d["pose.pose.position.x"], d["pose.pose.position.y"], _yaw(*o),
                                 d["twist.twist.linear.x"], d["twist.twist.angular.z"]])
         return {"t": t, "values": vals, "names": None}
