@@ -47,11 +47,12 @@ verify: $(STAMP)  ## the verification report of the paper's equations
 lint: $(STAMP)  ## ruff over the whole tree
 	$(PY) -m ruff check derivation src tests
 
-bench: $(STAMP)  ## speed: compiled loop vs the NumPy per-step baseline, sweep throughput, animation, exported controller
+bench: $(STAMP)  ## speed: compiled loop vs the NumPy baseline, sweeps, animation, exported controller, diagnosis
 	$(PY) benchmarks/bench_simulate.py
 	$(PY) benchmarks/bench_sweep.py
 	$(PY) benchmarks/bench_animate.py
 	$(PY) benchmarks/bench_export.py
+	$(PY) benchmarks/bench_diagnose.py
 
 wheel:  ## build the wheel (runtime, linkedftc.derivation, generated/) into dist/
 	rm -rf build

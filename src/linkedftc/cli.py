@@ -46,6 +46,7 @@ COMMANDS = {
     "feasibility": "feasibility",
     "animate": "animate",
     "export": "export",
+    "diagnose": "diagnose",
 }
 
 #: errno -> (exit code, the fix) of the OS errors a command may meet on the user's disk.

@@ -9,6 +9,13 @@ and runs it in the loop against the exported plant, comparing with ``linkedftc s
 ``linkedftc export fmu SCENARIO --part plant|controller --out FILE.fmu`` writes an FMI 2.0
 co-simulation unit with its C sources and a Linux x86-64 binary.
 
+``linkedftc export bag RUN_DIR [--out BAG]`` writes a run folder of ``linkedftc simulate`` as a
+ROS 2 bag (rosbag2, MCAP storage; default RUN_DIR/bag); topics, message types and frames are
+listed in the README ("ROS 2 bags and offline diagnosis").  A run that did not log the commanded
+torques (``simulate --bag`` or ``--set logging.commanded=true`` do) gives a bag without the
+/robotN/joint_commands topics, which ``linkedftc diagnose`` then refuses.  Needs the ``ros``
+extra (rosbags).
+
 A folder is written whole or not at all, and replaced (--force) only when linkedftc wrote it;
 a scenario the export cannot represent is refused with the reason (exit 2).
 """
@@ -45,12 +52,17 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
         q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override any scenario key, e.g. --set gains.k1=2 (repeatable)")
         q.add_argument("--force", action="store_true", help="replace the output if linkedftc wrote it")
+    b = sub.add_parser("bag", help="a run folder as a ROS 2 bag (MCAP; needs linkedftc[ros])",
+                       description="a run folder of `linkedftc simulate` as a ROS 2 bag (rosbag2, MCAP storage)")
+    b.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a folder that `linkedftc simulate` wrote")
+    b.add_argument("--out", type=Path, metavar="BAG", help="the bag folder to write (default RUN_DIR/bag)")
+    b.add_argument("--force", action="store_true", help="replace BAG if linkedftc wrote it")
 
 
 def _scenario(args):
-    sc = load_scenario(args.scenario)
+    """The scenario with its --set overrides applied before it is validated (as simulate does)."""
     overrides = dict(parse_override(item) for item in args.set)
-    return sc.with_overrides(overrides) if overrides else sc
+    return load_scenario(args.scenario, overrides, source="--set")
 
 
 def _refuse_if_not_exportable(sc) -> None:
@@ -117,5 +129,13 @@ def run_fmu(args) -> int:
     return 0
 
 
+def run_bag(args) -> int:
+    from ..logs.bag_writer import export_bag, rosbags_modules
+
+    rosbags_modules()
+    print(f"wrote {export_bag(args.run_dir, args.out, force=args.force)}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
-    return {"controller": run_controller, "fmu": run_fmu}[args.what](args)
+    return {"controller": run_controller, "fmu": run_fmu, "bag": run_bag}[args.what](args)
