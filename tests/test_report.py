@@ -250,7 +250,7 @@ def test_sweep_writes_its_report(sweep):
                                                                  f"{verdict['n_passed']} of 4 runs passed")
     first = text.split("<h2>")[0]
     assert f"<b>{verdict['word']}</b> — {verdict['n_passed']} of 4 runs passed" in first
-    assert "passed<br><small>rate</small>" in aggregate
+    assert "<code>passed</code> rate</small>" in aggregate
 
 
 def test_a_sweep_without_verdict_columns_says_so(sweep, tmp_path):

@@ -1,9 +1,12 @@
 """``report.html`` of a sweep folder: one self-contained page that opens offline.
 
 Built only from the folder's files (``sweep.json``, ``runs.csv``, ``aggregate.csv`` and the
-figures of :mod:`linkedftc.batch.plots`): the spec, the aggregate table, the heat map and
-curves, the best and worst runs by the spec's ranking metric (the heat map's, else its first
-curve's, else ``max_abs_error``), the failed runs and links to the data files.
+figures of :mod:`linkedftc.batch.plots`): the spec, the aggregate table (the verdict rates
+and the spec's metrics with their units; percentiles only where a point has replicates) and
+what each metric means (batch/catalogue.py), the heat map and curves, the best and worst runs
+by the spec's ranking metric (the heat map's, else its first curve's, else ``max_abs_error``),
+each with the ``linkedftc simulate`` command that reruns it alone (batch/rerun.py), the failed
+runs and links to the data files.
 """
 
 from __future__ import annotations
@@ -14,13 +17,31 @@ import math
 from pathlib import Path
 
 from ..errors import UsageError
-from ..outputs.html_page import esc, figure, key_values, num, page, percent, size_text, table, write_report
+from ..outputs.html_page import (
+    Bad,
+    esc,
+    figure,
+    key_values,
+    num,
+    page,
+    percent,
+    size_text,
+    table,
+    table_row,
+    write_report,
+)
+from .catalogue import metric as catalogue_metric
 from .metrics import RUN_METRICS, VERDICT_METRICS, cell_number, sweep_verdict
+from .rerun import rerun_commands, saved_sweep
 
 #: Run metrics where more is better (for the rest, less is better).
-HIGHER_IS_BETTER = ("min_share_after_settle", "identification_rate", "identified", "compensated", "passed")
+HIGHER_IS_BETTER = tuple(m for m in RUN_METRICS if catalogue_metric(m).higher_is_better)
 #: Runs shown at each end of the ranking, and aggregate rows shown at most.
 N_RANKED, MAX_AGGREGATE_ROWS = 5, 200
+#: Metric columns of the aggregate table at most (more would not fit a 1400-px page).
+MAX_TABLE_METRICS = 8
+#: Characters of a dominant switching sequence shown in the ranked tables.
+MAX_SEQUENCE = 32
 DATA_NOTES = {"runs.csv": "one row per run: the varied fields, status, run metrics and per-window metrics",
               "aggregate.csv": "per parameter point: n, mean, std and 5/50/95 % percentiles of each run metric",
               "sweep.json": "the spec, where the sweep stands, versions and timings"}
@@ -78,9 +99,13 @@ def sweep_report_html(folder: Path) -> str:
            f"{num(counts.get('done', len(rows)))} of {num(meta.get('total_runs'))} runs "
            f"({num(counts.get('ok', 0))} ok, {num(counts.get('diverged', 0))} diverged, "
            f"{num(counts.get('failed', 0))} failed); status <b>{esc(meta.get('status', ''))}</b>")
-    body = [_verdict_section(rows), _spec_section(meta), _aggregate_section(agg_cols, agg, varied),
-            _figures_section(folder),
-            _ranked_section(rows, varied, ranking_metric(spec)), _failed_section(rows, varied), _data_section(folder)]
+    saved = saved_sweep(meta)
+    units = _units(saved)
+    shown = _shown_metrics(spec, agg_cols)
+    body = [_verdict_section(rows), _spec_section(meta), _aggregate_section(agg_cols, agg, varied, shown, units),
+            _metrics_section(shown, units), _figures_section(folder),
+            _ranked_section(rows, varied, ranking_metric(spec), saved, units), _failed_section(rows, varied),
+            _data_section(folder)]
     return page(f"linkedftc sweep: {meta.get('source', folder.name)}", sub, "\n".join(b for b in body if b))
 
 
@@ -108,24 +133,91 @@ def _spec_section(meta: dict) -> str:
             + esc(json.dumps(spec, indent=2)) + "</pre></details>")
 
 
-def _aggregate_section(cols: list[str], agg: list[dict], varied: list[str]) -> str:
+def _units(saved) -> dict:
+    """Each run metric's unit, read from the base scenario's model (none when the spec is unreadable)."""
+    if saved is None:
+        return {}
+    from .plots import metric_unit
+
+    return {m: metric_unit(saved.base, m) for m in RUN_METRICS}
+
+
+def _shown_metrics(spec: dict, cols: list[str]) -> list[str]:
+    """The aggregate table's metrics: the verdict's rates, then those the spec analyses, then the
+    error: at most MAX_TABLE_METRICS, so that the table fits the page (all are in aggregate.csv)."""
+    analysis = spec.get("analysis") or {}
+    wanted = ["passed", "identified", "compensated", *((analysis.get("heatmap") or {}).get("metric", ()),),
+              *(analysis.get("curves") or ()), "max_abs_error", "n_switches"]
+    out = []
+    for m in wanted:
+        if m and m in RUN_METRICS and f"{m}_mean" in cols and m not in out:
+            out.append(m)
+    return out[:MAX_TABLE_METRICS]
+
+
+def _head(m: str, units: dict, note: str = "") -> str:
+    """A metric's column head: its short label, unit and name (for aggregate.csv)."""
+    c = catalogue_metric(m)
+    unit = units.get(m) or c.unit
+    unit = ("" if c.kind in ("share", "rate", "count") or unit in ("x", "heading", "torque", "")
+            else f" [{esc(unit)}]")
+    return (f'<span title="{esc(c.definition)}">{esc(c.label)}{unit}</span>'
+            f"<br><small><code>{esc(m)}</code>{note}</small>")
+
+
+def _aggregate_section(cols: list[str], agg: list[dict], varied: list[str], metrics: list[str],
+                       units: dict) -> str:
     if not agg:
         return "<h2>Aggregate</h2><p>No aggregate.csv yet (the sweep has not finished).</p>"
     point = [c for c in varied if c in cols]
-    metrics = [m for m in RUN_METRICS if f"{m}_mean" in cols]
-    header = [esc(c) for c in point] + ["runs", "failed", "diverged"] + [f"{esc(m)}<br><small>mean (p5–p95)</small>"
-                                                                         for m in metrics]
     shown = agg[:MAX_AGGREGATE_ROWS]
-    header = [f"{esc(m)}<br><small>rate</small>" if m in VERDICT_METRICS else h for m, h in
-              zip([None] * (len(point) + 3) + metrics, header, strict=True)]
-    body = [[esc(a[c]) for c in point] + [num(a.get("n_runs")), num(a.get("n_failed")), num(a.get("n_diverged"))]
-            + [_rate(a[f"{m}_mean"]) if m in VERDICT_METRICS else
-               f"{num(a[f'{m}_mean'], 4)}<br><small>{num(a[f'{m}_p5'], 3)}–{num(a[f'{m}_p95'], 3)}</small>"
-               for m in metrics] for a in shown]
+    replicates = max(int(cell_number(a.get("n_runs")) or 0) for a in agg) > 1
+    lost = any(cell_number(a.get("n_failed")) or cell_number(a.get("n_diverged")) for a in agg)
+    counts = ["runs"] + (["failed", "diverged"] if lost else [])
+    header = ([esc(c) for c in point] + counts
+              + [_head(m, units, " rate" if m in VERDICT_METRICS else " mean (p5–p95)" if replicates else "")
+                 for m in metrics])
+
+    def cell(a, m):
+        if m in VERDICT_METRICS:
+            return _rate(a[f"{m}_mean"])
+        if cell_number(a.get("n_runs")) > 1:  # replicates: the spread over them
+            return (f"{_value(m, a[f'{m}_mean'])}<br><small>{_value(m, a[f'{m}_p5'], 3)}–"
+                    f"{_value(m, a[f'{m}_p95'], 3)}</small>")
+        return _value(m, a[f"{m}_mean"])
+
+    body = [[esc(a[c]) for c in point] + [num(a.get(k)) for k in ("n_runs", "n_failed", "n_diverged")[:len(counts)]]
+            + [cell(a, m) for m in metrics] for a in shown]
     more = (f"<p>The first {len(shown)} of {len(agg)} parameter points; all are in aggregate.csv.</p>"
             if len(agg) > len(shown) else "")
-    return ("<h2>Aggregate</h2><p>One row per parameter point (over its Monte Carlo seeds, if any).</p>"
+    spread = ("the mean over its runs, below it the 5–95 % percentiles" if replicates
+              else "one run per point, so its value (no spread to show)")
+    return (f"<h2>Aggregate</h2><p>One row per parameter point: {spread}; rates: the share of the point's runs. "
+            "Every metric's mean, std and percentiles are in aggregate.csv.</p>"
             + table(header, body, numeric=set(range(len(point), len(header)))) + more)
+
+
+def _metrics_section(metrics: list[str], units: dict) -> str:
+    """What each metric of the table is, with its unit."""
+    rows = [[f"{esc(catalogue_metric(m).label)}<br><small><code>{esc(m)}</code></small>",
+             esc(units.get(m) or catalogue_metric(m).unit or "-"), esc(catalogue_metric(m).definition)]
+            for m in metrics]
+    return ("<details open><summary>What the metrics are</summary>"
+            + table(["metric", "unit", "definition"], rows) + "</details>")
+
+
+def _value(m: str, v, digits: int = 4) -> str:
+    """A metric's cell: a count as a whole number (48,213), the rest to ``digits`` digits."""
+    x = cell_number(v)
+    if catalogue_metric(m).kind == "count" and math.isfinite(x) and x == round(x):
+        return num(int(x))
+    return num(v, digits)
+
+
+def _yes_no(v) -> str:
+    """One run's verdict column: yes, a failing no, or - (not judged)."""
+    x = cell_number(v)
+    return "-" if math.isnan(x) else "yes" if x == 1 else Bad("no")
 
 
 def _rate(mean) -> str:
@@ -141,27 +233,47 @@ def _figures_section(folder: Path) -> str:
     return "<h2>Figures</h2>" + "\n".join(figure(p, p.stem.replace("_", " ", 1)) for p in figs)
 
 
-def _ranked_section(rows: list[dict], varied: list[str], metric: str) -> str:
+def _ranked_section(rows: list[dict], varied: list[str], metric: str, saved=None, units: dict | None = None) -> str:
     ranked = [r for r in rows if cell_number(r.get("status")) >= 0 and not math.isnan(cell_number(r.get(metric)))]
     if not ranked:
         return ""
     better = metric in HIGHER_IS_BETTER
     ranked.sort(key=lambda r: (-1 if better else 1) * cell_number(r[metric]))
-    shown = [m for m in RUN_METRICS if m != metric][:5]
-    header = ["run", *map(esc, varied), "status", f"<b>{esc(metric)}</b>", "dominant sequence", *map(esc, shown)]
+    shown = [m for m in ("passed", "max_abs_error", "rms_error", "n_switches", "peak_torque") if m != metric][:4]
+    units = units or {}
+    header = ["run", *map(esc, varied), "status", f"<b>{_head(metric, units)}</b>", "dominant sequence",
+              *(_head(m, units) for m in shown)]
+    n = min(N_RANKED, (len(ranked) + 1) // 2)
+    picked = ranked[:n] + ranked[::-1][:n]
+    commands = rerun_commands(saved, [int(r["run_id"]) for r in picked]) if saved is not None else {}
 
-    def line(r):
-        return ([esc(r["run_id"])] + [esc(r.get(v, "")) for v in varied] + [esc(r.get("status_text", "")),
-                f"<b>{num(r[metric], 4)}</b>", f"<code>{esc(r.get('dominant_sequence', ''))}</code>"]
-                + [num(r.get(m), 4) for m in shown])
+    def seq(r):
+        s = r.get("dominant_sequence", "")
+        return esc(s if len(s) <= MAX_SEQUENCE else s[:MAX_SEQUENCE] + "…")
+
+    def lines(r):
+        row = ([esc(r["run_id"])] + [esc(r.get(v, "")) for v in varied] + [esc(r.get("status_text", "")),
+               f"<b>{_value(metric, r[metric])}</b>", f"<code>{seq(r)}</code>"]
+               + [_yes_no(r.get(m)) if m in VERDICT_METRICS else _value(m, r.get(m)) for m in shown])
+        cmd = commands.get(int(r["run_id"]))
+        rerun = ([f'<div class="cmd">rerun: <code>{esc(cmd)}</code></div>'] if cmd else [])
+        return row, rerun
+
+    def ranked_table(rs):
+        body = "".join(table_row(row, numeric)
+                       + (f'<tr class="rerun"><td colspan="{len(header)}">{rerun[0]}</td></tr>\n' if rerun else "")
+                       for row, rerun in map(lines, rs))
+        head = "".join(f"<th>{h}</th>" for h in header)
+        return f'<div class="wide"><table><thead><tr>{head}</tr></thead><tbody>\n{body}</tbody></table></div>'
 
     numeric = {len(varied) + 2, *range(len(varied) + 4, len(header))}
-    n = min(N_RANKED, (len(ranked) + 1) // 2)
     order = "highest" if better else "lowest"
+    how = ("Under each run, the command that reruns it alone: the base scenario with the sweep's "
+           "<code>[set]</code> and the run's own values (its noise seed included), which gives the same metrics."
+           if commands else "(The spec in sweep.json could not be read again here, so no rerun command is shown.)")
     return (f"<h2>Best and worst runs</h2><p>Ranked by <code>{esc(metric)}</code> ({order} is best) over "
-            f"{len(ranked)} runs that finished.</p><h3>Best</h3>"
-            + table(header, [line(r) for r in ranked[:n]], numeric)
-            + "<h3>Worst</h3>" + table(header, [line(r) for r in ranked[::-1][:n]], numeric))
+            f"{len(ranked)} runs that finished. {how}</p><h3>Best</h3>" + ranked_table(ranked[:n])
+            + "<h3>Worst</h3>" + ranked_table(ranked[::-1][:n]))
 
 
 def _failed_section(rows: list[dict], varied: list[str]) -> str:

@@ -33,6 +33,8 @@ footer{color:#8a939c;font-size:12px;margin-top:30px}
 .verdict{font-size:16px;padding:9px 14px;margin:10px 0 4px;border-left:6px solid}
 .verdict.ok{background:#e7f4eb;border-color:#1b7f3b}.verdict.bad{background:#fbe9e7;border-color:#b3261e}
 .verdict.none{background:#f0f2f5;border-color:#8a939c}td.bad{background:#fbe9e7}
+tr.rerun td{border-top:none;background:#fafbfc}.cmd{font-size:12px;color:#5a6470;overflow-wrap:anywhere}
+.cmd code{user-select:all}details>summary{cursor:pointer;color:#5a6470;margin:4px 0}
 """
 
 
@@ -79,11 +81,16 @@ def _td(cell: str, right: bool) -> str:
     return f'<td class="{classes}">{cell}</td>' if classes else f"<td>{cell}</td>"
 
 
+def table_row(cells: list[str], numeric: set[int] = frozenset()) -> str:
+    """One ``<tr>`` of already escaped cells, as :func:`table` draws them."""
+    return "<tr>" + "".join(_td(c, i in numeric) for i, c in enumerate(cells)) + "</tr>\n"
+
+
 def table(header: list[str], rows: list[list[str]], numeric: set[int] = frozenset()) -> str:
     """An HTML table of already escaped cells; columns in ``numeric`` are right-aligned, a
     :class:`Bad` cell is marked as failing."""
     head = "".join(f"<th>{h}</th>" for h in header)
-    body = "".join("<tr>" + "".join(_td(c, i in numeric) for i, c in enumerate(r)) + "</tr>\n" for r in rows)
+    body = "".join(table_row(r, numeric) for r in rows)
     return f'<div class="wide"><table><thead><tr>{head}</tr></thead><tbody>\n{body}</tbody></table></div>'
 
 
