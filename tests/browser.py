@@ -39,6 +39,11 @@ PAGE_INFO = """(() => ({
   first: (e => e ? [e.className, e.textContent.slice(0, 300), getComputedStyle(e).backgroundColor] : null)(
     document.querySelector('p.sub') && document.querySelector('p.sub').nextElementSibling),
   bad_cells: Array.from(document.querySelectorAll('td.bad')).map(td => getComputedStyle(td).color),
+  page_width: document.documentElement.scrollWidth,
+  cut: Array.from(document.querySelectorAll('.wide, pre, figure, canvas'))
+       .filter(e => e.getClientRects().length
+               && (e.scrollWidth > e.clientWidth + 1 || e.getBoundingClientRect().right > window.innerWidth + 1))
+       .map(e => e.tagName + ' ' + e.className + ': ' + (e.textContent || '').slice(0, 60)),
 }))()"""
 
 
@@ -51,6 +56,8 @@ class Page:
     errors: list[str]
     info: dict
     screenshot: bytes
+    #: What ``open(..., then=...)`` returned (None without it).
+    then: object = None
 
 
 class Chromium:
@@ -131,9 +138,12 @@ class Chromium:
             self._next(deadline)
 
     # --- a page -------------------------------------------------------------------------
-    def open(self, path: Path, width: int = 1280) -> Page:
+    def open(self, path: Path, width: int = 1280, then=None) -> Page:
         """Load ``path`` in a new tab; its console errors, uncaught exceptions and failed loads,
-        what it reports about itself (PAGE_INFO) and a full-page screenshot."""
+        what it reports about itself (PAGE_INFO) and a full-page screenshot.  ``then(evaluate,
+        send)``, if given, drives the page before the screenshot (``evaluate(js)``: its value;
+        ``send(method, params)``: a DevTools command on the tab, e.g. Input.dispatchMouseEvent);
+        what it returns is ``Page.then``, and the errors it causes are in ``Page.errors``."""
         target = self.send("Target.createTarget", {"url": "about:blank"})["targetId"]
         s = self.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
         for domain in ("Page", "Runtime", "Log"):
@@ -144,13 +154,22 @@ class Chromium:
         self.send("Page.navigate", {"url": Path(path).resolve().as_uri()}, s)
         self.wait_for("Page.loadEventFired", s)
         info = self.send("Runtime.evaluate", {"expression": PAGE_INFO, "returnByValue": True}, s)["result"]["value"]
+        done = None
+        if then is not None:
+            def evaluate(js: str):
+                reply = self.send("Runtime.evaluate", {"expression": js, "returnByValue": True}, s)
+                if "exceptionDetails" in reply:
+                    raise RuntimeError(f"{js}: {reply['exceptionDetails']}")
+                return reply["result"].get("value")
+
+            done = then(evaluate, lambda method, params=None: self.send(method, params, s))
         height = self.send("Page.getLayoutMetrics", session=s)["cssContentSize"]["height"]
         shot = self.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True,
                                                    "clip": {"x": 0, "y": 0, "width": width, "height": height,
                                                             "scale": 1}}, s)["data"]
         errors = [_error(e) for e in self.events[first:] if e.get("sessionId") == s and _error(e)]
         self.send("Target.closeTarget", {"targetId": target})
-        return Page(errors, info, base64.b64decode(shot))
+        return Page(errors, info, base64.b64decode(shot), done)
 
 
 def _error(event: dict) -> str | None:

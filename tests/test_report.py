@@ -5,6 +5,7 @@ $LINKEDFTC_TEST_ARTIFACTS)."""
 
 from __future__ import annotations
 
+import base64
 import os
 import re
 import shutil
@@ -91,8 +92,9 @@ def _keep(page, name: str) -> Path:
     return path
 
 
-def _self_contained(text: str) -> None:
-    assert "<script" not in text.lower()
+def _self_contained(text: str, scripts: int = 0) -> None:
+    """No request at view time; ``scripts`` inline scripts (the run report's time series), none loaded."""
+    assert text.lower().count("<script") == scripts and not re.search(r"<script[^>]*\bsrc=", text, re.I)
     assert not re.search(r"""(src|href)=["']?(https?:)?//""", text), "a remote resource"
     assert not re.search(r"@import|url\(", text), "CSS that loads something"
 
@@ -101,7 +103,7 @@ def _self_contained(text: str) -> None:
 def test_simulate_writes_a_self_contained_report(run):
     res, folder = run
     text = (folder / "report.html").read_text(encoding="utf-8")
-    _self_contained(text)
+    _self_contained(text, scripts=1)
     assert text.count('src="data:image/png;base64,') == 5  # the five figures, inlined
     for name in ("trajectory.csv", "trajectory.npz", "summary.json"):
         assert f'<a href="{name}">' in text
@@ -276,11 +278,11 @@ def test_the_browser_check_catches_errors(browser, tmp_path):
     assert any("missing.png" in e for e in errors), errors
 
 
-def _rendered(page, n_images: int, sections: list[str]) -> None:
+def _rendered(page, n_images: int, sections: list[str], scripts: int = 0) -> None:
     info = page.info
     assert page.errors == [], page.errors
     assert len(info["images"]) == n_images and all(ok and w > 0 and h > 0 for ok, w, h in info["images"])
-    assert info["remote"] == [] and info["scripts"] == 0
+    assert info["remote"] == [] and info["scripts"] == scripts
     assert all(s in info["h2"] for s in sections), info["h2"]
     assert page.screenshot[:8] == b"\x89PNG\r\n\x1a\n" and info["height"] > 1000
 
@@ -298,15 +300,17 @@ def _opens_with_the_verdict(page, res) -> None:
 def test_the_run_report_renders(browser, run):
     res, folder = run
     page = browser.open(folder / "report.html")
-    _rendered(page, 5, ["Scenario", "Run", "Failure windows", "Switching timeline", "Figures", "Data files"])
+    _rendered(page, 5, ["Scenario", "Run", "Failure windows", "Switching timeline", "Time series", "Figures",
+                        "Data files"], scripts=1)
     assert page.info["svg_paths"] >= 1 and 1 + len(res.windows) in page.info["table_rows"]
     _opens_with_the_verdict(page, res)
     _keep(page, "report-run.png")
 
 
 def test_the_paper_report_renders(browser, paper):
-    page = browser.open(paper[1] / "report.html")
-    _rendered(page, 5, ["Switching timeline"])
+    page = browser.open(paper[1] / "report.html", width=1400)
+    _rendered(page, 5, ["Switching timeline", "Time series"], scripts=1)
+    assert page.info["cut"] == [] and page.info["page_width"] <= 1400, page.info["cut"]
     assert page.info["svg_paths"] == len(paper[0].scenario.bank)
     _opens_with_the_verdict(page, paper[0])
     assert page.info["first"][1].startswith("FAILED — not identified in windows 1-5 (true law 22-38 % of the window")
@@ -314,7 +318,86 @@ def test_the_paper_report_renders(browser, paper):
 
 
 def test_the_sweep_report_renders(browser, sweep):
-    page = browser.open(sweep.folder / "report.html")
+    page = browser.open(sweep.folder / "report.html", width=1400)
     _rendered(page, 3, ["Spec", "Aggregate", "Figures", "Best and worst runs", "Data files"])
+    assert page.info["cut"] == [] and page.info["page_width"] <= 1400, page.info["cut"]
     assert 1 + len(sweep.aggregate) in page.info["table_rows"]
     _keep(page, "report-sweep.png")
+
+
+# ---------------------------------------------------------------------------- the time series
+def _bucket_values(text: str) -> dict[str, str]:
+    """A read-out line (``t = 15 s: |e| 0.0123 m · e_x ...``) as name -> value text."""
+    return dict(part.rsplit(" ", 1)[0].split(" ", 1) if part.endswith(" m") else part.split(" ", 1)
+                for part in text.split(": ", 1)[1].split(" · "))
+
+
+def test_the_time_series_data_is_the_runs(run):
+    """Decoded as the script decodes it, each series is the logged column to 16 bits of its range."""
+    from linkedftc.outputs.interactive import figure_data
+
+    res, folder = run
+    rec = read_run(folder)
+    data = figure_data(rec, 0.2)
+    assert data["rows"] == data["buckets"] == len(rec.t)  # 20 s: one logged row per bucket
+    err = data["panels"][0]
+    assert [s["name"] for s in err["series"]] == ["|e|", "e_x", "e_y"] and err["hlines"][0]["y"] == 0.2
+    s = err["series"][1]
+    q = np.frombuffer(base64.b64decode(s["hi"]), "<i2").astype(float)
+    decoded = s["a"] + (q + 32767) / 65534 * s["span"]
+    np.testing.assert_allclose(decoded, rec.column("x") - rec.column("x_d"), atol=s["span"] / 65534)
+    np.testing.assert_allclose(np.frombuffer(base64.b64decode(data["t0"]), "<f4"), rec.t, rtol=1e-7)
+    assert [p["title"] for p in data["panels"]][1:] == ["wheel torques",
+                                                         "law in force and true law (index in the bank)"]
+    assert [m["t"] for m in data["marks"]] == [10.0]
+
+
+def test_the_paper_time_series_is_small(paper):
+    """50,000 logged rows: 2,500 buckets a series, a page still under 1 MB (0.62 MB without it)."""
+    from linkedftc.outputs.interactive import BUCKETS
+
+    text = (paper[1] / "report.html").read_text()
+    section = text.split("<h2>Time series</h2>")[1].split("<h2>")[0]
+    assert "50,000 logged rows in 2,500 buckets" in section and BUCKETS == 2500
+    print(f"time series: {len(section) / 1e6:.3f} MB of the page")
+    assert len(section) < 250_000
+
+
+def test_the_time_series_zooms_and_reads_off(browser, run):
+    """A wheel event over a panel narrows the view around the cursor and redraws; a move reads off
+    the logged values there; a failure's button shows its seconds; double click: the whole run."""
+    res, folder = run
+    rec = read_run(folder)
+
+    def drive(evaluate, send):
+        canvas = "document.querySelector('#ts canvas')"
+        x, y = evaluate(f"(c => {{ c.scrollIntoView({{block: 'center'}}); const r = c.getBoundingClientRect(); "
+                        f"return [r.left + 0.75 * r.width, r.top + r.height / 2]; }})({canvas})")
+        before, pixels = evaluate("linkedftcSeries.view()"), evaluate(f"{canvas}.toDataURL()")
+        send("Input.dispatchMouseEvent", {"type": "mouseWheel", "x": x, "y": y, "deltaX": 0, "deltaY": -600})
+        zoomed = evaluate("linkedftcSeries.view()")
+        redrawn = evaluate(f"{canvas}.toDataURL()") != pixels
+        send("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": x, "y": y})
+        read = evaluate("document.querySelector('#ts .ts-read').textContent")
+        at15 = evaluate("linkedftcSeries.readAt(15)")
+        evaluate("document.querySelectorAll('#ts .ts-bar button')[1].click()")
+        failure = evaluate("linkedftcSeries.view()")
+        send("Input.dispatchMouseEvent", {"type": "mousePressed", "x": x, "y": y, "button": "left", "clickCount": 2})
+        send("Input.dispatchMouseEvent", {"type": "mouseReleased", "x": x, "y": y, "button": "left", "clickCount": 2})
+        return before, zoomed, redrawn, read, at15, failure, evaluate("linkedftcSeries.view()")
+
+    page = browser.open(folder / "report.html", width=1400, then=drive)
+    assert page.errors == [], page.errors
+    before, zoomed, redrawn, read, at15, failure, reset = page.then
+    assert before == [0, 20.0] and redrawn
+    assert zoomed[1] - zoomed[0] < 0.5 * 20.0 and zoomed[0] > 0 and zoomed[1] < 20.0, zoomed
+    assert read.startswith("t = ") and "|e|" in read and "τ1r" in read
+    assert failure == pytest.approx([8.0, 20.0])  # 2 s before the failure at 10 s, 12 s after (the run ends at 20)
+    assert reset == [0, 20.0]
+    i = int(np.argmin(abs(rec.t - 15.0)))
+    values = _bucket_values(at15)
+    e = np.hypot(rec.column("x") - rec.column("x_d"), rec.column("y") - rec.column("y_d"))
+    assert float(values["|e|"]) == pytest.approx(e[i], rel=2e-3, abs=e.max() / 65534)
+    assert float(values["τ1r"].split()[0]) == pytest.approx(rec.column("tau_1r")[i], rel=2e-3,
+                                                           abs=np.ptp(rec.column("tau_1r")) / 65534)
+    _keep(page, "report-run-zoomed.png")

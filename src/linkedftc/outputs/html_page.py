@@ -1,5 +1,6 @@
 """The pieces of linkedftc's HTML reports: one self-contained page (CSS inline, images as
-base64 data URIs, no script, no font, no request at view time) written whole or not at all."""
+base64 data URIs, no font, no request at view time; scripts only inline, as the run report's
+zoomable time series, outputs/interactive.py) written whole or not at all."""
 
 from __future__ import annotations
 
@@ -27,14 +28,18 @@ th{background:#f0f2f5;font-weight:600}td.n{text-align:right;font-variant-numeric
 .wide{overflow-x:auto}.bad{color:#b3261e;font-weight:600}.ok{color:#1b7f3b;font-weight:600}
 figure{margin:12px 0 18px}figure img,figure video{max-width:100%;border:1px solid #dde1e6}
 figcaption{color:#5a6470;font-size:12.5px;margin-top:3px}
-pre{background:#f6f7f9;border:1px solid #dde1e6;padding:8px;overflow:auto;max-height:420px;font-size:12px}
+pre{background:#f6f7f9;border:1px solid #dde1e6;padding:8px;overflow:auto;max-height:420px;font-size:12px;
+white-space:pre-wrap;overflow-wrap:anywhere}
 code{font-size:12.5px}.swatch{display:inline-block;width:11px;height:11px;margin:0 4px 0 10px;vertical-align:-1px}
 footer{color:#8a939c;font-size:12px;margin-top:30px}
 .verdict{font-size:16px;padding:9px 14px;margin:10px 0 4px;border-left:6px solid}
 .verdict.ok{background:#e7f4eb;border-color:#1b7f3b}.verdict.bad{background:#fbe9e7;border-color:#b3261e}
 .verdict.none{background:#f0f2f5;border-color:#8a939c}td.bad{background:#fbe9e7}
 tr.rerun td{border-top:none;background:#fafbfc}.cmd{font-size:12px;color:#5a6470;overflow-wrap:anywhere}
-.cmd code{user-select:all}details>summary{cursor:pointer;color:#5a6470;margin:4px 0}
+.cmd code{user-select:all}
+.ts{margin:6px 0 14px}.ts canvas{display:block;cursor:crosshair}.ts-bar button{margin:0 6px 4px 0;font-size:12px}
+.ts-read{font:12px/1.4 ui-monospace,monospace;color:#1d232a;min-height:34px;background:#f6f7f9;padding:2px 6px}
+details>summary{cursor:pointer;color:#5a6470;margin:4px 0}
 """
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..errors import UsageError
 from .html_page import Bad, esc, figure, key_values, media, num, page, percent, size_text, table, write_report
+from .interactive import interactive_section
 from .run_reader import RunRecord, read_run
 from .timeline import legend, timeline_svg
 from .verdict import judge_saved
@@ -47,7 +48,8 @@ def run_report_html(run: RunRecord) -> str:
     verdict = _verdict(run)
     body = [_verdict_section(verdict, computed="verdict" not in s), _scenario_section(sc), _run_section(run),
             _windows_section(run, verdict),
-            _timeline_section(run, verdict), _animation_section(run), _figures_section(run), _data_section(run)]
+            _timeline_section(run, verdict), interactive_section(run, verdict),  # the zoomable time series
+            _animation_section(run), _figures_section(run), _data_section(run)]
     return page(f"linkedftc run: {sc.get('name', run.path.name)}", sub, "\n".join(b for b in body if b))
 
 
