@@ -252,7 +252,8 @@ def test_sweep_writes_its_report(sweep):
                                                                  f"{verdict['n_passed']} of 4 runs passed")
     first = text.split("<h2>")[0]
     assert f"<b>{verdict['word']}</b> — {verdict['n_passed']} of 4 runs passed" in first
-    assert "<code>passed</code> rate</small>" in aggregate
+    assert "<code>passed</code></small>" in aggregate  # one run a point: its verdict, yes or no
+    assert aggregate.count(">yes</td>") + aggregate.count(">no</td>") >= 4
 
 
 def test_a_sweep_without_verdict_columns_says_so(sweep, tmp_path):

@@ -139,6 +139,7 @@ def test_the_table_has_units_definitions_and_quantiles_over_seeds(monitors):
     text = (monitors.folder / "report.html").read_text()
     agg = _section(text, "Aggregate")
     assert "max |e| [m]" in agg and "<code>max_abs_error</code> mean (p5–p95)" in agg
+    assert re.search(r"\d\.\d&nbsp;%", agg)  # two runs a point: rates
     assert "passed</code> rate" in agg and "switches<br>" in agg
     assert agg.split("</table>")[0].count("<tr>") == 1 + 2
     assert "largest |e_x| or |e_y| of the tracked point" in text and "What the metrics are" in text
@@ -149,7 +150,8 @@ def test_one_run_per_point_shows_no_quantiles(tmp_path):
     spec.write_text(MONITORS.replace("[monte_carlo]\nseeds = 2\nseed_start = 7\n", ""))
     res = run_sweep(spec, out=tmp_path / "out", workers=2, progress=False)
     agg = _section((res.folder / "report.html").read_text(), "Aggregate")
-    assert "p5" not in agg and "one run per point" in agg
+    assert "p5" not in agg and "one run per point" in agg and "%" not in agg.split("<table>")[1]  # yes/no
+    assert re.search(r'<td class="n">(yes|<span[^>]*>no)', agg) or '<td class="n bad">no</td>' in agg
     assert not re.search(r"<small>([^<–]+)–\1</small>", agg)  # no "0.0713–0.0713"
 
 
@@ -181,3 +183,16 @@ def test_best_and_worst_runs_rerun_to_the_same_metrics(monitors, tmp_path, capsy
             for m in ("max_abs_e_x", "max_abs_e_y", "rms_e_x", "final_e_y"):
                 assert w[m] == pytest.approx(float(row[f"w{w['window']}_{m}"]), rel=1e-9, abs=1e-15)
         assert summary["verdict"]["passed"] == (row["passed"] == "1")
+
+
+def test_a_sweep_too_large_to_check_again_says_why(monitors, tmp_path, monkeypatch):
+    import shutil
+
+    from linkedftc.batch import rerun
+    from linkedftc.batch.report import write_sweep_report
+
+    copy = tmp_path / "copy"
+    shutil.copytree(monitors.folder, copy, ignore=shutil.ignore_patterns(".sweep.lock"))
+    monkeypatch.setattr(rerun, "MAX_POINTS", 1)
+    ranked = _section(write_sweep_report(copy).read_text(), "Best and worst runs")
+    assert "rerun: <code>" not in ranked and "No rerun command" in ranked and "more than 1 parameter points" in ranked

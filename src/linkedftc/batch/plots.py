@@ -100,17 +100,22 @@ def heatmap(spec, agg: list[dict], folder: Path, rows: list[dict] | None = None)
         Z[i, j] = np.nanmean([Z[i, j], cell_number(a[metric])]) if np.isfinite(Z[i, j]) else cell_number(a[metric])
     fig = new_figure(figsize=(6.5, 5), layout="constrained")
     ax = fig.subplots()
-    im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+    finite = Z[np.isfinite(Z)]
+    log = hm["metric"] in CATALOGUE and CATALOGUE[hm["metric"]].kind == "count" and spans_decades(finite, 30.0)
+    from matplotlib.colors import LogNorm
+
+    im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis", norm=LogNorm() if log else None)
     ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
     ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
     for i in range(len(ys)):
         for j in range(len(xs)):
             if np.isfinite(Z[i, j]):
                 ax.text(j, i, f"{Z[i, j]:.3g}", ha="center", va="center", fontsize=7,
-                        color="w" if Z[i, j] < np.nanmean(Z) else "k")
+                        color="w" if (np.log(Z[i, j]) < np.nanmean(np.log(Z)) if log else Z[i, j] < np.nanmean(Z))
+                        else "k")
     ax.set_xlabel(field_label(spec, hm["x"]))
     ax.set_ylabel(field_label(spec, hm["y"]))
-    fig.colorbar(im, ax=ax, label=f"mean {metric_label(spec, hm['metric'])}")
+    fig.colorbar(im, ax=ax, label=f"mean {metric_label(spec, hm['metric'])}" + (" (log scale)" if log else ""))
     each = f" ({_runs_per_point(rows, [hm['x'], hm['y']])} each)" if rows else ""
     _title(fig, spec, f"Mean of {hm['metric']} over the runs of each ({hm['x']}, {hm['y']}) cell{each}")
     path = folder / f"heatmap_{hm['metric']}.png"

@@ -30,9 +30,9 @@ from ..outputs.html_page import (
     table_row,
     write_report,
 )
+from . import rerun as reruns
 from .catalogue import metric as catalogue_metric
 from .metrics import RUN_METRICS, VERDICT_METRICS, cell_number, sweep_verdict
-from .rerun import rerun_commands, saved_sweep
 
 #: Run metrics where more is better (for the rest, less is better).
 HIGHER_IS_BETTER = tuple(m for m in RUN_METRICS if catalogue_metric(m).higher_is_better)
@@ -99,7 +99,7 @@ def sweep_report_html(folder: Path) -> str:
            f"{num(counts.get('done', len(rows)))} of {num(meta.get('total_runs'))} runs "
            f"({num(counts.get('ok', 0))} ok, {num(counts.get('diverged', 0))} diverged, "
            f"{num(counts.get('failed', 0))} failed); status <b>{esc(meta.get('status', ''))}</b>")
-    saved = saved_sweep(meta)
+    saved = reruns.saved_sweep(meta)
     units = _units(saved)
     shown = _shown_metrics(spec, agg_cols)
     body = [_verdict_section(rows), _spec_section(meta), _aggregate_section(agg_cols, agg, varied, shown, units),
@@ -175,12 +175,12 @@ def _aggregate_section(cols: list[str], agg: list[dict], varied: list[str], metr
     lost = any(cell_number(a.get("n_failed")) or cell_number(a.get("n_diverged")) for a in agg)
     counts = ["runs"] + (["failed", "diverged"] if lost else [])
     header = ([esc(c) for c in point] + counts
-              + [_head(m, units, " rate" if m in VERDICT_METRICS else " mean (p5–p95)" if replicates else "")
+              + [_head(m, units, (" rate" if m in VERDICT_METRICS else " mean (p5–p95)") if replicates else "")
                  for m in metrics])
 
     def cell(a, m):
-        if m in VERDICT_METRICS:
-            return _rate(a[f"{m}_mean"])
+        if m in VERDICT_METRICS:  # one run: its verdict; several: the rate over them
+            return _rate(a[f"{m}_mean"]) if cell_number(a.get("n_runs")) > 1 else _yes_no(a[f"{m}_mean"])
         if cell_number(a.get("n_runs")) > 1:  # replicates: the spread over them
             return (f"{_value(m, a[f'{m}_mean'])}<br><small>{_value(m, a[f'{m}_p5'], 3)}–"
                     f"{_value(m, a[f'{m}_p95'], 3)}</small>")
@@ -190,9 +190,9 @@ def _aggregate_section(cols: list[str], agg: list[dict], varied: list[str], metr
             + [cell(a, m) for m in metrics] for a in shown]
     more = (f"<p>The first {len(shown)} of {len(agg)} parameter points; all are in aggregate.csv.</p>"
             if len(agg) > len(shown) else "")
-    spread = ("the mean over its runs, below it the 5–95 % percentiles" if replicates
-              else "one run per point, so its value (no spread to show)")
-    return (f"<h2>Aggregate</h2><p>One row per parameter point: {spread}; rates: the share of the point's runs. "
+    spread = ("the mean over its runs, below it the 5–95 % percentiles; rates: the share of the point's runs"
+              if replicates else "one run per point, so its value (no spread to show) and its verdict")
+    return (f"<h2>Aggregate</h2><p>One row per parameter point: {spread}. "
             "Every metric's mean, std and percentiles are in aggregate.csv.</p>"
             + table(header, body, numeric=set(range(len(point), len(header)))) + more)
 
@@ -245,7 +245,7 @@ def _ranked_section(rows: list[dict], varied: list[str], metric: str, saved=None
               *(_head(m, units) for m in shown)]
     n = min(N_RANKED, (len(ranked) + 1) // 2)
     picked = ranked[:n] + ranked[::-1][:n]
-    commands = rerun_commands(saved, [int(r["run_id"]) for r in picked]) if saved is not None else {}
+    commands = reruns.rerun_commands(saved, [int(r["run_id"]) for r in picked]) if saved is not None else {}
 
     def seq(r):
         s = r.get("dominant_sequence", "")
@@ -270,7 +270,8 @@ def _ranked_section(rows: list[dict], varied: list[str], metric: str, saved=None
     order = "highest" if better else "lowest"
     how = ("Under each run, the command that reruns it alone: the base scenario with the sweep's "
            "<code>[set]</code> and the run's own values (its noise seed included), which gives the same metrics."
-           if commands else "(The spec in sweep.json could not be read again here, so no rerun command is shown.)")
+           if commands else "(No rerun command: the spec in sweep.json could not be read again here, or the sweep has "
+           f"more than {reruns.MAX_POINTS:,} parameter points, too many to check again for a page.)")
     return (f"<h2>Best and worst runs</h2><p>Ranked by <code>{esc(metric)}</code> ({order} is best) over "
             f"{len(ranked)} runs that finished. {how}</p><h3>Best</h3>" + ranked_table(ranked[:n])
             + "<h3>Worst</h3>" + ranked_table(ranked[::-1][:n]))

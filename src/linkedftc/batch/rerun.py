@@ -20,11 +20,20 @@ from ..errors import UsageError
 WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")
 
 
+#: Parameter points of a sweep at most for which the report rebuilds its spec (loading a spec
+#: checks every point: about 5-15 ms each, so 1,000 points take up to 15 s).
+MAX_POINTS = 1000
+
+
 def saved_sweep(meta: dict):
     """The :class:`~linkedftc.batch.spec.SweepSpec` saved in a sweep.json (``meta``), or None when it
-    cannot be read again (edited, or its base scenario is gone): the report then shows no commands."""
+    cannot be read again (edited, or its base scenario is gone) or has more than MAX_POINTS points:
+    the report then shows no commands and says why."""
     from .spec import MAX_RUNS, sweep_from_dict
 
+    seeds = int(((meta.get("spec") or {}).get("monte_carlo") or {}).get("seeds") or 1)
+    if int(meta.get("total_runs") or 0) > MAX_POINTS * max(1, seeds):
+        return None
     try:
         return sweep_from_dict(meta["spec"], str(meta.get("source", "sweep.json")), Path(meta.get("base_dir", ".")),
                                max_runs=max(MAX_RUNS, int(meta.get("max_runs") or 0)))
