@@ -351,6 +351,10 @@ def test_the_time_series_data_is_the_runs(run):
     assert [p["title"] for p in data["panels"]][1:] == ["wheel torques",
                                                          "law in force and true law (index in the bank)"]
     assert [m["t"] for m in data["marks"]] == [10.0]
+    import dataclasses
+
+    limited = dataclasses.replace(rec, scenario={**rec.scenario, "limits": {"tau_max": 5.0}})
+    assert [h["y"] for h in figure_data(limited)["panels"][1]["hlines"]] == [5.0, -5.0]  # ±τ_max drawn
 
 
 def test_the_paper_time_series_is_small(paper):

@@ -196,3 +196,21 @@ def test_a_sweep_too_large_to_check_again_says_why(monitors, tmp_path, monkeypat
     monkeypatch.setattr(rerun, "MAX_POINTS", 1)
     ranked = _section(write_sweep_report(copy).read_text(), "Best and worst runs")
     assert "rerun: <code>" not in ranked and "No rerun command" in ranked and "more than 1 parameter points" in ranked
+
+
+@pytest.mark.slow  # a second chromium (7 s); the default run checks the other sweep's page the same way
+def test_the_monitor_sweep_report_renders_uncut(monitors, tmp_path_factory):
+    """In chromium at 1400 px: no console error, nothing wider than the page, the boxes' figure
+    shown; the screenshot is kept beside the other reports' (tests/artifacts/)."""
+    from browser import Chromium, available
+    from test_report import _keep
+
+    if not available():
+        pytest.skip("chromium is not installed (/usr/bin/chromium)")
+    with Chromium(tmp_path_factory.mktemp("chromium-profile")) as browser:
+        page = browser.open(monitors.folder / "report.html", width=1400)
+    assert page.errors == [] and page.info["scripts"] == 0, page.errors
+    assert page.info["cut"] == [] and page.info["page_width"] <= 1400, page.info["cut"]
+    assert len(page.info["images"]) == 1 and all(ok and w > 0 for ok, w, _ in page.info["images"])
+    assert "Best and worst runs" in page.info["h2"]
+    _keep(page, "report-sweep-monitors.png")

@@ -14,7 +14,7 @@
     ...p,
     series: p.series.map((s) => ({ ...s, lo: decode(i16(s.lo), s.a, s.span), hi: decode(i16(s.hi), s.a, s.span) })),
   }));
-  const H = 190, PAD = { l: 62, r: 12, t: 20, b: 24 };
+  const H = 190, PAD = { l: 62, r: 24, t: 20, b: 24 };
   let x0 = 0, x1 = END, cursor = null;
   const canvases = panels.map((p) => {
     const c = document.createElement("canvas");
@@ -106,7 +106,7 @@
       g.fillText(title, x, 14); x += g.measureText(title).width + 14;
       g.font = "12px system-ui, sans-serif";
       for (const s of p.series) { g.fillStyle = s.colour; g.fillRect(x, 6, 14, 3); x += 18; g.fillStyle = "#1d232a"; g.fillText(s.label, x, 14); x += g.measureText(s.label).width + 12; }
-      for (const h of p.hlines) { g.fillStyle = "#b3261e"; g.fillText("- - " + h.label + " " + fmt(h.y), x, 14); }
+      for (const h of p.hlines) { const t = "- - " + h.label + " " + fmt(h.y); g.fillStyle = "#b3261e"; g.fillText(t, x, 14); x += g.measureText(t).width + 12; }
     });
   }
 

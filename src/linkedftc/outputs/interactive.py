@@ -1,5 +1,6 @@
-"""The run report's interactive time series: the tracked point's error, the wheel torques and
-the laws (active and true) over the run, in one canvas per panel that a reader zooms with the
+"""The run report's interactive time series: the tracked point's error (with the verdict's
+``max_error``), the wheel torques (with ±τ_max where the scenario has [limits]) and the laws
+(active and true) over the run, in one canvas per panel that a reader zooms with the
 mouse wheel, pans by dragging, resets with a double click or jumps to a failure with a button,
 and reads off under the cursor (time and every series' value).
 
@@ -81,8 +82,11 @@ def panels(run: RunRecord, max_error: float | None = None) -> list[dict]:
                                _series("e_y", "e_y = y − y_d", ey, edges, 2)],
                     "hlines": [] if max_error is None else [{"y": max_error, "label": "verdict's max_error"}]})
     torques = [k for k in cols if k.startswith("tau_")]
+    tau_max = (run.scenario.get("limits") or {}).get("tau_max")
     if torques:
-        out.append({"title": "wheel torques", "unit": units.get(torques[0], ""), "hlines": [],
+        limits = [] if tau_max is None else [{"y": float(tau_max), "label": "τ_max"},
+                                             {"y": -float(tau_max), "label": "−τ_max"}]
+        out.append({"title": "wheel torques", "unit": units.get(torques[0], ""), "hlines": limits,
                     "series": [_series(k.replace("tau_", "τ"), k, cols[k], edges, i) for i, k in enumerate(torques)]})
     laws = [k for k in ("active_law", "true_pattern") if k in cols]
     if laws:
