@@ -113,6 +113,19 @@ def test_bands_only_over_replicates():
     assert band.max() == pytest.approx(2.0 + np.percentile(seeds, 95))
 
 
+def test_random_draws_are_points_not_lines_of_many_colours():
+    """[random] fields: markers against each drawn value, and no line per value of the other draw."""
+    raw = {"base": "paper-noise-free", "random": {"n": 12, "gains.k1": {"low": 0.5, "high": 2.0},
+                                                  "gains.k4": {"low": 1.5, "high": 6.0}},
+           "analysis": {"curves": ["max_abs_error"]}}
+    spec = sweep_from_dict(raw, "random.toml")
+    rows = _rows(spec, lambda ov, m: ov["gains.k1"] * ov["gains.k4"])
+    lay = sweep_layout(spec, rows, "gains.k1")
+    assert lay["second"] is None and lay["rest"] == ["gains.k4"] and lay["scatter"]
+    (line,) = curve_figure(spec, rows, "gains.k1").axes[0].get_lines()
+    assert line.get_linestyle() == "None" and len(line.get_xdata()) == 12
+
+
 def test_a_categorical_field_is_drawn_as_boxes_or_bars(monitors):
     """monitor.name over seeds: boxes (one per monitor), never a line; without seeds: bars."""
     fig = curve_figure(monitors.spec, read_runs(monitors.folder), "monitor.name")

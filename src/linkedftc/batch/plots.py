@@ -129,6 +129,10 @@ def _cast(v, values):
     return type(values[0])(float(v))
 
 
+#: Lines (values of the second field) in one panel at most; a field with more is folded in.
+MAX_LINES = 8
+
+
 def _values(rows: list[dict], f: str) -> list:
     """The distinct values of a field in runs.csv, in numeric order where they are numbers."""
     return sorted({r[f] for r in rows}, key=lambda v: (0, float(v), "") if is_number_text(v) else (1, 0.0, str(v)))
@@ -172,10 +176,12 @@ def sweep_layout(spec, rows: list[dict], f: str) -> dict:
     others = [g for g in fields if g != f]
     values = _values(rows, f)
     numeric = all(is_number_text(v) for v in values)
-    second = others[0] if others else None
-    rest = others[1:]
+    few = [g for g in others if len(_values(rows, g)) <= MAX_LINES and g not in spec.random]
+    second = few[0] if few else None  # one line per value: only for a field of a few values
+    rest = [g for g in others if g != second]
     n_seeds = len(spec.seeds)
     return {"values": values, "numeric": numeric, "log_x": numeric and geometric(values), "second": second,
+            "scatter": f in spec.random,
             "lines": _values(rows, second) if second else [None], "rest": rest,
             "replicates": n_seeds if n_seeds >= 2 and not rest else 0}
 
@@ -216,7 +222,7 @@ def _draw(ax, rows: list[dict], m: str, f: str, lay: dict) -> np.ndarray:
                 lo, hi = (np.array([np.percentile(g[np.isfinite(g)], p) if np.isfinite(g).any() else np.nan
                                     for g in groups]) for p in q)
                 ax.fill_between(x, lo, hi, alpha=0.18, color=colour, lw=0)
-            ax.plot(x, med, "o-", color=colour, ms=3.5, label=label)
+            ax.plot(x, med, "o" if lay["scatter"] else "o-", color=colour, ms=3.5, label=label)
             continue
         pos = x - 0.4 + width * (j + 0.5)
         if lay["replicates"]:
@@ -244,12 +250,16 @@ def curve_figure(spec, rows: list[dict], f: str):
     lay = sweep_layout(spec, rows, f)
     if len(lay["values"]) < 2:
         return None
+    from matplotlib.ticker import MaxNLocator
+
     ok = [r for r in rows if cell_number(r.get("status")) >= 0]
     fig = new_figure(figsize=(7.5, 2.7 * len(spec.curves) + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(spec.curves), 1, sharex=True))
     for ax, m in zip(axes, spec.curves, strict=True):
         if _y_scale(ax, m, _draw(ax, ok, m, f, lay)) == "linear":
             ax.ticklabel_format(axis="y", useOffset=False)  # 1.04515 as itself, not "1e-5 + 1.0451"
+            if m in CATALOGUE and CATALOGUE[m].kind == "count":
+                ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel(textwrap.fill(metric_label(spec, m), 28))  # long labels would run into the next panel's
         ax.grid(alpha=0.3, which="major")
     if lay["second"] and len(lay["lines"]) <= 12:
