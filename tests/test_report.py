@@ -256,6 +256,14 @@ def test_sweep_writes_its_report(sweep):
     assert aggregate.count(">yes</td>") + aggregate.count(">no</td>") >= 4
 
 
+def test_one_run_per_point_shows_no_quantiles(sweep):
+    """No "p5–p95 0.0713–0.0713" for one run per point: its value and its verdict (yes/no)."""
+    text = (sweep.folder / "report.html").read_text()
+    agg = text.split("<h2>Aggregate</h2>")[1].split("</table>")[0]
+    assert "p5" not in agg and "one run per point" in agg and "%" not in agg.split("<table>")[1]
+    assert not re.search(r"<small>([^<–]+)–\1</small>", agg)
+
+
 def test_a_sweep_without_verdict_columns_says_so(sweep, tmp_path):
     """A sweep folder written before the verdict existed: its report says there is none, and why."""
     old = tmp_path / "old"

@@ -158,16 +158,6 @@ def test_the_table_has_units_definitions_and_quantiles_over_seeds(monitors):
     assert "largest |e_x| or |e_y| of the tracked point" in text and "What the metrics are" in text
 
 
-def test_one_run_per_point_shows_no_quantiles(tmp_path):
-    spec = tmp_path / "one.toml"
-    spec.write_text(MONITORS.replace("[monte_carlo]\nseeds = 2\nseed_start = 7\n", ""))
-    res = run_sweep(spec, out=tmp_path / "out", workers=2, progress=False)
-    agg = _section((res.folder / "report.html").read_text(), "Aggregate")
-    assert "p5" not in agg and "one run per point" in agg and "%" not in agg.split("<table>")[1]  # yes/no
-    assert re.search(r'<td class="n">(yes|<span[^>]*>no)', agg) or '<td class="n bad">no</td>' in agg
-    assert not re.search(r"<small>([^<–]+)–\1</small>", agg)  # no "0.0713–0.0713"
-
-
 def test_toml_values_read_back_as_they_were():
     for v in (2, 0.5, 1e-5, -3.0, True, "memory", "0111", "true", "1.5", [0, 1, 1, 1], "a b", ""):
         key, back = parse_override(shlex.split(shlex.quote(f"k={toml_value(v)}"))[0])

@@ -7,9 +7,9 @@ and reads off under the cursor (time and every series' value).
 Offline and small: one inline script (no library, no request) and the data inlined with it.
 Each series is reduced to the min and max of at most :data:`BUCKETS` buckets of logged rows
 (every spike stays visible; a bucket holds one row when the log is short) and quantised to
-16 bits over its own range (a step of range / 65,534: 2e-5 m on a 1-m error), sent as base64;
+16 bits over its own range (a step of range / 65,534: 1.7e-5 m on paper's 1.14-m e_y), sent as base64;
 the read-out says when a bucket spans several rows (``min … max``).  For the 500-s ``paper``
-run (50,000 logged rows, 9 series) this adds about 0.2 MB to the page.
+run (50,000 logged rows, 9 series) this adds 0.16 MB to the page (0.62 -> 0.78 MB).
 """
 
 from __future__ import annotations
