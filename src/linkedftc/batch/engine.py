@@ -39,6 +39,7 @@ from ..loop.compiled import get_loop
 from ..loop.inputs import loop_structure
 from .cluster import ClusterLost, DaskPool
 from .files import FolderInUse, RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
+from .lanes import Batcher, check_lanes, lane_libraries, lane_summary
 from .metrics import RUN_METRICS, aggregate, columns, failed_row, is_number_text
 from .plots import plot_sweep
 from .report import write_sweep_report
@@ -202,15 +203,17 @@ def _already(out: Path) -> UsageError:
 
 def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | None = None,
               resume=None, progress: bool | None = None, plots: bool = True, max_runs: int = MAX_RUNS,
-              log=lambda s: print(s, file=sys.stderr)) -> SweepResult:
+              lanes: str = "vector", log=lambda s: print(s, file=sys.stderr)) -> SweepResult:
     """Run (or resume) a sweep; see :mod:`linkedftc.batch.spec` for the spec.
 
     ``progress``: None draws a bar on a terminal and prints a line every PROGRESS_EVERY_S
     elsewhere; False prints nothing.  Raises :class:`SweepInterrupted` on Ctrl-C (after
     one line saying how to resume) and :class:`~linkedftc.batch.cluster.ClusterLost` when the
-    Dask cluster is gone.
+    Dask cluster is gone.  ``lanes``: how runs that share a compiled structure run together
+    (:mod:`linkedftc.batch.lanes`: "vector", "exact" or "off").
     """
     t0 = time.perf_counter()
+    check_lanes(lanes)
     if workers is not None and not 1 <= workers <= MAX_WORKERS:
         raise UsageError(f"--workers {workers}: give at least 1 and at most {MAX_WORKERS} "
                          f"(this machine has {os.cpu_count()} cores)")
@@ -261,7 +264,7 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
                         lock = None
                     out, n_name = _free_name(stem, n_name + 1)  # a sweep started in the same second: the next name
             with FirstInterrupt():
-                return _run(spec, out, lock, pool, workers, scheduler, progress, plots, max_runs, log, t0)
+                return _run(spec, out, lock, pool, workers, scheduler, progress, plots, max_runs, log, t0, lanes)
         finally:
             if pool is not None:
                 pool.close()
@@ -271,7 +274,7 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
 
 
 def _run(spec: SweepSpec, out: Path, lock: SweepLock, pool, workers, scheduler, progress, plots, max_runs, log,
-         t0) -> SweepResult:
+         t0, lanes: str = "vector") -> SweepResult:
     runs = spec.runs()
     by_id = {r.run_id: r for r in runs}
     varied = spec.varied
@@ -295,15 +298,20 @@ def _run(spec: SweepSpec, out: Path, lock: SweepLock, pool, workers, scheduler, 
                 _write_meta(out, meta)  # first: from here on the folder can be resumed
                 rf.open()
             loops, blobs = _compile_loops(spec, log)
+            lane_names, widths, lane_blobs = lane_libraries(spec, lanes, log)
             if pool is not None:
-                pool.install(blobs)
+                pool.install({**blobs, **lane_blobs})
             else:
                 pool = LocalPool(min(workers or os.cpu_count() or 1, max(len(todo), 1)), inherited=(lock,))
-            meta.update(status="running", backend=f"dask {scheduler}" if scheduler else f"local pool, {pool.n} workers")
+            meta.update(status="running", backend=f"dask {scheduler}" if scheduler else f"local pool, {pool.n} workers",
+                        lanes=lane_summary(lanes, lane_names, widths))
             with _writing(out):
                 _write_meta(out, meta)
             t_runs = time.perf_counter()
-            n_new = _loop(spec, pool, todo, by_id, rf, bar, loops, out)
+            batcher = Batcher(spec, lanes if lane_names else "off", lane_names, widths,
+                              getattr(pool, "n", None) or _dask_workers(pool))
+            n_new = _loop(spec, pool, todo, by_id, rf, bar, {"loops": loops, "lanes": lanes, "lane_loops": lane_names},
+                          out, batcher)
             status = "complete"
         finally:
             bar.close()
@@ -334,38 +342,62 @@ def _run(spec: SweepSpec, out: Path, lock: SweepLock, pool, workers, scheduler, 
     return SweepResult(out, spec, rows, agg, time.perf_counter() - t0, meta["counts"])
 
 
-def _loop(spec, pool, todo: deque, by_id: dict, rf: RunsFile, bar: RunProgress, loops: dict, out: Path) -> int:
+def _dask_workers(pool) -> int:
+    """The Dask cluster's worker threads (the lane batches are sized to keep them busy)."""
+    try:
+        return max(1, sum(pool.client.nthreads().values()))
+    except Exception:  # noqa: BLE001 - a cluster that does not answer: size the batches for one
+        return 1
+
+
+def _run_task(spec, r) -> dict:
+    return {"run_id": r.run_id, "point_id": r.point_id, "key": r.key, "overrides": r.overrides,
+            "varied": {k: r.value(k) for k in spec.varied}, "success_time": spec.success_time}
+
+
+def _task(spec, runs: list, in_lanes: bool, libs: dict) -> dict:
+    """A single run's task, or a lane batch's (``batch``: the runs' tasks; ``run_id``: the first's)."""
+    if not in_lanes:
+        return {**_run_task(spec, runs[0]), "base": spec.base, "loops": libs["loops"]}
+    return {"run_id": runs[0].run_id, "batch": [_run_task(spec, r) for r in runs], "base": spec.base,
+            "loops": libs["loops"], "lane_loops": libs["lane_loops"], "lanes": libs["lanes"]}
+
+
+def _loop(spec, pool, todo: deque, by_id: dict, rf: RunsFile, bar: RunProgress, libs: dict, out: Path,
+          batcher: Batcher) -> int:
     """Keep the pool busy until every run has a row; the number of rows written."""
     attempts: Counter = Counter()
     requeued: Counter = Counter()
     n_new = 0
-    varied = spec.varied
     with pool:
         while todo or pool.busy():
             while todo and pool.capacity():
-                r = todo.popleft()
-                pool.submit({"run_id": r.run_id, "point_id": r.point_id, "key": r.key, "overrides": r.overrides,
-                             "varied": {k: r.value(k) for k in varied}, "base": spec.base,
-                             "loops": loops, "success_time": spec.success_time})
+                pool.submit(_task(spec, *batcher.take(todo), libs))
             for task, kind, payload in pool.wait_any():
+                batch = [by_id[t["run_id"]] for t in task.get("batch", ())]
                 if kind == "requeue":  # the cluster dropped it unrun (see DaskPool.wait_any)
                     requeued[task["run_id"]] += 1
                     if requeued[task["run_id"]] <= MAX_REQUEUES:
-                        todo.appendleft(by_id[task["run_id"]])
+                        todo.extendleft(reversed(batch or [by_id[task["run_id"]]]))
                         continue
                     kind, payload = "died", f"dropped by the cluster {MAX_REQUEUES + 1} times"
+                if len(batch) > 1 and kind != "ok":  # which run of the batch failed is not known: each runs alone
+                    batcher.split(batch, todo)
+                    continue
+                run_task = task["batch"][0] if batch else task
                 if kind == "ok":
-                    row = payload
+                    rows = payload if batch else [payload]
                 else:
                     attempts[task["run_id"]] += 1
                     if kind == "died" and attempts[task["run_id"]] < MAX_ATTEMPTS:
                         todo.appendleft(by_id[task["run_id"]])
                         continue
-                    row = failed_row(task, f"{payload} (attempt {attempts[task['run_id']]})")
-                with _writing(out):
-                    rf.append(row)
-                n_new += 1
-                bar.step()
+                    rows = [failed_row(run_task, f"{payload} (attempt {attempts[task['run_id']]})")]
+                for row in rows:
+                    with _writing(out):
+                        rf.append(row)
+                    n_new += 1
+                    bar.step()
     return n_new
 
 

@@ -16,7 +16,9 @@ the runs in flight get no row, so ``--resume`` redoes exactly them.
 
 The closed loop is compiled once per structure in the parent; workers load the shared
 library by name from their cache, and a Dask worker that lacks it receives its bytes once
-(scattered to every worker) and installs it.
+(scattered to every worker) and installs it.  A lane batch (``task["batch"]``, see
+:mod:`linkedftc.batch.lanes`) is one task of several runs: its outcome ``("ok", rows)``
+holds a row per run.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ from pathlib import Path
 from ..interrupts import deferred_interrupts, unblock_stop_signals
 from ..loop.compiled import VirtualMachineLoop, worker_loop
 from ..loop.inputs import loop_structure
+from ..loop.lane_loop import worker_lane_loop
+from ..loop.lane_simulation import simulate_lanes
 from ..loop.simulation import simulate
 from .metrics import run_row
 
@@ -53,8 +57,35 @@ def _loop_for(structure, so_name: str | None, blob):
     return _LOOPS[key]
 
 
-def execute(task: dict, blobs: dict | None = None) -> dict:
-    """Run one sweep task in this process and return its row (the worker's entry point)."""
+def _lane_loop_for(structure, so_name: str, blob, math_mode: str):
+    key = (structure, so_name, "lanes")
+    if key not in _LOOPS:
+        _LOOPS[key] = worker_lane_loop(structure, so_name, blob, math_mode)
+    return _LOOPS[key]
+
+
+def execute_batch(task: dict, blobs: dict | None = None) -> list[dict]:
+    """Run a lane batch in this process: a row per run, in the batch's order."""
+    base, runs = task["base"], task["batch"]
+    scenarios = [base.with_overrides(t["overrides"]) for t in runs]
+    st = loop_structure(scenarios[0])
+    so_name = task["lane_loops"].get(repr(st))
+    loop = _lane_loop_for(st, so_name, (blobs or {}).get(so_name), task["lanes"]) if so_name else None
+    if loop is None or len(runs) > loop.width:  # no lane loop here: the scalar loop, run by run
+        return [execute({**t, "base": base, "loops": task["loops"]}, blobs) for t in runs]
+    return [run_row(t, res) for t, res in zip(runs, simulate_lanes(scenarios, loop), strict=True)]
+
+
+def task_run_ids(task: dict) -> list[int]:
+    """The runs of a task: its own, or those of its lane batch."""
+    return [t["run_id"] for t in task["batch"]] if "batch" in task else [task["run_id"]]
+
+
+def execute(task: dict, blobs: dict | None = None):
+    """Run one sweep task in this process and return its row, or a lane batch's rows (the
+    worker's entry point)."""
+    if "batch" in task:
+        return execute_batch(task, blobs)
     base = task["base"]
     sc = base.with_overrides(task["overrides"])
     st = loop_structure(sc)
@@ -129,7 +160,8 @@ def _worker_main(conn, parent_pid: int, inherited: list) -> None:
             return
         if task is None:
             return
-        crash(task["run_id"])
+        for run_id in task_run_ids(task):
+            crash(run_id)
         try:
             conn.send(("ok", task["run_id"], execute(task)))
         except Exception as exc:  # noqa: BLE001 - reported as the run's failure

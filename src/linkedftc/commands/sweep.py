@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from ..batch.engine import SweepInterrupted, run_sweep
+from ..batch.lanes import LANE_MODES
 from ..batch.spec import MAX_RUNS, shipped_sweeps
 
 HELP = "run a sweep spec (grid, random sampling, Monte Carlo) on all cores or a Dask cluster"
@@ -30,13 +31,18 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-runs", type=int, default=MAX_RUNS, metavar="N",
                    help=f"refuse a spec of more than N runs (default {MAX_RUNS})")
     p.add_argument("--no-plots", action="store_true", help="do not draw the sweep figures")
+    p.add_argument("--lanes", choices=LANE_MODES, default="vector",
+                   help="runs of one compiled structure run several at once in the lane loop: 'vector' "
+                        "(default; vector sin/cos, results within 1e-9 of the scalar loop, docs/choices.md), "
+                        "'exact' (bit for bit the scalar loop's), 'off' (one run at a time)")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")
 
 
 def run(args: argparse.Namespace) -> int:
     try:
         res = run_sweep(args.spec, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                        progress=False if args.quiet else None, plots=not args.no_plots, max_runs=args.max_runs)
+                        progress=False if args.quiet else None, plots=not args.no_plots, max_runs=args.max_runs,
+                        lanes=args.lanes)
     except SweepInterrupted:  # the sweep has said where its results are and how to resume
         return 130
     if not args.quiet:
