@@ -7,9 +7,10 @@ for bit) or "off" (every run in the scalar loop, one task each, as before).  Run
 batch where they share the loop structure and the logging stride (:func:`lane_group_key`):
 Monte-Carlo seeds, gain and parameter grids.  A batch holds at most the lane width of runs,
 fewer where the runs' results would not fit ``max_run_bytes()`` together, or where fewer keep
-every worker busy.  A batch whose worker died or raised is split into single runs, so that a
-death is pinned to its run as before; a single run of a structure with a lane loop still
-runs in it (one lane), so a run's numbers never depend on how the runs were batched.
+every worker busy (the runs to do over the workers, fixed at the start: equal batches).
+A batch whose worker died or raised is split into single runs, so that a death is pinned to
+its run as before; a single run of a structure with a lane loop still runs in it (one lane),
+so a run's numbers never depend on how the runs were batched.
 """
 
 from __future__ import annotations
@@ -66,6 +67,7 @@ class Batcher:
     def __init__(self, spec, lanes: str, names: dict, widths: dict, n_workers: int):
         self.spec, self.lanes, self.n_workers = spec, lanes, max(1, n_workers)
         self.names, self.widths = names, widths
+        self.share: int | None = None  # runs per batch that give every worker work: set at the first take
         self.single: set[int] = set()  # runs of a failed batch: one task each from now on
         self._points: dict[int, tuple] = {}  # point id -> (group key, a scenario of the point)
 
@@ -92,8 +94,9 @@ class Batcher:
         if first.run_id in self.single:
             return [first], True
         fit = max(1, int(max_run_bytes() // max(run_bytes(sc), 1)))
-        share = math.ceil((len(todo) + 1) / self.n_workers)  # fewer lanes where that keeps every worker busy
-        n = max(1, min(width, fit, share))
+        if self.share is None:  # fewer lanes where that keeps every worker busy (a lane batch costs
+            self.share = math.ceil((len(todo) + 1) / self.n_workers)  # about the same, full or not)
+        n = max(1, min(width, fit, self.share))
         runs = [first]
         while todo and len(runs) < n and todo[0].run_id not in self.single and self._point(todo[0])[0] == key:
             runs.append(todo.popleft())

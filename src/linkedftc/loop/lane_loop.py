@@ -113,7 +113,8 @@ class LaneLoop:
         """One chunk: ``x`` (n_x, W) and ``P`` (n_P, W) in lane layout, ``U`` (n, n_u, W),
         ``dt`` (W), ``limit`` (W: steps each lane may run), ``status`` (W, in/out); rows and
         events are appended to ``logs`` (W, max_rows, n_log) and ``events`` (W, max_events, 2)
-        from ``n_logs``, ``n_events`` (W, in/out).  Returns the steps each lane committed."""
+        after the ``n_logs``, ``n_events`` (W, in/out) already there.  Returns the steps each
+        lane committed."""
         dp, lp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)
         done = np.zeros(self.width, dtype=np.int_)
         n, n_u = U.shape[0], U.shape[1]

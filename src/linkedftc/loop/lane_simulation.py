@@ -6,9 +6,9 @@ this function); each result is the one :func:`~.simulation.simulate` gives for t
 alone, with the scalar loop's rows, events, status and final state (bit-identical with
 ``math="exact"``, see :mod:`.lanes`).  As in :func:`~.simulation.simulate`, the time loop
 runs in chunks of ``CHUNK_STEPS`` steps while a thread fills the next chunk's inputs, each
-lane from its own :class:`~.inputs.InputStream`; rows come back chunk by chunk into each
-lane's own list, so the memory is that of the lanes' results (each checked against
-:func:`~.simulation.check_run_size`) plus one chunk.  A lane that stops early (divergence,
+lane from its own :class:`~.inputs.InputStream`; the C loop writes each lane's rows in place
+into that lane's table, chunk after chunk, so the memory is that of the lanes' results (each
+checked against :func:`~.simulation.check_run_size`) plus one chunk of inputs.  A lane that stops early (divergence,
 jackknife) or has fewer steps leaves the others undisturbed; the call ends when every lane
 has.  Timing: each run's ``wall_time`` and ``loop_time`` are its share of the batch's (the
 batch's times over the number of runs), so ``steps_per_s`` stays the throughput per run.
@@ -66,10 +66,11 @@ def simulate_lanes(scenarios: list, loop) -> list[SimulationResult]:
     x = np.ascontiguousarray(np.stack([initial_state(scenarios[i], st, U[0, :st.n_noise, i]) for i in lanes], axis=1))
     status = np.zeros(W, dtype=np.intc)
     done = np.zeros(W, dtype=np.int_)
-    logs = [[] for _ in range(k)]
     events = [[] for _ in range(k)]
-    max_rows = size // log_every + 2
-    log_buf, event_buf = np.empty((W, max_rows, n_log)), np.empty((W, size + 1, 2), dtype=np.int_)
+    # every lane's rows, written in place by the C loop chunk after chunk (no copies)
+    logs = np.empty((W, int(n_steps.max()) // log_every + 2, n_log))
+    n_logs = np.zeros(W, dtype=np.int_)
+    event_buf = np.empty((W, size + 1, 2), dtype=np.int_)
     loop_time, i0 = 0.0, 0
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="linkedftc-lane-inputs") as pool:
         while True:
@@ -77,21 +78,20 @@ def simulate_lanes(scenarios: list, loop) -> list[SimulationResult]:
             after = i0 + n
             ahead = pool.submit(fill, buffers[1 - which], after) if after < n_steps.max() else None
             limit = np.where(status == 0, np.clip(n_steps - i0, 0, n), 0).astype(np.int_)
-            n_logs, n_events = np.zeros(W, dtype=np.int_), np.zeros(W, dtype=np.int_)
+            n_events = np.zeros(W, dtype=np.int_)
             t0 = time.perf_counter()
             steps = loop.run(x, P, U[:n] if n < U.shape[0] else U, i0, dt, limit, log_every, n_log, status,
-                             n_logs, n_events, log_buf, event_buf)
+                             n_logs, n_events, logs, event_buf)
             loop_time += time.perf_counter() - t0
             done += steps
             for lane in range(k):
-                logs[lane].append(log_buf[lane, :n_logs[lane]].copy())
                 events[lane].append(event_buf[lane, :n_events[lane]].copy())
             if ahead is None or not ((status[:k] == 0) & (done[:k] < n_steps[:k])).any():
                 break
             U, which, i0 = ahead.result(), 1 - which, after
     wall = time.perf_counter() - t_start
     return [SimulationResult.from_run(
-        scenario=sc, structure=st, logs=np.vstack(logs[lane]), events=np.vstack(events[lane]),
+        scenario=sc, structure=st, logs=logs[lane, :n_logs[lane]], events=np.vstack(events[lane]),
         steps=int(done[lane]), slip=slip_check(sc, st, x[:, lane]), status=int(status[lane]),
         status_text=st.status_texts[int(status[lane])], t_fail=int(done[lane]) * sc.dt if status[lane] else None,
         wall_time=wall / k, loop_time=loop_time / k, backend=loop.backend, version=__version__)
