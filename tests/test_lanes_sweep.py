@@ -11,12 +11,14 @@ import json
 import math
 from collections import deque
 
+import pytest
 from sweep_rows import comparable, write_file
 
 from linkedftc.batch.engine import run_sweep
 from linkedftc.batch.lanes import Batcher
 from linkedftc.batch.spec import load_sweep
 from linkedftc.loop.inputs import loop_structure
+from linkedftc.loop.lane_loop import get_lane_loop
 
 #: 3 gains (one diverges at once) x 4 seeds, 2 s each, a failure at 0.5 s: 12 runs.
 SPEC = """
@@ -83,3 +85,20 @@ def test_batches_share_structure_and_keep_every_worker_busy(tmp_path):
     assert [b.take(todo) for _ in range(3)] == [([r], True) for r in runs[:3]]
     off = Batcher(spec, "off", {}, {}, n_workers=2)
     assert off.take(deque(runs)) == ([runs[0]], False)
+
+
+# Last in the file: a closed LocalCluster leaves a thread behind (see tests/test_sweep.py).
+@pytest.mark.slow
+def test_dask_workers_run_lane_batches_equal_to_the_local_pool(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    spec = write_file(tmp_path, "lanes.toml", SPEC)
+    local = run_sweep(spec, out=tmp_path / "local", workers=2, progress=False, plots=False)
+    (st,) = {loop_structure(sc) for sc in load_sweep(spec).point_scenarios}
+    lane_library = get_lane_loop(st, "vector").path.name
+    worker_cache = tmp_path / "worker-cache"  # empty: the lane loop reaches the workers as bytes
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, env={"LINKEDFTC_CACHE": str(worker_cache)}) as cluster:
+        res = run_sweep(spec, out=tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False,
+                        plots=False)
+    assert comparable(res.folder) == comparable(local.folder)
+    assert (worker_cache / lane_library).is_file(), "the workers did not install the scattered lane loop"

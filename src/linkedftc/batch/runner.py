@@ -71,9 +71,13 @@ def execute_batch(task: dict, blobs: dict | None = None) -> list[dict]:
     st = loop_structure(scenarios[0])
     so_name = task["lane_loops"].get(repr(st))
     loop = _lane_loop_for(st, so_name, (blobs or {}).get(so_name), task["lanes"]) if so_name else None
-    if loop is None or len(runs) > loop.width:  # no lane loop here: the scalar loop, run by run
+    if loop is None:  # no lane loop here (no compiler, a failed build): the scalar loop, run by run
         return [execute({**t, "base": base, "loops": task["loops"]}, blobs) for t in runs]
-    return [run_row(t, res) for t, res in zip(runs, simulate_lanes(scenarios, loop), strict=True)]
+    rows = []
+    for i in range(0, len(runs), loop.width):  # a worker with narrower vectors than the parent's
+        part = slice(i, i + loop.width)
+        rows += [run_row(t, res) for t, res in zip(runs[part], simulate_lanes(scenarios[part], loop), strict=True)]
+    return rows
 
 
 def task_run_ids(task: dict) -> list[int]:

@@ -67,8 +67,9 @@ def simulate_lanes(scenarios: list, loop) -> list[SimulationResult]:
     status = np.zeros(W, dtype=np.intc)
     done = np.zeros(W, dtype=np.int_)
     events = [[] for _ in range(k)]
-    # every lane's rows, written in place by the C loop chunk after chunk (no copies)
-    logs = np.empty((W, int(n_steps.max()) // log_every + 2, n_log))
+    # every run's rows, written in place by the C loop chunk after chunk (no copies); padding
+    # lanes never write, so the table has a slot per run, not per lane
+    logs = np.empty((k, int(n_steps.max()) // log_every + 2, n_log))
     n_logs = np.zeros(W, dtype=np.int_)
     event_buf = np.empty((W, size + 1, 2), dtype=np.int_)
     loop_time, i0 = 0.0, 0

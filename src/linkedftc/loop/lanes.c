@@ -7,8 +7,9 @@
  * (status 2, 3, ...), or whose new state, or the row it logs, is not finite (status 1).  A
  * stopped lane keeps its last committed state and logs nothing more; the other lanes go on
  * (its vector slot is still computed, and ignored).  Rows go to each lane's own buffer
- * logs[l * max_rows * n_log ...], switching events (step, new law) to events[l * max_events * 2 ...].
- * A lane whose status is non-zero on entry does not run.  done[l]: the steps lane l committed.
+ * logs[l * max_rows * n_log ...], switching events (step, new law) to events[l * max_events * 2 ...]
+ * (only lanes that run are written: a lane with limit 0 needs no slot).  A lane whose status is
+ * non-zero on entry does not run.  done[l]: the steps lane l committed.
  */
 #include <stdlib.h>
 

@@ -10,7 +10,8 @@ rule, the allocation's cases) are already arithmetic in the instruction list
 Bit-identity with the scalar loop: +, -, *, / and the comparisons are the same IEEE operations
 in a vector; contraction into FMA is switched off (``-ffp-contract=off``); every other call
 (sin, cos, atan2, sqrt, fmin, ...) is, with ``math="exact"``, the scalar libm call per lane,
-so each lane's numbers equal the scalar loop's bit for bit.  ``math="vector"`` calls glibc's
+so each lane's numbers equal the scalar loop's bit for bit; the sin and cos of one value are
+one ``sincos`` call, as GCC makes them in the scalar loop.  ``math="vector"`` calls glibc's
 libmvec for sin and cos instead (a few ulp apart from libm; docs/choices.md states the bound
 measured on the paper's runs).
 
@@ -96,6 +97,28 @@ def vector_libm_symbols(step: ca.Function, width: int) -> list[str]:
     return [f"_ZGV{letter}N{width}v_{VECTOR_LIBM[op]}" for op in sorted(ops & set(VECTOR_LIBM))] if letter else []
 
 
+def sincos_pairs(step: ca.Function) -> dict[int, tuple[bool, tuple[int, int]]]:
+    """The sin and cos instructions of one value (a work variable between two writes), to be
+    computed by one ``sincos`` as GCC does in the scalar loop (-fno-math-errno): instruction
+    -> (whether it comes first, (the sin's index, the cos's index))."""
+    version: dict[int, int] = {}
+    seen: dict[tuple, dict[int, int]] = {}  # (work variable, version) -> {op: instruction}
+    for k in range(step.n_instructions()):
+        op, ins, outs = step.instruction_id(k), step.instruction_input(k), step.instruction_output(k)
+        if op in (ca.OP_SIN, ca.OP_COS):
+            seen.setdefault((ins[0], version.get(ins[0], 0)), {}).setdefault(op, k)
+        if op != ca.OP_OUTPUT:
+            for o in outs:
+                version[o] = version.get(o, 0) + 1
+    out = {}
+    for ks in seen.values():
+        if ca.OP_SIN in ks and ca.OP_COS in ks:
+            s_at, c_at = ks[ca.OP_SIN], ks[ca.OP_COS]
+            out[s_at] = (s_at < c_at, (s_at, c_at))
+            out[c_at] = (c_at < s_at, (s_at, c_at))
+    return out
+
+
 def emit_lane_step(step: ca.Function, width: int, math_mode: str = "exact") -> str:
     """C source of ``static inline void lf_lane_step(arg, res)`` for ``width`` lanes.
 
@@ -107,9 +130,15 @@ def emit_lane_step(step: ca.Function, width: int, math_mode: str = "exact") -> s
         raise LaneUnsupported(f"the step is a {step.class_name()}, not an SX function")
     n_w = step.sz_w()
     body = []
+    fused = {} if math_mode == "vector" else sincos_pairs(step)
     for k in range(step.n_instructions()):
         op, ins, outs = step.instruction_id(k), step.instruction_input(k), step.instruction_output(k)
-        if op == ca.OP_INPUT:
+        if k in fused:
+            first, (s_at, c_at) = fused[k]
+            if first:
+                body.append(f"vd s{s_at}, c{s_at}; LF_SINCOS(w{ins[0]}, s{s_at}, c{s_at});")
+            body.append(f"w{outs[0]}={'s' if op == ca.OP_SIN else 'c'}{s_at};")
+        elif op == ca.OP_INPUT:
             body.append(f"w{outs[0]}=LF_LOAD(arg[{ins[0]}]+{ins[1] * width});")
         elif op == ca.OP_OUTPUT:
             body.append(f"LF_STORE(res[{outs[0]}]+{outs[1] * width}, w{ins[0]});")
@@ -133,6 +162,7 @@ def emit_lane_step(step: ca.Function, width: int, math_mode: str = "exact") -> s
 
 #: Types and helpers of the emitted step (LF_W is defined before it).
 LANE_PRELUDE = r"""
+#define _GNU_SOURCE
 #include <math.h>
 #include <string.h>
 typedef double vd __attribute__((vector_size(8 * LF_W)));
@@ -143,5 +173,7 @@ static inline vd LF_LOAD(const double* p) { vd v; memcpy(&v, p, sizeof v); retur
 static inline void LF_STORE(double* p, vd v) { memcpy(p, &v, sizeof v); }
 static inline double lf_sign(double x) { return x<0 ? -1 : x>0 ? 1 : x; }
 #define LF_MAP1(f, a) ({ vd r_; for (int l_ = 0; l_ < LF_W; ++l_) r_[l_] = f((a)[l_]); r_; })
+#define LF_SINCOS(a, s, c) do { for (int l_ = 0; l_ < LF_W; ++l_) { double s_, c_; sincos((a)[l_], &s_, &c_); \
+  (s)[l_] = s_; (c)[l_] = c_; } } while (0)
 #define LF_MAP2(f, a, b) ({ vd r_; for (int l_ = 0; l_ < LF_W; ++l_) r_[l_] = f((a)[l_], (b)[l_]); r_; })
 """
