@@ -13,6 +13,9 @@
    printed apart).  runs/s is sweep.json's (the runs' wall time, after compilation).  The
    modes alternate within each repeat, so that load from other users of the machine falls on
    all of them alike.  Target: lanes >= 2x the scalar pool's runs/s.
+3. The earlier measure of this bench: 100 runs of the paper scenario (a [monte_carlo] of 100
+   seeds) on 2 workers from an empty cache, compilation included, with the default lanes.
+   Target: <= 30 s.
 
 Every ratio is of numbers measured in this run; the median of the repeats is printed with
 the range.
@@ -131,6 +134,14 @@ def main() -> int:
         print(f"{m:10} {_median(rps[m]):>30} {statistics.median(walls[m]):8.1f} {statistics.median(ratio):7.2f} "
               f"{compile_s[m]:29.1f}")
     print("target: --lanes vector >= 2x --lanes off (the scalar pool) on the same workers")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        spec = tmp / "mc100.toml"
+        spec.write_text('base = "paper"\ndescription = "bench"\n[monte_carlo]\nseeds = 100\n')
+        wall, r = sweep(spec, tmp / "out", tmp / "cache", 2, "vector")
+    print(f"\n3. 100 paper runs, 2 workers, empty cache (compilation included), --lanes vector: {wall:.1f} s "
+          f"({r:.2f} runs/s after compiling); target <= 30 s")
     return 0
 
 

@@ -17,6 +17,7 @@ from sweep_rows import comparable, write_file
 from linkedftc.batch.engine import run_sweep
 from linkedftc.batch.lanes import Batcher
 from linkedftc.batch.spec import load_sweep
+from linkedftc.errors import UsageError
 from linkedftc.loop.inputs import loop_structure
 from linkedftc.loop.lane_loop import get_lane_loop
 
@@ -86,6 +87,17 @@ def test_batches_share_structure_and_keep_every_worker_busy(tmp_path):
     off = Batcher(spec, "off", {}, {}, n_workers=2)
     assert off.take(deque(runs)) == ([runs[0]], False)
 
+
+def test_a_resumed_sweep_keeps_its_lane_mode(tmp_path):
+    spec = write_file(tmp_path, "two.toml", 'base = "paper"\n[set]\nduration = 0.5\n[monte_carlo]\nseeds = 2\n')
+    out = tmp_path / "out"
+    run_sweep(spec, out=out, workers=1, progress=False, plots=False, lanes="exact")
+    with pytest.raises(UsageError, match="the sweep ran with --lanes exact; drop --lanes vector"):
+        run_sweep(resume=out, progress=False, plots=False, lanes="vector")
+    run_sweep(resume=out, progress=False, plots=False)
+    assert json.loads((out / "sweep.json").read_text())["lanes"]["mode"] == "exact"
+    run_sweep(resume=out, progress=False, plots=False, lanes="off")  # the same numbers: allowed
+    assert json.loads((out / "sweep.json").read_text())["lanes"]["mode"] == "off"
 
 # Last in the file: a closed LocalCluster leaves a thread behind (see tests/test_sweep.py).
 @pytest.mark.slow

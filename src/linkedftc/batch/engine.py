@@ -39,7 +39,7 @@ from ..loop.compiled import get_loop
 from ..loop.inputs import loop_structure
 from .cluster import ClusterLost, DaskPool
 from .files import FolderInUse, RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
-from .lanes import Batcher, check_lanes, lane_libraries, lane_summary
+from .lanes import LANE_MODES, Batcher, check_lanes, lane_libraries, lane_summary
 from .metrics import RUN_METRICS, aggregate, columns, failed_row, is_number_text
 from .plots import plot_sweep
 from .report import write_sweep_report
@@ -188,6 +188,17 @@ def _resume_spec(out: Path, spec_path, max_runs: int, log) -> tuple[SweepSpec, i
     return spec, max_runs
 
 
+def _resume_lanes(out: Path, lanes: str | None) -> str:
+    """The lane mode of the sweep in ``out`` (a folder from before lane batches: "exact", the
+    numbers of the scalar loop); an other ``lanes`` asked for is refused (its rows would mix)."""
+    saved = json.loads((out / "sweep.json").read_text()).get("lanes")
+    mode = saved.get("mode") if isinstance(saved, dict) and saved.get("mode") in LANE_MODES else "exact"
+    if lanes is not None and lanes != mode and {lanes, mode} != {"exact", "off"}:  # exact = off, bit for bit
+        raise UsageError(f"--resume {out}: the sweep ran with --lanes {mode}; drop --lanes {lanes} "
+                         f"(or start a new sweep with another --out)")
+    return lanes or mode
+
+
 def _free_name(stem: Path, n: int = 1) -> tuple[Path, int]:
     """The first of ``stem`` (n = 1), ``stem-2``, ``stem-3``, ... from ``n`` on that does not exist."""
     while True:
@@ -203,17 +214,19 @@ def _already(out: Path) -> UsageError:
 
 def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | None = None,
               resume=None, progress: bool | None = None, plots: bool = True, max_runs: int = MAX_RUNS,
-              lanes: str = "vector", log=lambda s: print(s, file=sys.stderr)) -> SweepResult:
+              lanes: str | None = None, log=lambda s: print(s, file=sys.stderr)) -> SweepResult:
     """Run (or resume) a sweep; see :mod:`linkedftc.batch.spec` for the spec.
 
     ``progress``: None draws a bar on a terminal and prints a line every PROGRESS_EVERY_S
     elsewhere; False prints nothing.  Raises :class:`SweepInterrupted` on Ctrl-C (after
     one line saying how to resume) and :class:`~linkedftc.batch.cluster.ClusterLost` when the
     Dask cluster is gone.  ``lanes``: how runs that share a compiled structure run together
-    (:mod:`linkedftc.batch.lanes`: "vector", "exact" or "off").
+    (:mod:`linkedftc.batch.lanes`: "vector", the default, "exact" or "off"); a resumed sweep
+    keeps the mode it was started with.
     """
     t0 = time.perf_counter()
-    check_lanes(lanes)
+    if lanes is not None:
+        check_lanes(lanes)
     if workers is not None and not 1 <= workers <= MAX_WORKERS:
         raise UsageError(f"--workers {workers}: give at least 1 and at most {MAX_WORKERS} "
                          f"(this machine has {os.cpu_count()} cores)")
@@ -229,10 +242,12 @@ def run_sweep(spec=None, out=None, workers: int | None = None, scheduler: str | 
         lock = SweepLock(out)
         try:
             spec, max_runs = _resume_spec(out, spec, max_runs, log)
+            lanes = _resume_lanes(out, lanes)
         except BaseException:
             lock.close()
             raise
     else:
+        lanes = lanes or "vector"
         if spec is None:
             raise UsageError("give a sweep spec (SPEC.toml) or --resume DIR")
         auto_named = out is None
@@ -286,7 +301,7 @@ def _run(spec: SweepSpec, out: Path, lock: SweepLock, pool, workers, scheduler, 
                          "start this spec with another --out")
     meta = {"source": spec.source, "base_dir": str(spec.base_dir), "spec": spec.raw, "fingerprint": spec.fingerprint(),
             "versions": _versions(), "backend": "", "total_runs": len(runs), "max_runs": max_runs,
-            "status": "starting"}
+            "status": "starting", "lanes": {"mode": lanes}}
     status, t_runs, n_new = "interrupted", time.perf_counter(), 0
     todo = deque(r for r in runs if r.run_id not in rf.done)
     bar = RunProgress(len(runs), len(runs) - len(todo), None if progress is False else

@@ -31,10 +31,11 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-runs", type=int, default=MAX_RUNS, metavar="N",
                    help=f"refuse a spec of more than N runs (default {MAX_RUNS})")
     p.add_argument("--no-plots", action="store_true", help="do not draw the sweep figures")
-    p.add_argument("--lanes", choices=LANE_MODES, default="vector",
+    p.add_argument("--lanes", choices=LANE_MODES, default=None,
                    help="runs of one compiled structure run several at once in the lane loop: 'vector' "
                         "(default; vector sin/cos, results within 1e-9 of the scalar loop, docs/choices.md), "
-                        "'exact' (bit for bit the scalar loop's), 'off' (one run at a time)")
+                        "'exact' (bit for bit the scalar loop's), 'off' (one run at a time); --resume keeps "
+                        "the sweep's own")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")
 
 
