@@ -2,10 +2,11 @@
 
     python benchmarks/bench_sweep.py [--seeds 20] [--repeats 3] [--workers 2]   (part of `make bench`)
 
-1. The simulation core, in this process, on one core: the scalar loop's steps per second
-   (time inside the C loop) against the lane loop's (W runs per call: W x steps over the
-   time inside the call), on the paper scenario, 100 s per run; lane math "exact" (bit for
-   bit the scalar loop's) and "vector" (libmvec sin, cos).  Target: lanes >= 2x the scalar core.
+1. The simulation core, in this process, on one core: the scalar loop's steps per CPU second
+   (CPU time of the thread inside the C loop) against the lane loop's (W runs per call: W x
+   steps over the CPU time inside the calls), on the paper scenario, 50 s per run, the order
+   alternating from repeat to repeat; lane math "exact" (bit for bit the scalar loop's) and
+   "vector" (libmvec sin, cos).  Target: lanes >= 2x the scalar core.
 2. The shipped paper-monte-carlo sweep (both monitors; ``--seeds`` noise seeds instead of its
    100, so that the bench takes minutes, not a quarter of an hour), each mode as its own
    `linkedftc sweep` process on ``--workers`` workers, as a user runs it, with a warm cache
@@ -53,20 +54,42 @@ success_time = 5.0
 """
 
 
-def core(repeats: int, duration: float = 100.0) -> dict:
-    """Steps per second of one core: scalar loop, and the lane loop in each math."""
+class CpuTimed:
+    """A loop whose calls into C are timed in CPU seconds of the calling thread (the C loop runs
+    in it): unlike wall time, not inflated by other users' processes on a shared machine."""
+
+    def __init__(self, loop):
+        self.loop, self.cpu = loop, 0.0
+
+    def __getattr__(self, name):
+        return getattr(self.loop, name)
+
+    def run(self, *args):
+        t0 = time.thread_time()
+        out = self.loop.run(*args)
+        self.cpu += time.thread_time() - t0
+        return out
+
+
+def core(repeats: int, duration: float = 50.0) -> dict:
+    """Steps per CPU second of one core: the scalar loop, and the lane loop in each math."""
     base = load_scenario("paper").with_overrides({"duration": duration})
     st = loop_structure(base)
     scalar = get_loop(st)
     lanes = {m: get_lane_loop(st, m) for m in ("exact", "vector")}
-    out: dict[str, list] = {"scalar": [], "exact": [], "vector": []}
+    out: dict = {"scalar": [], "exact": [], "vector": []}
     for rep in range(repeats):
-        res = simulate(base.with_overrides({"noise.seed": rep + 1}), progress=False, loop=scalar)
-        out["scalar"].append(res.steps / res.loop_time)
-        for m, loop in lanes.items():
-            scs = [base.with_overrides({"noise.seed": rep * loop.width + k + 1}) for k in range(loop.width)]
-            results = simulate_lanes(scs, loop)
-            out[m].append(sum(r.steps for r in results) / sum(r.loop_time for r in results))
+        order = ("scalar", "exact", "vector") if rep % 2 == 0 else ("vector", "exact", "scalar")
+        for m in order:
+            if m == "scalar":
+                timed = CpuTimed(scalar)
+                res = simulate(base.with_overrides({"noise.seed": rep + 1}), progress=False, loop=timed)
+                out[m].append(res.steps / timed.cpu)
+                continue
+            timed = CpuTimed(lanes[m])
+            scs = [base.with_overrides({"noise.seed": rep * timed.width + k + 1}) for k in range(timed.width)]
+            results = simulate_lanes(scs, timed)
+            out[m].append(sum(r.steps for r in results) / timed.cpu)
     out["width"] = lanes["vector"].width
     out["backend"] = lanes["vector"].backend
     return out
@@ -94,19 +117,32 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--sections", default="1,2,3", help="which measures to run, e.g. 1 or 1,2")
     args = ap.parse_args()
+    sections = {int(x) for x in args.sections.split(",")}
     print(f"CPU: {os.cpu_count()} cores; load average at start {os.getloadavg()[0]:.1f} (the machine is shared: "
           "ratios are of runs side by side)")
 
-    c = core(args.repeats)
-    print(f"\n1. simulation core, one process, paper 100 s per run; lane loop: {c['backend']}")
-    print(f"{'':34} {'M steps/s (median [range])':>34} {'x scalar':>9}")
+    if 1 in sections:
+        print_core(core(max(args.repeats, 5)))
+    if 2 in sections:
+        monte_carlo(args)
+    if 3 in sections:
+        cold_hundred()
+    return 0
+
+
+def print_core(c: dict) -> None:
+    print(f"\n1. simulation core, one process, paper 50 s per run; lane loop: {c['backend']}")
+    print(f"{'':34} {'M steps/CPU s (median [range])':>34} {'x scalar':>9}")
     print(f"{'scalar loop':34} {_median([v / 1e6 for v in c['scalar']]):>34} {1.0:9.2f}")
     for m in ("exact", "vector"):
         ratio = [a / b for a, b in zip(c[m], c["scalar"], strict=True)]
         print(f"{f'lane loop, {m} math':34} {_median([v / 1e6 for v in c[m]]):>34} "
               f"{statistics.median(ratio):9.2f}   (target >= 2 for vector)")
 
+
+def monte_carlo(args) -> None:
     runs = 2 * args.seeds
     print(f"\n2. paper-monte-carlo, {args.seeds} seeds x 2 monitors = {runs} runs of 500 s, {args.workers} workers, "
           "warm cache")
@@ -135,6 +171,8 @@ def main() -> int:
               f"{compile_s[m]:29.1f}")
     print("target: --lanes vector >= 2x --lanes off (the scalar pool) on the same workers")
 
+
+def cold_hundred() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         spec = tmp / "mc100.toml"
@@ -142,7 +180,6 @@ def main() -> int:
         wall, r = sweep(spec, tmp / "out", tmp / "cache", 2, "vector")
     print(f"\n3. 100 paper runs, 2 workers, empty cache (compilation included), --lanes vector: {wall:.1f} s "
           f"({r:.2f} runs/s after compiling); target <= 30 s")
-    return 0
 
 
 if __name__ == "__main__":
