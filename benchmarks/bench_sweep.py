@@ -11,7 +11,8 @@
    100, so that the bench takes minutes, not a quarter of an hour), each mode as its own
    `linkedftc sweep` process on ``--workers`` workers, as a user runs it, with a warm cache
    of compiled loops (one sweep of two runs per mode compiles them first; the compilation is
-   printed apart).  runs/s is sweep.json's (the runs' wall time, after compilation).  The
+   printed apart).  runs/s is sweep.json's (the runs' wall time, after compilation); runs per
+   CPU second are over the CPU time of the sweep and its workers (getrusage).  The
    modes alternate within each repeat, so that load from other users of the machine falls on
    all of them alike.  Target: lanes >= 2x the scalar pool's runs/s.
 3. The earlier measure of this bench: 100 runs of the paper scenario (a [monte_carlo] of 100
@@ -27,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -95,17 +97,21 @@ def core(repeats: int, duration: float = 50.0) -> dict:
     return out
 
 
-def sweep(spec: Path, out: Path, cache: Path, workers: int, mode: str) -> tuple[float, float]:
-    """(wall time of the process, runs/s of its runs) of one `linkedftc sweep`."""
+def sweep(spec: Path, out: Path, cache: Path, workers: int, mode: str) -> tuple[float, float, float]:
+    """(wall time of the process, runs/s of its runs, runs per CPU second of the sweep and its
+    workers) of one `linkedftc sweep`."""
     env = {**os.environ, "LINKEDFTC_CACHE": str(cache)}
     cmd = [sys.executable, "-m", "linkedftc", "sweep", str(spec), "--out", str(out), "--workers", str(workers),
            "--no-plots", "--quiet", "--lanes", mode]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, env=env)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     meta = json.loads((out / "sweep.json").read_text())
     assert meta["status"] == "complete" and meta["counts"].get("failed", 0) == 0, meta["counts"]
-    return wall, meta["runs_per_s"]
+    return wall, meta["runs_per_s"], meta["counts"]["done"] / cpu
 
 
 def _median(v: list[float]) -> str:
@@ -154,21 +160,24 @@ def monte_carlo(args) -> None:
         warm.write_text(SPEC.format(seeds=1))
         compile_s = {}
         for m in MODES:
-            compile_s[m], _ = sweep(warm, tmp / f"warm-{m}", tmp / "cache", args.workers, m)
+            compile_s[m], _, _ = sweep(warm, tmp / f"warm-{m}", tmp / "cache", args.workers, m)
         rps: dict[str, list] = {m: [] for m in MODES}
-        walls: dict[str, list] = {m: [] for m in MODES}
+        per_cpu: dict[str, list] = {m: [] for m in MODES}
         for rep in range(args.repeats):
             order = MODES if rep % 2 == 0 else MODES[::-1]
             for m in order:
-                w, r = sweep(spec, tmp / f"out-{m}-{rep}", tmp / "cache", args.workers, m)
-                walls[m].append(w)
+                _, r, c = sweep(spec, tmp / f"out-{m}-{rep}", tmp / "cache", args.workers, m)
                 rps[m].append(r)
-    print(f"{'--lanes':10} {'runs/s (median [range])':>30} {'wall s':>8} {'x off':>7} "
-          f"{'warm-up (2 runs, compiles) s':>29}")
+                per_cpu[m].append(c)
+    print(f"{'--lanes':10} {'runs/s (median [range])':>30} {'x off':>7} {'runs/CPU s (median [range])':>32} "
+          f"{'x off':>7} {'warm-up s':>10}")
     for m in MODES:
         ratio = [a / b for a, b in zip(rps[m], rps["off"], strict=True)]
-        print(f"{m:10} {_median(rps[m]):>30} {statistics.median(walls[m]):8.1f} {statistics.median(ratio):7.2f} "
-              f"{compile_s[m]:29.1f}")
+        cpu_ratio = [a / b for a, b in zip(per_cpu[m], per_cpu["off"], strict=True)]
+        print(f"{m:10} {_median(rps[m]):>30} {statistics.median(ratio):7.2f} {_median(per_cpu[m]):>32} "
+              f"{statistics.median(cpu_ratio):7.2f} {compile_s[m]:10.1f}")
+    print("runs/s: sweep.json's (wall time of the runs); runs/CPU s: runs over the CPU time of the sweep process and "
+          "its workers (not inflated by other users' load); warm-up: wall time of a first 2-run sweep, which compiles")
     print("target: --lanes vector >= 2x --lanes off (the scalar pool) on the same workers")
 
 
@@ -177,7 +186,7 @@ def cold_hundred() -> None:
         tmp = Path(tmp)
         spec = tmp / "mc100.toml"
         spec.write_text('base = "paper"\ndescription = "bench"\n[monte_carlo]\nseeds = 100\n')
-        wall, r = sweep(spec, tmp / "out", tmp / "cache", 2, "vector")
+        wall, r, _ = sweep(spec, tmp / "out", tmp / "cache", 2, "vector")
     print(f"\n3. 100 paper runs, 2 workers, empty cache (compilation included), --lanes vector: {wall:.1f} s "
           f"({r:.2f} runs/s after compiling); target <= 30 s")
 
