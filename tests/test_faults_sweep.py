@@ -36,6 +36,7 @@ from linkedftc.cli import main as cli_main
 from linkedftc.errors import UsageError
 from linkedftc.loop.compiled import get_loop
 from linkedftc.loop.inputs import loop_structure
+from linkedftc.loop.lane_loop import get_lane_loop
 
 #: The tests that find worker processes read /proc.
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
@@ -184,16 +185,18 @@ def test_every_cell_is_a_plain_number_that_reads_back_exactly(exact):
     rows = _check_cells(exact.folder / "runs.csv")
     # The rows as a worker computes them, in memory: each cell reads back to the same value.
     spec = exact.spec
-    names = {}  # the loop of each structure, by name in the shared cache (as the workers got them)
+    names, lanes = {}, {}  # the loops of each structure, by name in the shared cache (as the workers got them)
     for sc in spec.point_scenarios:
         loop = get_loop(loop_structure(sc))
         names[repr(loop_structure(sc))] = loop.path.name if getattr(loop, "path", None) else None
+        lanes[repr(loop_structure(sc))] = get_lane_loop(loop_structure(sc), "vector").path.name
     by_id = {int(r["run_id"]): r for r in rows}
     for run in spec.runs():
         task = {"run_id": run.run_id, "point_id": run.point_id, "key": run.key, "overrides": run.overrides,
-                "varied": {k: run.overrides.get(k) for k in spec.varied}, "base": spec.base, "loops": names,
-                "success_time": spec.success_time}
-        mem = execute(task)
+                "varied": {k: run.overrides.get(k) for k in spec.varied}, "success_time": spec.success_time}
+        # the sweep ran lane batches (the default): this run alone in a batch of one gives its numbers
+        (mem,) = execute({"run_id": run.run_id, "batch": [task], "base": spec.base, "loops": names,
+                          "lane_loops": lanes, "lanes": "vector"})
         cells = by_id[run.run_id]
         for col, v in mem.items():
             if col in TIMING:
