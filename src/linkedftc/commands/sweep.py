@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from ..batch.engine import SweepInterrupted, run_sweep
+from ..batch.lanes import LANE_MODES
 from ..batch.metrics import sweep_verdict
 from ..batch.spec import MAX_RUNS, shipped_sweeps
 from ..interrupts import stop_exit_code
@@ -36,6 +37,11 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-runs", type=int, default=MAX_RUNS, metavar="N",
                    help=f"refuse a spec of more than N runs (default {MAX_RUNS})")
     p.add_argument("--no-plots", action="store_true", help="do not draw the sweep figures")
+    p.add_argument("--lanes", choices=LANE_MODES, default=None,
+                   help="runs of one compiled structure run several at once in the lane loop: 'vector' "
+                        "(default; vector sin/cos, results within 1e-9 of the scalar loop, docs/choices.md), "
+                        "'exact' (bit for bit the scalar loop's), 'off' (one run at a time); --resume keeps "
+                        "the sweep's own")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")
     p.add_argument("--expect-verdict", choices=("pass", "fail"), metavar="pass|fail",
                    help=f"exit {EXIT_VERDICT} unless every run passed its verdict (pass) or none did (fail)")
@@ -44,7 +50,8 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     try:
         res = run_sweep(args.spec, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                        progress=False if args.quiet else None, plots=not args.no_plots, max_runs=args.max_runs)
+                        progress=False if args.quiet else None, plots=not args.no_plots, max_runs=args.max_runs,
+                        lanes=args.lanes)
     except SweepInterrupted:  # the sweep has said where its results are and how to resume
         return stop_exit_code()
     for notice in res.spec.run_notices:  # what the runs did not do as asked (batch/spec.py)
