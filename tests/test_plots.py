@@ -11,7 +11,8 @@ import pytest
 
 from linkedftc.batch.plots import field_label, metric_label
 from linkedftc.loop.simulation import simulate
-from linkedftc.outputs import plots
+from linkedftc.outputs import figure_kit, plots
+from linkedftc.outputs.law_errors import error_coordinates, reconvergence
 from linkedftc.outputs.metrics import law_segments
 from linkedftc.outputs.timeline import bin_edges, shares
 from linkedftc.scenarios.scenario import load_scenario, true_pattern_at
@@ -34,13 +35,13 @@ def chain3():
 def _figures(res, folder, monkeypatch) -> dict:
     """plot_all's figures, by file name (each recorded as it is made)."""
     made = []
-    real = plots.new_figure
+    real = figure_kit.new_figure
 
     def record(**kw):
         made.append(real(**kw))
         return made[-1]
 
-    monkeypatch.setattr(plots, "new_figure", record)
+    monkeypatch.setattr(figure_kit, "new_figure", record)
     paths = plots.plot_all(res, folder)
     assert [p.name for p in paths] == list(plots.FIGURES) and all(p.stat().st_size > 5000 for p in paths)
     return dict(zip(plots.FIGURES, made, strict=True))
@@ -64,14 +65,17 @@ def test_titles_units_and_failure_instants(which, request, tmp_path, monkeypatch
             assert ylabel == "" or "[" in ylabel, (name, ylabel)  # every quantity with its unit
             if ax.get_xlabel():
                 assert ax.get_xlabel().endswith("]"), (name, ax.get_xlabel())
-            if name != "fig4_trajectories.png":  # every time axis marks every failure instant
+            if ax.get_gid() == "zoom":  # a zoom of Fig. 5 marks its own failure instant
+                assert sum(_has_line_at(ax, t) for t in failures) == 1, (name, ax.get_title())
+            elif name != "fig4_trajectories.png":  # every time axis marks every failure instant
                 assert all(_has_line_at(ax, t) for t in failures), (name, ylabel)
     # Fig. 4 marks where each failure starts, with the new pattern
-    notes = [t.get_text() for t in figs["fig4_trajectories.png"].axes[0].texts]
+    notes = [t.get_text() for t in figs["fig4_trajectories.png"].axes[0].texts if "σ" in t.get_text()]
     assert notes == [f"{f.time:g} s: σ = {f.pattern.label}" for f in res.scenario.failures[1:] if f.time <= res.t[-1]]
     # Fig. 7: a row per robot, its right wheel then its left
     chain = res.structure.chain
     grid = [ax.get_ylabel().split(" ")[0] for ax in figs["fig7_torques.png"].axes]
+    assert all(g.startswith(r"$\tau_{") for g in grid)  # typeset
     assert grid == [plots.label(t) for t in chain.torques] and len(grid) == 2 * chain.n_robots
 
 
@@ -109,3 +113,75 @@ def test_sweep_figures_carry_units():
         assert field_label(spec, "parameters.m1") == "parameters.m1 [kg]"
         assert field_label(spec, "failures[1].time") == "failures[1].time [s]"
         assert field_label(spec, "gains.k1") == "gains.k1"
+
+
+def test_fig5_scales_to_the_errors_after_the_transient_and_zooms_on_each_failure(paper, tmp_path, monkeypatch):
+    res = paper
+    fig = _figures(res, tmp_path, monkeypatch)["fig5_tracking_errors.png"]
+    assert "(25)" in fig._suptitle.get_text()  # the paper's law: its error coordinates are those of (25)
+    full = [ax for ax in fig.axes if ax.get_gid() != "zoom"]
+    zooms = [ax for ax in fig.axes if ax.get_gid() == "zoom"]
+    errors = error_coordinates(res)
+    assert [ax.get_ylabel() for ax in full] == [f"${e.tex}$ [{e.unit}]" for e in errors]
+    after = res.t >= 0.5 * res.t[-1] if res.t[-1] < 20 else res.t >= 10
+    for ax, e in zip(full, errors, strict=True):
+        lo, hi = ax.get_ylim()
+        assert hi == pytest.approx(1.15 * np.max(np.abs(e.values[after])) + 1e-9, rel=1e-6)
+        if np.max(np.abs(e.values)) > hi:  # the start-up transient is cut and says its peak
+            assert any("off scale (peak" in t.get_text() for t in ax.texts)
+    fails = [f for f in res.scenario.failures[1:] if f.time <= res.t[-1]]
+    assert [ax.get_title().split(" —")[0] for ax in zooms] == [rf"{f.time:g} s: $\sigma$ = {f.pattern.label}"
+                                                            for f in fails]
+    dist = np.hypot(errors[0].values, errors[1].values)
+    for i, (ax, f) in enumerate(zip(zooms, fails, strict=True)):
+        end = fails[i + 1].time if i + 1 < len(fails) else res.t[-1]
+        rc = reconvergence(res.t, dist, f.time, end)
+        note = " ".join(t.get_text() for t in ax.texts)
+        if rc.time:
+            assert f"settled after {rc.time:.3g} s" in note and _has_line_at(ax, f.time + rc.time)
+        else:
+            assert "no rise above" in note
+        assert ax.get_xlim()[0] == pytest.approx(max(0.0, f.time - 5.0))
+        a, b = ax.get_xlim()  # the zoom's scale is that of |e| in its own span
+        assert ax.get_ylim()[1] == pytest.approx(1.12 * np.max(dist[(res.t >= a) & (res.t <= b)]))
+
+
+def test_reconvergence_finds_when_the_error_settles():
+    t = np.arange(0, 60, 0.01)
+    base = 0.002 * np.ones_like(t)
+    bump = np.where((t >= 20) & (t < 26), 0.05 * np.sin(np.pi * (t - 20) / 6), 0.0)
+    rc = reconvergence(t, base + bump, 20.0, 60.0)
+    # the 1-s mean stays above 1.1 x 0.002 + 1 mm until the bump has faded, about 0.5 s after it ends
+    assert 5.5 < rc.time < 6.6 and rc.peak == pytest.approx(0.002 + 0.05 * np.sinc(1 / 6), rel=0.05)
+    assert reconvergence(t, base, 20.0, 60.0).time == 0.0  # a failure without effect
+
+
+def test_lookahead_law_has_no_heading_error_and_cites_its_own_law(tmp_path, monkeypatch):
+    sc = load_scenario("offset-hitch-noise-free").with_overrides({"duration": 8.0, "failures[1].time": 4.0})
+    res = simulate(sc, progress=False)
+    errors = error_coordinates(res)
+    assert [e.name for e in errors] == ["x_tracked - x_d", "y_tracked - y_d"]  # theta1 - theta_d is geometry
+    figs = _figures(res, tmp_path, monkeypatch)
+    title = figs["fig5_tracking_errors.png"]._suptitle.get_text().replace("\n", " ")
+    assert "(25)" not in title and "look-ahead law's own error" in title
+    legend = [t.get_text() for t in figs["fig4_trajectories.png"].legends[0].get_texts()]
+    assert r"tracked point $P_{1} + \ell\,h(\theta_{1})$" in legend and "Robot 1 ($P_{1}$)" in legend
+
+
+def test_fig7_keeps_the_true_range_one_scale_per_robot_and_draws_the_limits(tmp_path, monkeypatch):
+    sc = load_scenario("paper-hardware").with_overrides({"duration": 6.0, "failures[1].time": 3.0})
+    res = simulate(sc, progress=False)
+    axes = _figures(res, tmp_path, monkeypatch)["fig7_torques.png"].axes
+    tau_max = sc.limits.tau_max
+    for i in range(2):
+        right, left = axes[2 * i], axes[2 * i + 1]
+        assert right.get_ylim() == left.get_ylim()  # one scale per robot
+        peak = np.max(np.abs(res.tau[:, 2 * i:2 * i + 2]))
+        assert right.get_ylim()[1] >= peak  # nothing clipped
+        for ax, j in ((right, 2 * i), (left, 2 * i + 1)):
+            flat = [ln.get_ydata()[0] for ln in ax.lines if len(set(ln.get_ydata())) == 1 and len(ln.get_ydata()) == 2]
+            assert {tau_max[j], -tau_max[j]} <= set(flat)  # +-tau_max drawn
+            assert any(t.get_text().startswith("peak ") for t in ax.texts)
+    # the start saturates (paper-hardware's comment): marked in red along the top
+    assert np.any(np.abs(res.tau) >= 0.999999 * np.asarray(tau_max))
+    assert any(len(c.get_paths()) for ax in axes for c in ax.collections if c.get_facecolor()[0][0] > 0.8)

@@ -12,72 +12,49 @@ stays readable when the law switches at every T_min (48,000 times in the ``paper
 
 from __future__ import annotations
 
+import re
 import textwrap
 from pathlib import Path
 
 import numpy as np
 
+from . import figure_kit as kit
 from .drawing import points_at
+from .figure_kit import MAX_POINTS, envelope, label, new_figure
+from .law_errors import error_coordinates
 from .metrics import law_segments
+from .plot_errors import tracking_errors
+from .plot_torques import FAILED_SHADE, PARTIAL_SHADE, torques
 from .timeline import bin_edges, law_colour, shares
 
 #: The figures, by file name -> title (the {placeholders} are the model's names).
 FIGURES = {
     "fig4_trajectories.png": "Fig. 4: paths of the axle midpoints {points} against the reference; "
                              "the chain to scale at a few instants, × where each failure starts",
-    "fig5_tracking_errors.png": "Fig. 5: tracking errors {errors} of the tracked point {tracked} (25)",
+    "fig5_tracking_errors.png": "Fig. 5: tracking errors {errors} of the tracked point {tracked} {cite}",
     "fig6_velocities.png": "Fig. 6: velocities {eta} of the chain",
     "fig7_torques.png": "Fig. 7: torques of the {n_wheels} driven wheels (shaded: the wheel's motor "
-                        "has failed, or is partial)",
-    "fig8_switching.png": "Fig. 8: the law in force (64) against the true pattern: share of each {bin}-s bin "
+                        "has failed, or is partial; {legend})",
+    "fig8_switching.png": r"Fig. 8: the law in force (64) against the true pattern: share of each {bin}-s bin "
                           "spent on each law of the bank ({n_switches} switches)",
 }
 #: Fig. 8 cuts the run into at most this many bins of time (widths 1, 2 or 5 x 10^k s).
 SWITCHING_BINS = 250
-#: Shades of Fig. 7: a failed motor, a partial fault.
-FAILED_SHADE, PARTIAL_SHADE = "#d62728", "#ff9f1c"
 #: Fig. 4 draws the chain at most N_POSES times: at candidate instants evenly spaced along the
 #: tracked point's path (the first at t = 0), skipping one that would overlap a pose drawn.
 N_POSES = 8
 N_CANDIDATES = 32
-_GREEK = (("theta", "θ"), ("omega", "ω"), ("tau_", "τ"))
+__all__ = ["FIGURES", "plot_all", "envelope", "label", "new_figure", "MAX_POINTS", "FAILED_SHADE", "PARTIAL_SHADE"]
 
 
-#: Points per plotted series: longer series are reduced to the min and max of each bucket,
-#: which keeps every spike visible and makes drawing a 500 s run cheap.
-MAX_POINTS = 3000
-
-
-def envelope(t: np.ndarray, y: np.ndarray, n: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
-    """(t, y) reduced to the min and max of n buckets, in time order (the series' envelope)."""
-    if len(t) <= 2 * n:
-        return t, y
-    m = len(t) // n
-    tb = t[: m * n].reshape(n, m)
-    yb = y[: m * n].reshape(n, m)
-    lo, hi = np.nanargmin(yb, axis=1), np.nanargmax(yb, axis=1)
-    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
-    rows = np.arange(n)
-    tt = np.column_stack([tb[rows, first], tb[rows, second]]).ravel()
-    yy = np.column_stack([yb[rows, first], yb[rows, second]]).ravel()
-    return np.append(tt, t[m * n:]), np.append(yy, y[m * n:])
-
-
-def new_figure(**kw):
-    """A figure without pyplot (no global state, and a faster import)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(**kw)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def label(name: str) -> str:
-    """A column's name as an axis label: ``theta2`` -> ``θ2``, ``tau_1r`` -> ``τ1r``."""
-    for word, letter in _GREEK:
-        name = name.replace(word, letter)
-    return name
+def point_label(name: str) -> str:
+    """A point of the chain, or the tracked point's formula, typeset: ``P1 + ell h(theta1)`` ->
+    ``$P_{1} + \\ell\\,h(\\theta_{1})$``."""
+    out = re.sub(r"\btheta(\d+)", r"\\theta_{\1}", name)
+    out = re.sub(r"\bell\b", r"\\ell", out)
+    out = re.sub(r"\b([PCHW])(\d+)([rl]?)\b", lambda m: f"{m[1]}_{{{m[2]}{m[3]}}}", out)
+    out = out.replace(" h(", r"\,h(")
+    return f"${out}$"
 
 
 def chain_points(res, rows: np.ndarray) -> dict[str, np.ndarray]:
@@ -104,11 +81,11 @@ def _draw_chain(ax, res) -> None:
         robot = chain.robot(i)
         P = robot["axle_point"]
         if i == chain.n_robots:  # the tracked point, at every logged row
-            ax.plot(res.column(chain.coordinates[0]), res.column(chain.coordinates[1]), "C0-", lw=1.0,
-                    label=f"Robot {i} ({P})")
+            ax.plot(res.column(chain.coordinates[0]), res.column(chain.coordinates[1]), "C0-", lw=1.3,
+                    label=f"Robot {i} ({point_label(P)})", zorder=3)
         elif P in pts:
-            style = f"C{(chain.n_robots - i - 1) % 7 + 3}-."
-            ax.plot(pts[P][:, 0], pts[P][:, 1], style, lw=0.8, label=f"Robot {i} ({P})")
+            ax.plot(pts[P][:, 0], pts[P][:, 1], "-", color=f"C{(chain.n_robots - i - 1) % 7 + 3}", lw=1.3, zorder=3,
+                    label=f"Robot {i} ({point_label(P)})")
         right, left = robot["wheel_points"]
         segment(right, left, color="0.25", lw=1.4)
         segment(P, robot["centre_point"], color="0.25", lw=0.8)
@@ -132,24 +109,10 @@ def _poses(path: np.ndarray, every: np.ndarray) -> list[int]:
     return keep or [0]
 
 
-def _failures(res) -> list:
-    """The failures after the first entry that start inside the logged run."""
-    return [f for f in res.scenario.failures[1:] if f.time <= res.t[-1]]
-
-
-def _failure_lines(ax, res, *, labelled: bool = False) -> None:
-    """A dotted line at each failure instant; ``labelled``: the new true pattern above the axes."""
-    for f in _failures(res):
-        ax.axvline(f.time, color="0.35", lw=0.9, ls=":", zorder=1)
-        if labelled:
-            ax.text(f.time, 1.01, f"σ = {f.pattern.label}", transform=ax.get_xaxis_transform(), ha="center",
-                    va="bottom", fontsize=7.5, color="0.25")
-
-
-def _title(res, fname: str, **names) -> str:
+def _title(res, fname: str, width: int = 96, **names) -> str:
     """The figure's title: what it shows, then the run (scenario, model, chain)."""
     sc, n = res.scenario, res.structure.chain.n_robots
-    what = textwrap.fill(FIGURES[fname].format(**names), width=96)
+    what = textwrap.fill(FIGURES[fname].format(**names), width=width)
     return f"{what}\nscenario '{sc.name}', model {sc.model} ({n} robot{'s' * (n > 1)}), law {sc.law}"
 
 
@@ -173,12 +136,12 @@ def _switching(res, save) -> None:
     segs = law_segments(res.events, res.steps, sc.dt)
     edges = bin_edges(duration, SWITCHING_BINS)
     sh = shares(segs, edges, res.structure.n_laws)
-    fig = new_figure(figsize=(8.5, 5.8), layout="constrained")
+    fig = kit.new_figure(figsize=(8.5, 5.8), layout="constrained")
     band, ax, ax2 = fig.subplots(3, 1, sharex=True, height_ratios=(0.35, 2.2, 1))
     for w in res.windows:
         band.axvspan(w["start"], w["end"], color=law_colour(w["true_law"]), lw=0)
         k = w["true_law"]
-        text = f"σ({k}) = {w['true_pattern']}" if k else f"{w['true_pattern']} (not in the bank)"
+        text = rf"$\sigma_{{({k})}}$ = {w['true_pattern']}" if k else f"{w['true_pattern']} (not in the bank)"
         band.text((w["start"] + w["end"]) / 2, 0.5, text, ha="center", va="center", fontsize=7.5, color="white",
                   clip_on=True, weight="bold")
     band.set_yticks([0.5], ["true"])
@@ -189,7 +152,7 @@ def _switching(res, save) -> None:
         if sh[k].any():
             top = below + sh[k]
             ax.fill_between(x, 100 * np.append(below, below[-1]), 100 * np.append(top, top[-1]), step="post",
-                            color=law_colour(k + 1), lw=0, label=f"law {k + 1}: σ({k + 1}) = {p.label}")
+                            color=law_colour(k + 1), lw=0, label=rf"law {k + 1}: $\sigma_{{({k + 1})}}$ = {p.label}")
             below = top
     ax.set_ylim(0, 100)
     ax.set_ylabel("share of each bin\non each law [%]")
@@ -203,38 +166,10 @@ def _switching(res, save) -> None:
     ax2.set_xlabel("t [s]")
     ax2.set_xlim(0, duration)
     for a in (band, ax, ax2):
-        _failure_lines(a, res)
+        kit.failure_lines(a, res)
     ax2.grid(alpha=0.3)
     width = edges[1] - edges[0] if len(edges) > 1 else duration
     save(fig, "fig8_switching.png", bin=f"{width:g}", n_switches=f"{len(res.events):,}")
-
-
-def _torques(res, save, units) -> None:
-    """Fig. 7: a row per robot (robot 1 at the top), its right wheel then its left; shaded where
-    that wheel's motor has failed (red) or is partial (orange), from the true schedule."""
-    chain = res.structure.chain
-    fig = new_figure(figsize=(9, 1.2 + 1.9 * chain.n_robots), layout="constrained")
-    axes = np.atleast_2d(fig.subplots(chain.n_robots, 2, sharex=True, squeeze=False))
-    t_end = float(res.t[-1])
-    ends = [min(f.time, t_end) for f in res.scenario.failures[1:]] + [t_end]
-    for i in range(1, chain.n_robots + 1):
-        for ax, wheel in zip(axes[i - 1], chain.wheels_of(i), strict=True):
-            j = chain.wheels.index(wheel)
-            tau, name = res.tau[:, j], chain.torques[j]
-            for f, end in zip(res.scenario.failures, ends, strict=True):
-                partial = wheel in dict(f.effectiveness) or wheel in dict(f.stuck)
-                if (f.pattern.sigma[j] == 0 or partial) and f.time < end:
-                    ax.axvspan(f.time, end, color=PARTIAL_SHADE if partial and f.pattern.sigma[j] else FAILED_SHADE,
-                               alpha=0.12, lw=0)
-            ax.plot(*envelope(res.t, tau), lw=0.6)
-            ax.set_ylabel(f"{label(name)} [{units[name]}]")
-            ax.grid(alpha=0.3)
-            lim = np.nanpercentile(np.abs(tau), 99.9) if np.any(tau) else 1.0
-            ax.set_ylim(-1.3 * lim - 1e-3, 1.3 * lim + 1e-3)
-            _failure_lines(ax, res, labelled=i == 1)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
-    save(fig, "fig7_torques.png")
 
 
 def plot_all(res, folder: Path) -> list[Path]:
@@ -245,45 +180,23 @@ def plot_all(res, folder: Path) -> list[Path]:
     out = []
 
     def subplots(rows, size, **kw):
-        fig = new_figure(figsize=size, layout="constrained")
+        fig = kit.new_figure(figsize=size, layout="constrained")
         axes = fig.subplots(rows, 1, **kw)
         return fig, axes
 
     chain, units = res.structure.chain, res.structure.log_units
-    tracked = [c for c, _ in res.structure.tracked_columns]
-    names = {"errors": ", ".join(label(e) for e in res.error_names), "eta": " and ".join(label(e) for e in chain.eta),
-             "n_wheels": len(chain.wheels), "tracked": label(res.structure.tracking_law.tracked_point),
-             "points": ", ".join(chain.robot(i)["axle_point"] for i in range(1, chain.n_robots + 1))}
+    errors = ", ".join(f"${e.tex}$" for e in error_coordinates(res))
+    names = {"errors": errors, "eta": " and ".join(label(e) for e in chain.eta),
+             "n_wheels": len(chain.wheels), "tracked": point_label(res.structure.tracking_law.tracked_point),
+             "points": ", ".join(point_label(chain.robot(i)["axle_point"]) for i in range(1, chain.n_robots + 1))}
 
     def save(fig, fname, **more):
-        fig.suptitle(_title(res, fname, **names, **more), fontsize=10)
+        width = int(13 * fig.get_figwidth())  # characters of 10-pt text across the figure
+        fig.suptitle(_title(res, fname, width, **names, **more), fontsize=10)
         fig.savefig(folder / fname, dpi=110)
         out.append(folder / fname)
 
-    # Fig. 4: the reference (dashed), the tracked robot's P_N (solid), the others' P_i, and the
-    # chain at a few instants; × at P_N where each failure starts, with the new true pattern.
-    fig, ax = subplots(1, (7, 6.6))
-    ax.plot(res.x_d, res.y_d, "k--", lw=1.2, label="reference")
-    _draw_chain(ax, res)
-    x, y = chain.coordinates[:2]
-    ax.plot(res.column(x)[0], res.column(y)[0], "C0o", ms=5)
-    (xt, _), (yt, _), _ = res.structure.tracked_columns
-    if xt != x:  # a law that tracks another point than P_N (the look-ahead point)
-        ax.plot(res.column(xt), res.column(yt), "C1-", lw=1.0,
-                label=f"tracked point {res.structure.tracking_law.tracked_point}")
-    for k, f in enumerate(_failures(res)):
-        j = min(int(np.searchsorted(res.t, f.time)), len(res.t) - 1)
-        px, py = res.column(x)[j], res.column(y)[j]
-        ax.plot(px, py, "kX", ms=7, mec="white", mew=0.8, zorder=6,
-                label=f"failure starts (at {chain.tracked_point})" if k == 0 else None)
-        ax.annotate(f"{f.time:g} s: σ = {f.pattern.label}", (px, py), xytext=(6, 6), textcoords="offset points",
-                    fontsize=7.5, bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
-    ax.set_xlabel(f"{x} [{units[x]}]")
-    ax.set_ylabel(f"{y} [{units[y]}]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(loc="best", fontsize=8)
-    ax.grid(alpha=0.3)
-    save(fig, "fig4_trajectories.png")
+    _trajectories(res, save, subplots(1, (7, 7.2)))
 
     def stacked(series, labels, size, fname):
         fig, axes = subplots(len(labels), size, sharex=True)
@@ -291,13 +204,45 @@ def plot_all(res, folder: Path) -> list[Path]:
             ax.plot(*envelope(res.t, y), lw=0.8)
             ax.set_ylabel(lab)
             ax.grid(alpha=0.3)
-            _failure_lines(ax, res, labelled=k == 0)
+            kit.failure_lines(ax, res, labelled=k == 0)
         np.atleast_1d(axes)[-1].set_xlabel("t [s]")
         save(fig, fname)
 
-    stacked(res.errors.T, [f"{label(e)} [{units[c]}]" for e, c in zip(res.error_names, tracked, strict=True)],
-            (8, 6.5), "fig5_tracking_errors.png")
+    tracking_errors(res, save)
     stacked(res.eta.T, [f"{label(e)} [{units[e]}]" for e in chain.eta], (8, 5), "fig6_velocities.png")
-    _torques(res, save, units)
+    torques(res, save, units)
     _switching(res, save)
     return out
+
+
+def _trajectories(res, save, fig_ax) -> None:
+    """Fig. 4: the reference (dashed), the tracked robot's P_N (solid), the others' P_i, and the
+    chain at a few instants; × at P_N where each failure starts, with the new true pattern (each
+    note turned towards the inside of the axes, so that none runs into the frame)."""
+    fig, ax = fig_ax
+    chain, units = res.structure.chain, res.structure.log_units
+    ax.plot(res.x_d, res.y_d, "k--", lw=1.2, label="reference", zorder=2)
+    _draw_chain(ax, res)
+    x, y = chain.coordinates[:2]
+    ax.plot(res.column(x)[0], res.column(y)[0], "C0o", ms=5)
+    (xt, _), (yt, _), _ = res.structure.tracked_columns
+    if xt != x:  # a law that tracks another point than P_N (the look-ahead point): thin, dashed, on top
+        ax.plot(res.column(xt), res.column(yt), color="k", lw=0.7, ls=(0, (4, 3)), zorder=5,
+                label=f"tracked point {point_label(res.structure.tracking_law.tracked_point)}")
+    cx, cy = 0.5 * (np.nanmin(res.x_d) + np.nanmax(res.x_d)), 0.5 * (np.nanmin(res.y_d) + np.nanmax(res.y_d))
+    for k, f in enumerate(kit.failures(res)):
+        j = min(int(np.searchsorted(res.t, f.time)), len(res.t) - 1)
+        px, py = res.column(x)[j], res.column(y)[j]
+        ax.plot(px, py, "kX", ms=7, mec="white", mew=0.8, zorder=6,
+                label=f"failure starts (at {point_label(chain.tracked_point)})" if k == 0 else None)
+        dx, dy = (-8 if px > cx else 8), (-8 if py > cy else 8)
+        ax.annotate(f"{f.time:g} s: σ = {f.pattern.label}", (px, py), xytext=(dx, dy), textcoords="offset points",
+                    ha="right" if dx < 0 else "left", va="top" if dy < 0 else "bottom", fontsize=7.5, zorder=7,
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85})
+    ax.set_xlabel(f"{label(x)} [{units[x]}]")
+    ax.set_ylabel(f"{label(y)} [{units[y]}]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.08)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=3, fontsize=8, frameon=False)
+    ax.grid(alpha=0.3)
+    save(fig, "fig4_trajectories.png")
