@@ -39,6 +39,9 @@ PAGE_INFO = """(() => ({
   first: (e => e ? [e.className, e.textContent.slice(0, 300), getComputedStyle(e).backgroundColor] : null)(
     document.querySelector('p.sub') && document.querySelector('p.sub').nextElementSibling),
   bad_cells: Array.from(document.querySelectorAll('td.bad')).map(td => getComputedStyle(td).color),
+  page_width: document.documentElement.scrollWidth,
+  cut_off: Array.from(document.querySelectorAll('.wide, pre, figure'))
+           .filter(e => e.scrollWidth > e.clientWidth + 1).map(e => e.className || e.tagName),
 }))()"""
 
 

@@ -100,7 +100,7 @@ def test_fig8_gives_the_exact_share_of_each_bin_on_each_law(paper):
                                    atol=1e-9)
     true_law = np.asarray(res.bank_index)[true_pattern_at(sc, t)]
     want = np.bincount(b, weights=law == true_law) / per_bin
-    np.testing.assert_allclose(plots._share_on_true(segs, edges, res.windows, len(sc.bank)), want, atol=1e-9)
+    np.testing.assert_allclose(plots.share_on_true(segs, edges, res.windows, len(sc.bank)), want, atol=1e-9)
 
 
 def test_sweep_figures_carry_units():

@@ -37,6 +37,7 @@ COMMANDS = {
     "models": "models",
     "feasibility": "feasibility",
     "animate": "animate",
+    "compare": "compare",
 }
 
 #: errno -> (exit code, the fix) of the OS errors a command may meet on the user's disk.

@@ -44,7 +44,8 @@ SWITCHING_BINS = 250
 #: tracked point's path (the first at t = 0), skipping one that would overlap a pose drawn.
 N_POSES = 8
 N_CANDIDATES = 32
-__all__ = ["FIGURES", "plot_all", "envelope", "label", "new_figure", "MAX_POINTS", "FAILED_SHADE", "PARTIAL_SHADE"]
+__all__ = ["FIGURES", "plot_all", "share_on_true", "envelope", "label", "new_figure", "MAX_POINTS", "FAILED_SHADE",
+           "PARTIAL_SHADE"]
 
 
 def point_label(name: str) -> str:
@@ -116,7 +117,7 @@ def _title(res, fname: str, width: int = 96, **names) -> str:
     return f"{what}\nscenario '{sc.name}', model {sc.model} ({n} robot{'s' * (n > 1)}), law {sc.law}"
 
 
-def _share_on_true(segs: np.ndarray, edges: np.ndarray, windows: list[dict], n_laws: int) -> np.ndarray:
+def share_on_true(segs: np.ndarray, edges: np.ndarray, windows: list[dict], n_laws: int) -> np.ndarray:
     """Per bin, the share of its time on the true pattern's law (0 where that is not in the bank),
     from the shares on the bins cut again at each failure instant."""
     cuts = np.unique(np.concatenate([edges, [w["start"] for w in windows if edges[0] < w["start"] < edges[-1]]]))
@@ -159,7 +160,7 @@ def _switching(res, save) -> None:
     # a figure legend "outside": constrained layout makes room for it (an axes legend anchored
     # beyond the axes would be cut off at the figure's edge)
     fig.legend(*ax.get_legend_handles_labels(), loc="outside right center", fontsize=8, frameon=False)
-    on_true = _share_on_true(segs, edges, res.windows, res.structure.n_laws)
+    on_true = share_on_true(segs, edges, res.windows, res.structure.n_laws)
     ax2.step(x, 100 * np.append(on_true, on_true[-1]), where="post", color="k", lw=0.9)
     ax2.set_ylim(-3, 103)
     ax2.set_ylabel("on the true\nlaw [%]")

@@ -1,0 +1,86 @@
+"""`linkedftc compare`: two or more runs of one model in one page that says why one works and
+another does not (the paper's instantaneous monitor against the memory monitor), with bad input
+refused in one line."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from linkedftc.cli import main
+from linkedftc.loop.simulation import simulate
+from linkedftc.outputs.compare import compare_html, read_runs, scenario_differences
+from linkedftc.outputs.run_reader import read_run
+from linkedftc.scenarios.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """12 s of `paper` (instantaneous monitor: the law chatters) and of `paper --monitor memory`."""
+    root = tmp_path_factory.mktemp("compare")
+    base = load_scenario("paper").with_overrides({"duration": 12.0, "failures[1].time": 6.0})
+    out = []
+    for name, sc in (("paper", base), ("memory", base.with_overrides({"monitor.name": "memory"}))):
+        res = simulate(sc, progress=False)
+        res.save(root / name, plots=False)
+        out.append((res, root / name))
+    return out
+
+
+def test_the_page_shows_why_one_monitor_works_and_the_other_does_not(runs, tmp_path, capsys):
+    (a, pa), (b, pb) = runs
+    assert a.verdict["passed"] is False and b.verdict["passed"] is True  # the premise
+    out = tmp_path / "cmp.html"
+    assert main(["compare", str(pa), str(pb), "--out", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {out}"
+    text = out.read_text()
+    assert "<script" not in text and "http" not in text.replace("http-equiv", "")
+    assert re.findall(r"<h2>([^<]+)</h2>", text) == [
+        "Verdicts", "What differs", "Failure windows", "Identification", "Tracking errors", "Torques"]
+    assert text.count('src="data:image/png;base64,') == 3
+    # each run's verdict line, and what differs between the scenarios: the monitor
+    assert a.verdict["text"].split(" — ", 1)[1] in text.replace("&gt;", ">")
+    assert b.verdict["text"].split(" — ", 1)[1] in text.replace("&gt;", ">")
+    diffs = dict(scenario_differences([read_run(pa), read_run(pb)]))
+    assert diffs["monitor.name"] == ["instantaneous", "memory"]
+    assert "<code>monitor.name</code>" in text
+    # the windows side by side: the share on the true law after settling, its difference, switches
+    for wa, wb, va, vb in zip(a.windows, b.windows, a.verdict["windows"], b.verdict["windows"], strict=True):
+        if va["share_identified"] is None:
+            continue
+        cells = f"{100 * va['share_identified']:.1f}&nbsp;%", f"{100 * vb['share_identified']:.1f}&nbsp;%"
+        delta = 100 * (vb["share_identified"] - va["share_identified"])
+        row = next(r for r in text.split("<tr>") if r.startswith(f"<td>{wa['window']} ("))
+        assert all(c in row for c in cells) and f"+{abs(delta):.1f} %" in row, row
+        assert f"{wa['n_switches']:,}" in row and f">{wb['n_switches']:,}<" in row
+    assert not list(tmp_path.glob(".*tmp"))  # written through a temporary file, none left
+
+
+def test_bad_input_is_one_line_and_exit_2(runs, tmp_path, capsys):
+    (_, pa), (_, pb) = runs
+    out = tmp_path / "c.html"
+
+    def refused(args, words):
+        assert main(["compare", *map(str, args)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and err.startswith("linkedftc compare: error:") and words in err, err
+
+    refused([pa, "--out", out], "two or more run folders")
+    refused([pa, tmp_path, "--out", out], "is not a run folder")
+    refused([pa, tmp_path / "nope", "--out", out], "does not exist")
+    other = load_scenario("single-noise-free").with_overrides({"duration": 1.0})
+    simulate(other, progress=False).save(tmp_path / "single", plots=False)
+    refused([pa, tmp_path / "single", "--out", out], "different models")
+    out.write_text("mine")
+    refused([pa, pb, "--out", out], "add --force")
+    assert out.read_text() == "mine"  # nothing half-written
+    refused([pa, pb, "--out", tmp_path], "is a folder")
+    assert main(["compare", str(pa), str(pb), "--out", str(out), "--force"]) == 0
+    assert out.read_text().startswith("<!DOCTYPE html>")
+
+
+def test_more_than_two_runs_are_lettered_and_compared_to_a(runs):
+    (_, pa), (_, pb) = runs
+    text = compare_html(read_runs([pa, pb, pa]))
+    assert "Δ B − A" in text and "Δ C − A" in text and "verdict: C" in text
