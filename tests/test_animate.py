@@ -82,7 +82,11 @@ def test_an_mp4_of_a_time_window_has_one_frame_per_step(runs, tmp_path, name):
     path = animate_run(runs[name], speed=2.0, fps=10.0, size=SMALL, start=1.0, end=3.0, out=out)
     assert path == out and out.stat().st_size > 0
     frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
-    assert frames == _frames(2.0, 10.0, 1.0, 3.0) == 11
+    failures = [f["time"] for f in json.loads((runs[name] / "summary.json").read_text())["scenario"]["failures"][1:]]
+    if name == "partial":  # its failure at 2 s is shown at real speed
+        assert frames == len(animate_module.frame_times(1.0, 3.0, 2.0, 10.0, failures)) > 11
+    else:
+        assert frames == _frames(2.0, 10.0, 1.0, 3.0) == 11
     assert seconds == pytest.approx(frames / 10.0, abs=0.11)
     assert _leftovers(tmp_path) == [] and _leftovers(runs[name]) == []
 
@@ -241,3 +245,74 @@ def test_every_model_the_runtime_simulates(tmp_path, scenario, model):
     simulate(sc, progress=False).save(tmp_path / "run", plots=False)
     out = animate_run(tmp_path / "run", speed=1.0, fps=2.0, size=SMALL)
     assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == _frames(1.0, 2.0, 0.0, 1.99)
+
+
+# ------------------------------------------------------------ an honest animation (issue 22, item 2)
+def test_the_video_slows_to_real_speed_around_each_failure():
+    times = animate_module.frame_times(0.0, 60.0, 20.0, 25.0, [20.0, 40.0])
+    steps = np.diff(times)
+    assert times[0] == 0.0 and times[-1] <= 60.0 and np.all(steps > 0)
+    before, after = animate_module.SLOW_BEFORE_S, animate_module.SLOW_AFTER_S
+    for tf in (20.0, 40.0):
+        slow = (times[:-1] >= tf - before) & (times[:-1] < tf + after - 1e-9)
+        assert np.allclose(steps[slow], 1 / 25)  # real speed: a second of video per simulated second
+        assert slow.sum() == pytest.approx((before + after) * 25, abs=1)
+        assert np.any(np.isclose(times, tf - before))  # lands on the slow span's start
+    far = times[:-1] < 19.0
+    assert np.allclose(steps[far], 20 / 25)
+    # no failure in the window: one frame every speed / fps, as before
+    assert len(animate_module.frame_times(1.0, 3.0, 2.0, 10.0, [100.0])) == _frames(2.0, 10.0, 1.0, 3.0)
+
+
+def test_the_share_of_recent_time_on_the_true_law_is_exact():
+    from linkedftc.outputs.timeline import recent_share
+
+    dt = 0.001
+    rng = np.random.default_rng(3)
+    law = rng.integers(1, 4, 6000)  # the law of every step, chattering
+    law[3000:] = np.where(rng.random(3000) < 0.8, 2, 1)
+    change = np.flatnonzero(np.diff(law)) + 1
+    events = np.column_stack([change, law[change] - 1])
+    from linkedftc.outputs.metrics import law_segments
+
+    segs = law_segments(events, len(law), dt, first_law=int(law[0]))
+    starts, true_laws = np.array([0.0, 3.0]), np.array([1, 2])
+    times = np.array([0.5, 2.0, 3.0, 3.7, 5.999])
+    got = recent_share(segs, starts, true_laws, times, 2.0)
+    t = np.arange(len(law)) * dt
+    true = np.where(t >= 3.0, 2, 1)
+    for g, tt in zip(got, times, strict=True):
+        rows = (t >= max(tt - 2.0, 0.0) - 1e-12) & (t < tt - 1e-12)
+        assert g == pytest.approx(np.mean(law[rows] == true[rows]), abs=2e-3)
+
+
+def test_each_frame_says_the_share_on_the_true_law_and_the_verdict(tmp_path):
+    from linkedftc.outputs.run_reader import read_run
+    from linkedftc.outputs.scene import Scene
+    from linkedftc.outputs.timeline import recent_share
+
+    sc = load_scenario("paper").with_overrides({"duration": 6.0, "failures[1].time": 3.0})
+    res = simulate(sc, progress=False)
+    res.save(tmp_path / "run", plots=False)
+    run = read_run(tmp_path / "run")
+    times = animate_module.frame_times(0.0, 5.9, 4.0, 10.0, [3.0])
+    frames, labels = animate_module.frames_of(run, run.load_scenario(), times)
+    true_laws = np.array([1, 2])
+    share = recent_share(run.law_segments(), np.array([0.0, 3.0]), true_laws, times, animate_module.RECENT_S)
+    need = res.verdict["criteria"]["share"]
+    for j, (_, _, law, ok, now, verdict) in enumerate(frames.status):
+        assert now.startswith("now law ")
+        assert law.startswith(f"on the true law: {int(np.floor(100 * share[j] + 1e-9))} % of the last 2 s")
+        assert ok == (share[j] >= need)
+        w = res.verdict["windows"][int(times[j] >= 3.0)]
+        word = "not judged" if w["passed"] is None else ("passed" if w["passed"] else "FAILED")
+        assert word in verdict and verdict.endswith(f"run: {res.verdict['word']}")
+    assert frames.trace is not None and frames.trace[-1, 0] <= res.t[-1]
+    scene = Scene(frames, (640, 360), span=(0.0, 5.9), **labels)
+    for j in (0, len(times) - 1):
+        scene.render(j)
+        ring = scene.over_artists[-1]  # a ring around each wheel the active law drives
+        centres = frames.shapes.wheels[j][frames.driven[j]].mean(axis=1)
+        np.testing.assert_allclose(np.column_stack(ring.get_data()), centres)
+        n = int(np.searchsorted(frames.trace[:, 0], times[j], side="right"))
+        assert len(scene.trace_artists[0].get_xdata()) == n  # the error trace, drawn up to the frame

@@ -27,14 +27,43 @@ import numpy as np
 from ..errors import UsageError
 from ..interrupts import deferred_interrupts, raise_if_interrupted
 from .drawing import chain_shapes, driven_wheels, wheel_states
+from .law_errors import distance, smoothed
 from .run_reader import read_run
 from .scene import Frames, Scene
+from .timeline import recent_share
+from .verdict import judge_saved
 from .video import FFmpegWriter, GifWriter, find_ffmpeg
 
 #: Defaults of an MP4 and of a GIF (a GIF is held in memory until written: smaller, slower).
 DEFAULTS = {"mp4": {"fps": 25.0, "size": (1280, 720)}, "gif": {"fps": 10.0, "size": (800, 450)}}
 #: Points of the trail and of the reference path (decimated; the path is smooth at that scale).
 MAX_PATH_POINTS = 6000
+#: Around each failure the video plays at real speed, from SLOW_BEFORE_S before it to
+#: SLOW_AFTER_S after it (a 1-3 s identification would otherwise pass in one or two frames).
+SLOW_BEFORE_S, SLOW_AFTER_S = 0.5, 2.0
+#: The status shows the share of this many seconds before each frame on the true law.
+RECENT_S = 2.0
+#: Points of the error trace.
+TRACE_POINTS = 1500
+
+
+def frame_times(a: float, b: float, speed: float, fps: float, failures: list[float],
+                slow: tuple[float, float] = (SLOW_BEFORE_S, SLOW_AFTER_S)) -> np.ndarray:
+    """The simulated time of each frame over [a, b]: ``speed`` simulated seconds per second of
+    video, and real speed (1) from slow[0] before to slow[1] after each of ``failures``."""
+    spans = sorted((max(a, f - slow[0]), min(b, f + slow[1])) for f in failures if a < f + slow[1] and f - slow[0] < b)
+    fast, real = speed / fps, 1.0 / fps
+    out, t, k = [], a, 0
+    while t <= b + 1e-9:
+        out.append(t)
+        while k < len(spans) and spans[k][1] <= t:
+            k += 1
+        inside = k < len(spans) and spans[k][0] <= t < spans[k][1]
+        step = real if inside or speed < 1 else fast
+        if not inside and k < len(spans) and t + step > spans[k][0]:
+            step = max(spans[k][0] - t, 1e-12)  # land on the start of the slow span
+        t += step
+    return np.asarray(out)
 
 
 @dataclass(frozen=True)
@@ -79,7 +108,7 @@ def plan(run, *, speed: float, fps: float | None, size: tuple[int, int] | None, 
     if not (t0 <= a < b <= t1 + 1e-9):
         raise UsageError(f"--start {a:g} --end {b:g}: must satisfy {t0:g} <= start < end <= {t1:g} "
                          "(the logged times of this run)")
-    times = a + np.arange(int(np.floor((b - a) * fps / speed + 1e-9)) + 1) * (speed / fps)
+    times = frame_times(a, b, speed, fps, [float(f["time"]) for f in run.scenario.get("failures", [])[1:]])
     _check_destination(out, force)
     if fallback:  # once every option is known to be right
         notice(f"no ffmpeg found (pip install imageio-ffmpeg, or install ffmpeg); writing a GIF instead: {out}")
@@ -122,18 +151,25 @@ def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
     window = true_pattern_at(sc, times)
     law = np.asarray(col["active_law"])[rows].astype(int)
     bank = {k + 1: p for k, p in enumerate(sc.bank)}
+    segs = run.law_segments()
+    true_laws = np.array([sc.bank.index(f.pattern) + 1 if f.pattern in sc.bank else 0 for f in sc.failures])
+    starts = np.array([f.time for f in sc.failures])
+    recent = recent_share(segs, starts, true_laws, times, RECENT_S)
+    verdict = judge_saved(run)
+    need = float(verdict["criteria"]["share"])
+    judged = {v["window"]: v for v in verdict["windows"]}
     status = []
-    for w, k in zip(window, law, strict=True):
+    for w, k, share in zip(window, law, recent, strict=True):
         f = sc.failures[w]
-        true_k = sc.bank.index(f.pattern) + 1 if f.pattern in sc.bank else 0
+        true_k = int(true_laws[w])
         head = f"true pattern σ = {f.pattern.label} ({f.pattern.describe()}), window {w + 1} of {len(sc.failures)}"
         partial = describe(f.effectiveness, f.stuck)
-        if k in bank:
-            law_text = f"active law k = {k}: σ({k}) = {bank[k].label}" + (
-                "  = the true pattern" if k == true_k else "  ≠ the true pattern")
-        else:
-            law_text = "no law in force"
-        status.append((head, f"partial faults: {partial}" if partial else "", law_text, k == true_k and k > 0))
+        pct = int(np.floor(100 * share + 1e-9))
+        now = f"now law {k}: σ({k}) = {bank[k].label}" if k in bank else "no law in force now"
+        law_text = (f"on the true law: {pct} % of the last {RECENT_S:g} s" if true_k
+                    else "the true pattern is not in the bank")
+        status.append((head, f"partial faults: {partial}" if partial else "", law_text, true_k > 0 and share >= need,
+                       now, _window_verdict(judged.get(w + 1), verdict["word"])))
     span = slice(int(rows[0]), int(rows[-1]) + 1)
     every = max(1, (span.stop - span.start) // MAX_PATH_POINTS)
     path_rows = np.arange(span.start, span.stop, every)
@@ -145,6 +181,9 @@ def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
         trail_t=t[path_rows], trail=np.column_stack([col[xt][path_rows], col[yt][path_rows]]).astype(float),
         tracked=np.column_stack([col[xt][rows], col[yt][rows]]).astype(float),
         windows=[(f.time, f.pattern.label) for f in sc.failures],
+        true_laws=tuple(int(k) for k in true_laws), segments=segs, n_laws=len(sc.bank),
+        trace=_trace(run, t), bound=float(verdict["criteria"]["max_error"]),
+        error_settle=float(verdict["criteria"]["error_settle"]),
     )
     units = run.units or st.log_units
     tracked = st.tracking_law.tracked_point if xt != chain.coordinates[0] else chain.tracked_point
@@ -152,6 +191,23 @@ def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
                     "axis_names": chain.coordinates[:2], "tracked_name": tracked,
                     "title": f"'{sc.name}': {chain.n_robots} robot{'s' * (chain.n_robots > 1)} (model {sc.model}, "
                              f"law {sc.law})"}
+
+
+def _window_verdict(v: dict | None, run_word: str) -> str:
+    """The status line of a window's verdict (and the run's)."""
+    if v is None or v["passed"] is None:
+        return f"window not judged; run: {run_word}"
+    why = "" if v["passed"] else (" (not identified)" if v["identified"] is False else
+                                  " (not compensated)" if v["compensated"] is False else "")
+    return f"window verdict: {'passed' if v['passed'] else 'FAILED'}{why}; run: {run_word}"
+
+
+def _trace(run, t: np.ndarray) -> np.ndarray:
+    """(k, 2): the times and |e| of the error trace (the law's own error, decimated)."""
+    d = distance(run)
+    every = max(1, len(t) // TRACE_POINTS)
+    return np.column_stack([t[::every], smoothed(t, d, every * float(np.median(np.diff(t))) if len(t) > 1 else 0.0)
+                            [::every]]).astype(float)
 
 
 def animate_run(run_dir, *, speed: float = 20.0, fps: float | None = None, size: tuple[int, int] | None = None,

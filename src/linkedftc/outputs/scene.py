@@ -3,8 +3,10 @@ only its moving artists each frame (blitting: restore the saved background, draw
 artists, read the pixels), never re-created.
 
 Panels: the whole scene (reference path, the tracked point's trail, the chain to scale), a
-close-up that follows the chain, and a status panel (time, true pattern, active law, the
-legend of the wheel states) over a timeline of the failure windows with a cursor.
+close-up that follows the chain (a ring around each wheel the active law drives), a status
+panel (time, true pattern, the share of the last seconds on the true law, the window's verdict,
+the legend), a live trace of the error |e| and two strips over time with a cursor: the true
+pattern's law of each failure window and, under it, the share of each bin on each law.
 """
 
 from __future__ import annotations
@@ -14,12 +16,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .drawing import WHEEL_STATES, ChainShapes
-from .plots import label, new_figure
+from .figure_kit import label, new_figure
+from .timeline import bin_edges, law_colour, shares
 
 #: Pixels per inch of the canvas (the size is given in pixels).
 DPI = 100
 BODY_FACE, BODY_EDGE, LINK = "#cfd8e3", "#3d4b5c", "#8c564b"
 REFERENCE, TRAIL = "0.55", "#1f77b4"
+#: The ring around a wheel that the active law drives.
+DRIVEN = "#ffb000"
+#: Bins of the active-law strip.
+STRIP_BINS = 400
 
 
 @dataclass
@@ -30,12 +37,19 @@ class Frames:
     shapes: ChainShapes  # the chain at each frame
     states: np.ndarray  # (n, wheels) codes of drawing.WHEEL_STATES
     driven: np.ndarray  # (n, wheels) bool: driven by the active law
-    status: list[tuple[str, str, str, bool]]  # per frame: pattern line, partial-fault line, law line, law is true
+    status: list[tuple[str, str, str, bool, str, str]]  # per frame: pattern, partial faults, share on the
+    # true law, whether that share meets the verdict's, the law in force now, the window's verdict
     reference: np.ndarray  # (m, 2) the reference path
     trail_t: np.ndarray  # (k,) times of the trail's points
     trail: np.ndarray  # (k, 2) the tracked point, decimated
     tracked: np.ndarray  # (n, 2) the tracked point at each frame
     windows: list[tuple[float, str]]  # (start time, pattern label) of each failure window
+    true_laws: tuple[int, ...] = ()  # the true pattern's law of each window (0: not in the bank)
+    segments: np.ndarray | None = None  # (t_start, t_end, law) of the law in force
+    n_laws: int = 0
+    trace: np.ndarray | None = None  # (k, 2) times and |e| of the error trace
+    bound: float = 0.2  # the verdict's max_error [m]
+    error_settle: float = 10.0  # the trace is scaled to |e| after this time [s]
 
 
 class Scene:
@@ -49,18 +63,21 @@ class Scene:
         self.canvas = self.fig.canvas
         fs = max(6.0, 9.5 * min(W / 1280, H / 720))
         self.wheel_edge: dict = {}  # axes -> outline width of a driven wheel
-        over, close, status, line = _layout(W, H)
+        over, close, status, trace, line = _layout(W, H)
         self.ax = self.fig.add_axes(over)
         self.close = self.fig.add_axes(close)
         self.panel = self.fig.add_axes(status)
+        self.trace_ax = self.fig.add_axes(trace)
         self.timeline = self.fig.add_axes(line)
         self.fig.text(0.5, 0.985, title, ha="center", va="top", fontsize=fs * 1.15, weight="bold")
         self._overview(units, axis_names, fs)
         self._closeup(fs)
         self._panel(tracked_name, fs)
         self._timeline(span, fs)
+        self._trace(span, fs)
         self.moving = [(self.ax, a) for a in self.over_artists] + [(self.close, a) for a in self.close_artists] + \
-            [(self.panel, self.texts[0]), (self.timeline, self.cursor)]
+            [(self.panel, self.texts[0]), (self.timeline, self.cursor)] + \
+            [(self.trace_ax, a) for a in self.trace_artists]
         # The status lines change only when the true pattern or the law does: their pixels are
         # kept per distinct status (text is most of a frame's drawing).
         self._status_pixels: dict[tuple, object] = {}
@@ -119,7 +136,9 @@ class Scene:
         width = np.min(np.linalg.norm(f.shapes.wheels[0][:, 2] - f.shapes.wheels[0][:, 1], axis=-1))  # 2nd edge: across
         wheel_px = width * ax.get_position().width * self.fig.bbox.width / metres
         self.wheel_edge[ax] = float(np.clip(0.25 * wheel_px * 72 / DPI, 0.4, wheel_edge))
-        return [trail, bodies, links, hinges, wheels]
+        ring = ax.plot([], [], "o", mfc="none", mec=DRIVEN, mew=max(1.2, 0.9 * wheel_edge),
+                       ms=float(np.clip(2.2 * wheel_px * 72 / DPI, 5.0, 26.0)), zorder=7)[0]
+        return [trail, bodies, links, hinges, wheels, ring]
 
     def _panel(self, tracked_name, fs) -> None:
         from matplotlib.lines import Line2D
@@ -129,12 +148,15 @@ class Scene:
         ax.set_axis_off()
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1)
-        self.texts = [ax.text(0.02, 0.97, "", fontsize=fs * 1.5, va="top", family="monospace", weight="bold"),
-                      ax.text(0.02, 0.80, "", fontsize=fs, va="top"),
-                      ax.text(0.02, 0.70, "", fontsize=fs, va="top", color=WHEEL_STATES[1][1]),
-                      ax.text(0.02, 0.60, "", fontsize=fs, va="top")]
+        self.texts = [ax.text(0.02, 0.99, "", fontsize=fs * 1.4, va="top", family="monospace", weight="bold"),
+                      ax.text(0.02, 0.81, "", fontsize=fs, va="top"),
+                      ax.text(0.02, 0.71, "", fontsize=fs, va="top", color=WHEEL_STATES[1][1]),
+                      ax.text(0.02, 0.60, "", fontsize=fs, va="top"),
+                      ax.text(0.98, 0.60, "", fontsize=fs, va="top", ha="right", color="0.25"),
+                      ax.text(0.02, 0.50, "", fontsize=fs, va="top")]
         handles = [Patch(facecolor=c, edgecolor=c, label=f"wheel {n}") for n, c in WHEEL_STATES]
-        handles += [Patch(facecolor="white", edgecolor="k", lw=1.5, label="outlined: driven by the active law"),
+        handles += [Line2D([], [], ls="", marker="o", mfc="none", mec=DRIVEN, mew=2, ms=9,
+                           label="ringed: driven by the active law"),
                     Line2D([], [], ls="--", color=REFERENCE, label="reference path"),
                     Line2D([], [], color=TRAIL, label=f"trail of the tracked point {tracked_name}"),
                     Line2D([], [], color=LINK, lw=2.5, marker="o", mfc="white", label="link and hinge")]
@@ -142,27 +164,65 @@ class Scene:
                   bbox_to_anchor=(0.0, 0.0), handlelength=1.6, columnspacing=1.0)
 
     def _timeline(self, span, fs) -> None:
+        """Two strips: above, the true pattern's law of each window; below, the share of each
+        bin on each law in force (law colours; where they match, the true law is in force)."""
         ax, f = self.timeline, self.f
         ax.set_xlim(*span)
-        ax.set_ylim(0, 1)
-        ax.set_yticks([])
+        ax.set_ylim(0, 2)
+        ax.set_yticks([0.5, 1.5], ["active", "true"], fontsize=fs * 0.75)
         ax.tick_params(labelsize=fs * 0.8)
-        ax.set_xlabel("t [s]  (failure windows: true pattern σ)", fontsize=fs * 0.85)
+        ax.set_xlabel("t [s]  (strips: the true pattern's law, the law in force; same colour: identified)",
+                      fontsize=fs * 0.85)
         starts = [s for s, _ in f.windows] + [np.inf]
         for k, (s, pattern) in enumerate(f.windows):
             a, b = max(s, span[0]), min(starts[k + 1], span[1])
             if b <= a:
                 continue
-            ax.axvspan(a, b, color=f"C{k % 10}", alpha=0.18, lw=0)
+            law = f.true_laws[k] if k < len(f.true_laws) else k + 1
+            ax.axvspan(a, b, 0.5, 1.0, color=law_colour(law), lw=0)
             if s > span[0]:
-                ax.axvline(s, color="0.3", lw=1.0)
-            ax.text((a + b) / 2, 0.5, pattern, ha="center", va="center", fontsize=fs * 0.8, clip_on=True)
-        self.cursor = ax.axvline(span[0], color="#d62728", lw=2)
+                ax.axvline(s, color="0.2", lw=1.0)
+            ax.text((a + b) / 2, 1.5, pattern, ha="center", va="center", fontsize=fs * 0.8, clip_on=True,
+                    color="white", weight="bold")
+        if f.segments is not None and f.n_laws:
+            edges = span[0] + bin_edges(span[1] - span[0], STRIP_BINS)
+            sh = shares(f.segments, edges, f.n_laws)
+            below = np.zeros(len(edges) - 1)
+            for k in range(f.n_laws):
+                if sh[k].any():
+                    top = below + sh[k]
+                    ax.fill_between(edges, np.append(below, below[-1]), np.append(top, top[-1]), step="post",
+                                    color=law_colour(k + 1), lw=0)
+                    below = top
+        self.cursor = ax.axvline(span[0], color="k", lw=2)
+
+    def _trace(self, span, fs) -> None:
+        """The error |e| so far (the whole run faint), scaled after the start-up transient."""
+        ax, f = self.trace_ax, self.f
+        ax.set_xlim(*span)
+        ax.tick_params(labelsize=fs * 0.75, labelbottom=False)
+        ax.set_ylabel("|e| [m]", fontsize=fs * 0.8)
+        ax.grid(alpha=0.25)
+        tr = f.trace if f.trace is not None and len(f.trace) else np.zeros((1, 2))
+        after = tr[:, 0] >= min(f.error_settle, 0.5 * tr[-1, 0])
+        top = 1.2 * float(np.nanmax(tr[after, 1])) if after.any() else 1.0
+        ax.set_ylim(0, max(top, 1e-6))
+        ax.plot(tr[:, 0], tr[:, 1], color="0.82", lw=0.8)
+        if f.bound <= top:
+            ax.axhline(f.bound, color="#c62828", lw=0.8, ls="-.")
+        for s, _ in f.windows[1:]:
+            ax.axvline(s, color="0.3", lw=0.8, ls=":")
+        self.trace_xy = tr
+        line = ax.plot([], [], color=TRAIL, lw=1.1)[0]
+        clipped = float(np.nanmax(tr[:, 1])) > top
+        ax.set_title("error |e| of the tracked point" + (" (start-up transient off scale)" if clipped else ""),
+                     fontsize=fs * 0.8, loc="left", pad=2)
+        self.trace_artists = [line]
 
     # --- each frame -----------------------------------------------------------------------
     def _update_chain(self, ax, artists, j) -> None:
         f = self.f
-        trail, bodies, links, hinges, wheels = artists
+        trail, bodies, links, hinges, wheels, ring = artists
         n = int(np.searchsorted(f.trail_t, f.times[j], side="right"))
         trail.set_data(np.append(f.trail[:n, 0], f.tracked[j, 0]), np.append(f.trail[:n, 1], f.tracked[j, 1]))
         bodies.set_verts(f.shapes.bodies[j])
@@ -173,6 +233,8 @@ class Scene:
         wheels.set_facecolor(face)
         wheels.set_edgecolor(["k" if d else c for d, c in zip(f.driven[j], face, strict=True)])
         wheels.set_linewidth([self.wheel_edge[ax] if d else 0.3 for d in f.driven[j]])
+        centres = f.shapes.wheels[j][f.driven[j]].mean(axis=1)
+        ring.set_data(centres[:, 0], centres[:, 1])
 
     def render(self, j: int) -> memoryview:
         f = self.f
@@ -186,25 +248,39 @@ class Scene:
         self._draw_status(f.status[j])
         self.texts[0].set_text(f"t = {f.times[j]:8.2f} s")
         self.cursor.set_xdata([f.times[j], f.times[j]])
+        n = int(np.searchsorted(self.trace_xy[:, 0], f.times[j], side="right"))
+        self.trace_artists[0].set_data(self.trace_xy[:n, 0], self.trace_xy[:n, 1])
         for ax, artist in self.moving:
             ax.draw_artist(artist)
         return self.canvas.buffer_rgba()
 
 
-    def _draw_status(self, status: tuple[str, str, str, bool]) -> None:
-        """The status lines (true pattern, partial faults, active law), from the pixels kept for
-        that status if it was drawn before (nothing else moves over the panel)."""
-        kept = self._status_pixels.get(status)
-        if kept is not None:
-            self.canvas.restore_region(kept)
-            return
-        pattern, partial, law, on_true = status
-        for text, value in zip(self.texts[1:], (pattern, partial, law), strict=True):
+    def _draw_status(self, status: tuple[str, str, str, bool, str, str]) -> None:
+        """The status lines (true pattern, partial faults, share on the true law, the law in force
+        now, the window's verdict), each from the pixels kept for that text if it was drawn
+        before: a text changes rarely, even when the law in force changes at every frame."""
+        pattern, partial, law, on_true, now, verdict = status
+        colours = (None, None, "#1a7f37" if on_true else "#c62828", None,
+                   "#c62828" if "FAILED" in verdict else "#1a7f37" if "passed" in verdict else "0.3")
+        for k, (text, value, colour) in enumerate(zip(self.texts[1:], (pattern, partial, law, now, verdict), colours,
+                                                      strict=True)):
+            key = (k, value, colour)
+            kept = self._status_pixels.get(key)
+            if kept is not None:
+                self.canvas.restore_region(kept)
+                continue
             text.set_text(value)
-        self.texts[3].set_color("#1a7f37" if on_true else "#c62828")
-        for text in self.texts[1:]:
+            if colour:
+                text.set_color(colour)
             self.panel.draw_artist(text)
-        self._status_pixels[status] = self.canvas.copy_from_bbox(self.panel.bbox)
+            self._status_pixels[key] = self.canvas.copy_from_bbox(self._text_box(text))
+
+    def _text_box(self, text):
+        """The pixels of a status text (within the panel; the background under it is static)."""
+        from matplotlib.transforms import Bbox
+
+        box, panel = text.get_window_extent(), self.panel.bbox
+        return Bbox([[max(panel.x0, box.x0 - 2), box.y0 - 1], [min(panel.x1, box.x1 + 2), box.y1 + 1]])
 
 
 def _equal_limits(ax, lo: np.ndarray, hi: np.ndarray) -> None:
@@ -219,7 +295,7 @@ def _equal_limits(ax, lo: np.ndarray, hi: np.ndarray) -> None:
 
 def _layout(W: int, H: int) -> tuple[list[float], ...]:
     """[left, bottom, width, height] (figure fractions) of the whole-path view, the close-up,
-    the status panel and the timeline: the whole path in a square on the left (on top for a
+    the status panel, the error trace and the timeline: the whole path in a square on the left (on top for a
     tall picture), the others beside (below) it."""
     top = 1 - 34 / H  # room for the title
     if W >= H:
@@ -227,14 +303,16 @@ def _layout(W: int, H: int) -> tuple[list[float], ...]:
         over = [58 / W, 44 / H, side / W, side / H]
         x0 = (58 + side + 30) / W
         width = 1 - x0 - 12 / W
-        close = [x0, 0.50, width, top - 0.50 - 22 / H]
-        status = [x0, 0.17, width, 0.30]
-        line = [x0, 44 / H, width, 0.06]
+        close = [x0, 0.55, width, top - 0.55 - 22 / H]
+        status = [x0, 0.285, width, 0.25]
+        trace = [x0, 0.165, width, 0.095]
+        line = [x0, 44 / H, width, 0.07]
     else:
         side = min(W - 70, 0.56 * H)
         over = [58 / W, 1 - (34 + 22 + side) / H, side / W, side / H]
         y1 = over[1] - 40 / H
         close = [58 / W, y1 * 0.55, 0.5 - 58 / W, y1 * 0.45]
-        status = [0.52, y1 * 0.30, 0.46, y1 * 0.70]
-        line = [0.52, 40 / H, 0.46, 0.05]
-    return over, close, status, line
+        status = [0.52, y1 * 0.42, 0.46, y1 * 0.58]
+        trace = [0.56, y1 * 0.22, 0.42, y1 * 0.17]
+        line = [0.56, 40 / H, 0.42, 0.06]
+    return over, close, status, trace, line

@@ -131,3 +131,27 @@ def legend(bank: list[str], windows: list[dict]) -> str:
     if any(w["true_law"] == 0 for w in windows):
         items.append(f'<span class="swatch" style="background:{NOT_IN_BANK}"></span>true pattern not in the bank')
     return "<p>" + " ".join(items) + "</p>"
+
+
+def time_on_true(segs: np.ndarray, starts: np.ndarray, true_laws: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """The time in [segs[0, 0], t] that the true pattern's law was in force, at each of ``times``:
+    exact, from the segments (t_start, t_end, law) of the law in force cut at each window's
+    ``starts`` (with its 1-based ``true_laws``; 0, not in the bank, is never in force)."""
+    cuts = np.unique(np.concatenate([segs[:, 0], segs[-1:, 1], starts[(starts > segs[0, 0]) & (starts < segs[-1, 1])]]))
+    a, b = cuts[:-1], cuts[1:]
+    law = segs[np.clip(np.searchsorted(segs[:, 0], a, side="right") - 1, 0, len(segs) - 1), 2]
+    true = true_laws[np.clip(np.searchsorted(starts, a, side="right") - 1, 0, len(starts) - 1)]
+    on = (law == true) & (true > 0)
+    before = np.concatenate([[0.0], np.cumsum((b - a) * on)])
+    i = np.clip(np.searchsorted(a, times, side="right") - 1, 0, len(a) - 1)
+    return before[i] + np.clip(times - a[i], 0.0, b[i] - a[i]) * on[i]
+
+
+def recent_share(segs: np.ndarray, starts: np.ndarray, true_laws: np.ndarray, times: np.ndarray,
+                 width: float) -> np.ndarray:
+    """At each of ``times``, the share of the last ``width`` seconds (less at the run's start)
+    on the true pattern's law (see :func:`time_on_true`)."""
+    lo = np.maximum(times - width, segs[0, 0])
+    span = times - lo
+    got = time_on_true(segs, starts, true_laws, times) - time_on_true(segs, starts, true_laws, lo)
+    return np.where(span > 0, got / np.where(span > 0, span, 1.0), 0.0)
