@@ -12,6 +12,7 @@ mean, the failure instant, the time it took to re-converge and the verdict's bou
 from __future__ import annotations
 
 import math
+import textwrap
 
 import numpy as np
 
@@ -123,6 +124,7 @@ def _zooms(sub, res, fails, n_rows) -> None:
         ax.grid(alpha=0.3)
     for ax in axes[len(fails):]:
         ax.remove()
-    sub.suptitle(f"|e| around each failure (band: min-max, line: {SMOOTH_S:g}-s mean; dashed grey: the level it "
-                 "settles under, the higher of before the failure and the window's second half; green: from when "
-                 "it stays under it; dash-dot red: the verdict's bound)", fontsize=8)
+    what = (f"|e| around each failure (band: min-max, line: {SMOOTH_S:g}-s mean; dashed grey: the level it settles "
+            "under, the higher of before the failure and the window's second half; green: from when it stays under "
+            "it; dash-dot red: the verdict's bound)")
+    sub.suptitle(textwrap.fill(what, width=int(15 * sub.figure.get_figwidth())), fontsize=8)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..errors import UsageError
 from .html_page import Bad, esc, figure, key_values, media, num, page, percent, size_text, table, write_report
+from .law_errors import LAW_ERRORS, LawErrors, law_of
 from .run_reader import RunRecord, read_run
 from .timeline import legend, timeline_svg
 from .verdict import judge_saved
@@ -146,6 +147,7 @@ def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
               "time to hold it [s]", "on true law", "on it after 2 s", "on an admissible law", "max |e_x| [m]",
               "max |e_y| [m]", "max |e_θ| [rad]", "final |e| [m]", "peak |τ| [N m]"]
     judged = {v["window"]: v for v in (verdict or {}).get("windows", [])}
+    heading = LAW_ERRORS.get(law_of(run), LawErrors("", True)).heading  # the look-ahead law has none
     rows = []
     for w in windows:
         v = judged.get(w["window"], {})
@@ -162,13 +164,15 @@ def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
                      Bad(percent(w["share_on_true_law"])) if failed else percent(w["share_on_true_law"]),
                      Bad(percent(w.get("share_on_true_law_after_settle"))) if failed
                      else percent(w.get("share_on_true_law_after_settle")), percent(w.get("share_on_admissible_law")),
-                     num(w["max_abs_e_x"], 3), num(w["max_abs_e_y"], 3), num(w["max_abs_e_theta"], 3), num(final, 3),
+                     num(w["max_abs_e_x"], 3), num(w["max_abs_e_y"], 3),
+                     num(w["max_abs_e_theta"], 3) if heading else "-", num(final, 3),
                      f"{num(peak[0], 4)} ({esc(peak[1].removeprefix('peak_tau_'))})" if peaks else "-"])
     note = ("<p><small>Time to hold: from the window's start to the last switch onto the true law, after "
             "which it stays in force to the window's end (for at least 1 s; &ldquo;never&rdquo; otherwise). "
             "An admissible law drives only working motors. Marked: a dominant law that is not the true one, "
             "a law never held, the shares of a window the verdict finds not identified. "
-            "Errors are those of the tracked point and heading against the reference.</small></p>")
+            "Errors are those of the tracked point and heading against the reference (the look-ahead law has no "
+            "heading error: its robot turns off the reference's heading by geometry).</small></p>")
     return "<h2>Failure windows</h2>" + table(header, rows, numeric={1, *range(5, 16)}) + note
 
 
