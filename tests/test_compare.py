@@ -4,9 +4,12 @@ refused in one line."""
 
 from __future__ import annotations
 
+import os
 import re
+from pathlib import Path
 
 import pytest
+from browser import Chromium, available
 
 from linkedftc.cli import main
 from linkedftc.loop.simulation import simulate
@@ -84,3 +87,19 @@ def test_more_than_two_runs_are_lettered_and_compared_to_a(runs):
     (_, pa), (_, pb) = runs
     text = compare_html(read_runs([pa, pb, pa]))
     assert "Δ B − A" in text and "Δ C − A" in text and "verdict: C" in text
+
+
+def test_the_page_renders_at_1400_px_with_nothing_cut_off(runs, tmp_path):
+    if not available():
+        pytest.skip("chromium is not installed (/usr/bin/chromium)")
+    (_, pa), (_, pb) = runs
+    out = tmp_path / "cmp.html"
+    assert main(["compare", str(pa), str(pb), "--out", str(out)]) == 0
+    with Chromium(tmp_path / "profile") as browser:
+        page = browser.open(out, width=1400)
+    assert page.errors == [] and page.info["scripts"] == 0 and page.info["remote"] == []
+    assert page.info["page_width"] <= 1400 and page.info["cut_off"] == []
+    assert all(ok and w > 500 for ok, w, _ in page.info["images"]) and len(page.info["images"]) == 3
+    artifacts = Path(os.environ.get("LINKEDFTC_TEST_ARTIFACTS", Path(__file__).parent / "artifacts"))
+    artifacts.mkdir(parents=True, exist_ok=True)
+    (artifacts / "compare-paper-memory.png").write_bytes(page.screenshot)
