@@ -11,7 +11,7 @@ import pytest
 
 from linkedftc.batch.plots import field_label, metric_label
 from linkedftc.loop.simulation import simulate
-from linkedftc.outputs import figure_kit, plots
+from linkedftc.outputs import figure_kit, plot_torques, plots
 from linkedftc.outputs.law_errors import error_coordinates, reconvergence
 from linkedftc.outputs.metrics import law_segments
 from linkedftc.outputs.timeline import bin_edges, shares
@@ -30,6 +30,13 @@ def paper():
 def chain3():
     sc = load_scenario("chain-3-noise-free").with_overrides({"duration": 6.0, "failures[1].time": 3.0})
     return simulate(sc, progress=False)
+
+
+@pytest.fixture(scope="module")
+def paper_figures(paper, tmp_path_factory):
+    """plot_all's figures of the paper fixture, made once for the tests that read them."""
+    with pytest.MonkeyPatch.context() as mp:
+        return _figures(paper, tmp_path_factory.mktemp("paper-figures"), mp)
 
 
 def _figures(res, folder, monkeypatch) -> dict:
@@ -54,7 +61,7 @@ def _has_line_at(ax, t: float) -> bool:
 @pytest.mark.parametrize("which", ["paper", "chain3"])
 def test_titles_units_and_failure_instants(which, request, tmp_path, monkeypatch):
     res = request.getfixturevalue(which)
-    figs = _figures(res, tmp_path, monkeypatch)
+    figs = request.getfixturevalue("paper_figures") if which == "paper" else _figures(res, tmp_path, monkeypatch)
     failures = [f.time for f in res.scenario.failures[1:] if f.time <= res.t[-1]]
     assert failures
     for k, (name, fig) in enumerate(figs.items(), start=4):
@@ -115,9 +122,9 @@ def test_sweep_figures_carry_units():
         assert field_label(spec, "gains.k1") == "gains.k1"
 
 
-def test_fig5_scales_to_the_errors_after_the_transient_and_zooms_on_each_failure(paper, tmp_path, monkeypatch):
+def test_fig5_scales_to_the_errors_after_the_transient_and_zooms_on_each_failure(paper, paper_figures):
     res = paper
-    fig = _figures(res, tmp_path, monkeypatch)["fig5_tracking_errors.png"]
+    fig = paper_figures["fig5_tracking_errors.png"]
     assert "(25)" in fig._suptitle.get_text()  # the paper's law: its error coordinates are those of (25)
     full = [ax for ax in fig.axes if ax.get_gid() != "zoom"]
     zooms = [ax for ax in fig.axes if ax.get_gid() == "zoom"]
@@ -168,10 +175,14 @@ def test_lookahead_law_has_no_heading_error_and_cites_its_own_law(tmp_path, monk
     assert r"tracked point $P_{1} + \ell\,h(\theta_{1})$" in legend and "Robot 1 ($P_{1}$)" in legend
 
 
-def test_fig7_keeps_the_true_range_one_scale_per_robot_and_draws_the_limits(tmp_path, monkeypatch):
+def test_fig7_keeps_the_true_range_one_scale_per_robot_and_draws_the_limits():
     sc = load_scenario("paper-hardware").with_overrides({"duration": 6.0, "failures[1].time": 3.0})
     res = simulate(sc, progress=False)
-    axes = _figures(res, tmp_path, monkeypatch)["fig7_torques.png"].axes
+    made = {}
+    plot_torques.torques(res, lambda fig, name, **more: made.update({name: (fig, more)}), res.structure.log_units)
+    fig, more = made["fig7_torques.png"]
+    axes = fig.axes
+    assert "at the limit" in more["legend"]
     tau_max = sc.limits.tau_max
     for i in range(2):
         right, left = axes[2 * i], axes[2 * i + 1]
