@@ -3,8 +3,11 @@
 The run is read back from its folder alone (:func:`linkedftc.outputs.run_reader.read_run`:
 the resolved scenario in summary.json, the trajectory); the chain is drawn to the scale of
 the run's own parameters through the model's generated ``points(q, p)``
-(:mod:`linkedftc.outputs.drawing`), every wheel in its true state and outlined while the law
-in force drives it.  Frame j shows simulated time ``start + j * speed / fps``.
+(:mod:`linkedftc.outputs.drawing`), every wheel in its true state and ringed while the law in
+force drives it; the status gives the share of the last RECENT_S seconds on the true law and the
+window's verdict, a live trace the error |e|.  The frames are ``speed / fps`` simulated seconds
+apart, and ``1 / fps`` (real speed) from SLOW_BEFORE_S before to SLOW_AFTER_S after each failure
+(:func:`frame_times`).
 
 The picture is drawn by matplotlib on an Agg canvas with blitting (:mod:`.scene`), and each
 frame's pixels go straight into the pipe of an ffmpeg process (the binary that the PyPI
