@@ -4,6 +4,8 @@ refused in one line."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
 from pathlib import Path
@@ -13,8 +15,9 @@ from browser import Chromium, available
 
 from linkedftc.cli import main
 from linkedftc.loop.simulation import simulate
-from linkedftc.outputs.compare import compare_html, read_runs, scenario_differences
+from linkedftc.outputs.compare import _windows_section, letters_of, read_runs, scenario_differences
 from linkedftc.outputs.run_reader import read_run
+from linkedftc.outputs.verdict import judge_saved
 from linkedftc.scenarios.scenario import load_scenario
 
 
@@ -31,12 +34,22 @@ def runs(tmp_path_factory):
     return out
 
 
-def test_the_page_shows_why_one_monitor_works_and_the_other_does_not(runs, tmp_path, capsys):
+@pytest.fixture(scope="module")
+def page(runs, tmp_path_factory):
+    """The page of `linkedftc compare paper memory --out cmp.html`, and what it printed."""
+    (_, pa), (_, pb) = runs
+    out = tmp_path_factory.mktemp("page") / "cmp.html"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["compare", str(pa), str(pb), "--out", str(out)]) == 0
+    return out, printed.getvalue()
+
+
+def test_the_page_shows_why_one_monitor_works_and_the_other_does_not(runs, page):
     (a, pa), (b, pb) = runs
     assert a.verdict["passed"] is False and b.verdict["passed"] is True  # the premise
-    out = tmp_path / "cmp.html"
-    assert main(["compare", str(pa), str(pb), "--out", str(out)]) == 0
-    assert capsys.readouterr().out.strip() == f"wrote {out}"
+    out, printed = page
+    assert printed.strip() == f"wrote {out}"
     text = out.read_text()
     assert "<script" not in text and "http" not in text.replace("http-equiv", "")
     assert re.findall(r"<h2>([^<]+)</h2>", text) == [
@@ -57,7 +70,7 @@ def test_the_page_shows_why_one_monitor_works_and_the_other_does_not(runs, tmp_p
         row = next(r for r in text.split("<tr>") if r.startswith(f"<td>{wa['window']} ("))
         assert all(c in row for c in cells) and f"+{abs(delta):.1f} %" in row, row
         assert f"{wa['n_switches']:,}" in row and f">{wb['n_switches']:,}<" in row
-    assert not list(tmp_path.glob(".*tmp"))  # written through a temporary file, none left
+    assert not list(out.parent.glob(".*tmp"))  # written through a temporary file, none left
 
 
 def test_bad_input_is_one_line_and_exit_2(runs, tmp_path, capsys):
@@ -85,16 +98,17 @@ def test_bad_input_is_one_line_and_exit_2(runs, tmp_path, capsys):
 
 def test_more_than_two_runs_are_lettered_and_compared_to_a(runs):
     (_, pa), (_, pb) = runs
-    text = compare_html(read_runs([pa, pb, pa]))
+    three = read_runs([pa, pb, pa])
+    verdicts = [judge_saved(r) for r in three]
+    text = _windows_section(three, letters_of(3), verdicts)
     assert "Δ B − A" in text and "Δ C − A" in text and "verdict: C" in text
+    assert "±0.0 %" in text  # C is A again: no difference
 
 
-def test_the_page_renders_at_1400_px_with_nothing_cut_off(runs, tmp_path):
+def test_the_page_renders_at_1400_px_with_nothing_cut_off(page, tmp_path):
     if not available():
         pytest.skip("chromium is not installed (/usr/bin/chromium)")
-    (_, pa), (_, pb) = runs
-    out = tmp_path / "cmp.html"
-    assert main(["compare", str(pa), str(pb), "--out", str(out)]) == 0
+    out = page[0]
     with Chromium(tmp_path / "profile") as browser:
         page = browser.open(out, width=1400)
     assert page.errors == [] and page.info["scripts"] == 0 and page.info["remote"] == []
