@@ -44,6 +44,8 @@ PAGE_INFO = """(() => ({
        .filter(e => e.getClientRects().length
                && (e.scrollWidth > e.clientWidth + 1 || e.getBoundingClientRect().right > window.innerWidth + 1))
        .map(e => e.tagName + ' ' + e.className + ': ' + (e.textContent || '').slice(0, 60)),
+  cut_off: Array.from(document.querySelectorAll('.wide, pre, figure'))
+           .filter(e => e.scrollWidth > e.clientWidth + 1).map(e => e.className || e.tagName),
 }))()"""
 
 

@@ -47,6 +47,7 @@ COMMANDS = {
     "animate": "animate",
     "export": "export",
     "diagnose": "diagnose",
+    "compare": "compare",
 }
 
 #: errno -> (exit code, the fix) of the OS errors a command may meet on the user's disk.

@@ -3,8 +3,11 @@
 The run is read back from its folder alone (:func:`linkedftc.outputs.run_reader.read_run`:
 the resolved scenario in summary.json, the trajectory); the chain is drawn to the scale of
 the run's own parameters through the model's generated ``points(q, p)``
-(:mod:`linkedftc.outputs.drawing`), every wheel in its true state and outlined while the law
-in force drives it.  Frame j shows simulated time ``start + j * speed / fps``.
+(:mod:`linkedftc.outputs.drawing`), every wheel in its true state and ringed while the law in
+force drives it; the status gives the share of the last RECENT_S seconds on the true law and the
+window's verdict, a live trace the error |e|.  The frames are ``speed / fps`` simulated seconds
+apart, and ``1 / fps`` (real speed) from SLOW_BEFORE_S before to SLOW_AFTER_S after each failure
+(:func:`frame_times`).
 
 The picture is drawn by matplotlib on an Agg canvas with blitting (:mod:`.scene`), and each
 frame's pixels go straight into the pipe of an ffmpeg process (the binary that the PyPI
@@ -27,8 +30,11 @@ import numpy as np
 from ..errors import UsageError
 from ..interrupts import deferred_interrupts, raise_if_interrupted
 from .drawing import chain_shapes, driven_wheels, wheel_states
+from .law_errors import distance, smoothed
 from .run_reader import read_run
 from .scene import Frames, Scene
+from .timeline import recent_share
+from .verdict import judge_saved
 from .video import FFmpegWriter, GifWriter, find_ffmpeg
 
 #: Defaults of an MP4 and of a GIF (a GIF is held in memory until written: smaller, slower).
@@ -44,6 +50,34 @@ FPS_RANGE = (1.0, 120.0)
 #: frames of a GIF may take (held until written, one byte a pixel): refused before any drawing.
 MAX_FRAMES = 100_000
 MAX_GIF_BYTES = 2 << 30
+
+#: Around each failure the video plays at real speed, from SLOW_BEFORE_S before it to
+#: SLOW_AFTER_S after it (a 1-3 s identification would otherwise pass in one or two frames).
+SLOW_BEFORE_S, SLOW_AFTER_S = 0.5, 2.0
+#: The status shows the share of this many seconds before each frame on the true law.
+RECENT_S = 2.0
+#: Points of the error trace.
+TRACE_POINTS = 1500
+
+
+def frame_times(a: float, b: float, speed: float, fps: float, failures: list[float],
+                slow: tuple[float, float] = (SLOW_BEFORE_S, SLOW_AFTER_S)) -> np.ndarray:
+    """The simulated time of each frame over [a, b]: ``speed`` simulated seconds per second of
+    video, and real speed (1; or ``speed`` where slower) from slow[0] before to slow[1] after each
+    of ``failures``."""
+    spans = sorted((max(a, f - slow[0]), min(b, f + slow[1])) for f in failures if a < f + slow[1] and f - slow[0] < b)
+    fast, real = speed / fps, 1.0 / fps
+    out, t, k = [], a, 0
+    while t <= b + 1e-9:
+        out.append(t)
+        while k < len(spans) and spans[k][1] <= t:
+            k += 1
+        inside = k < len(spans) and spans[k][0] <= t < spans[k][1]
+        step = min(real, fast) if inside else fast  # never faster than asked
+        if not inside and k < len(spans) and t + step > spans[k][0]:
+            step = max(spans[k][0] - t, 1e-12)  # land on the start of the slow span
+        t += step
+    return np.asarray(out)
 
 
 @dataclass(frozen=True)
@@ -92,18 +126,21 @@ def plan(run, *, speed: float, fps: float | None, size: tuple[int, int] | None, 
         raise UsageError(f"--start {a:g} --end {b:g}: must satisfy {t0:g} <= start < end <= {t1:g} "
                          "(the logged times of this run)")
     size = (W + W % 2, H + H % 2)
-    n = _check_frames(b - a, speed, fps, kind, size)
-    times = a + np.arange(n) * (speed / fps)
+    failures = [float(f["time"]) for f in run.scenario.get("failures", [])[1:]]
+    # refused before a frame time is made: the fast frames, and at most (before + after) s at real speed per failure
+    _check_frames(b - a, speed, fps, kind, size, extra=len(failures) * (SLOW_BEFORE_S + SLOW_AFTER_S) * fps)
+    times = frame_times(a, b, speed, fps, failures)
     _check_destination(out, force)
     if fallback:  # once every option is known to be right
         notice(f"no ffmpeg found (pip install imageio-ffmpeg, or install ffmpeg); writing a GIF instead: {out}")
     return Plan(out=out, kind=kind, fps=float(fps), size=size, times=times, speed=speed, window=(a, b))
 
 
-def _check_frames(span: float, speed: float, fps: float, kind: str, size: tuple[int, int]) -> int:
-    """The number of frames of ``span`` simulated seconds, refused (with what would fit) when
-    more than :data:`MAX_FRAMES` or, for a GIF, more than :data:`MAX_GIF_BYTES` of frames."""
-    frames = span * fps / speed  # a float: a tiny --speed must not overflow an integer first
+def _check_frames(span: float, speed: float, fps: float, kind: str, size: tuple[int, int], extra: float = 0.0) -> int:
+    """The number of frames of ``span`` simulated seconds (+ ``extra`` frames played at real speed
+    around the failures), refused (with what would fit) when more than :data:`MAX_FRAMES` or, for a
+    GIF, more than :data:`MAX_GIF_BYTES` of frames."""
+    frames = span * fps / speed + extra  # a float: a tiny --speed must not overflow an integer first
     limit = MAX_FRAMES if kind == "mp4" else min(MAX_FRAMES, MAX_GIF_BYTES // (size[0] * size[1]))
     if not frames + 1 <= limit:
         count = f"{frames + 1:,.0f}" if frames < 1e15 else f"{frames + 1:.3g}"
@@ -111,7 +148,7 @@ def _check_frames(span: float, speed: float, fps: float, kind: str, size: tuple[
         need += f", {(frames + 1) * size[0] * size[1] / 2**30:,.3g} GiB held until written)" if kind == "gif" else ")"
         what = "an MP4 may have" if kind == "mp4" else \
             f"a {size[0]}x{size[1]} GIF may have in {MAX_GIF_BYTES >> 30} GiB"
-        least = span * fps / (limit - 1) * 1.005  # rounded up below, never under what fits
+        least = span * fps / max(limit - 1 - extra, 1.0) * 1.005  # rounded up below, never under what fits
         raise UsageError(f"--speed {speed:g}: the animation would need {need}, more than the {limit:,} frames {what}; "
                          f"use --speed {least:.3g} or more, fewer --fps, or a shorter --start/--end"
                          + (", or a smaller --size or an MP4" if kind == "gif" else ""))
@@ -160,18 +197,25 @@ def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
     window = true_pattern_at(sc, times)
     law = np.asarray(col["active_law"])[rows].astype(int)
     bank = {k + 1: p for k, p in enumerate(sc.bank)}
+    segs = run.law_segments()
+    true_laws = np.array([sc.bank.index(f.pattern) + 1 if f.pattern in sc.bank else 0 for f in sc.failures])
+    starts = np.array([f.time for f in sc.failures])
+    recent = recent_share(segs, starts, true_laws, times, RECENT_S)
+    verdict = judge_saved(run)
+    need = float(verdict["criteria"]["share"])
+    judged = {v["window"]: v for v in verdict["windows"]}
     status = []
-    for w, k in zip(window, law, strict=True):
+    for w, k, share in zip(window, law, recent, strict=True):
         f = sc.failures[w]
-        true_k = sc.bank.index(f.pattern) + 1 if f.pattern in sc.bank else 0
+        true_k = int(true_laws[w])
         head = f"true pattern σ = {f.pattern.label} ({f.pattern.describe()}), window {w + 1} of {len(sc.failures)}"
         partial = describe(f.effectiveness, f.stuck)
-        if k in bank:
-            law_text = f"active law k = {k}: σ({k}) = {bank[k].label}" + (
-                "  = the true pattern" if k == true_k else "  ≠ the true pattern")
-        else:
-            law_text = "no law in force"
-        status.append((head, f"partial faults: {partial}" if partial else "", law_text, k == true_k and k > 0))
+        pct = int(np.floor(100 * share + 1e-9))
+        now = f"now law {k}: σ({k}) = {bank[k].label}" if k in bank else "no law in force now"
+        law_text = (f"on the true law: {pct} % of the last {RECENT_S:g} s" if true_k
+                    else "the true pattern is not in the bank")
+        status.append((head, f"partial faults: {partial}" if partial else "", law_text, true_k > 0 and share >= need,
+                       now, _window_verdict(judged.get(w + 1), verdict["word"])))
     span = slice(int(rows[0]), int(rows[-1]) + 1)
     every = max(1, (span.stop - span.start) // MAX_PATH_POINTS)
     path_rows = np.arange(span.start, span.stop, every)
@@ -183,6 +227,9 @@ def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
         trail_t=t[path_rows], trail=np.column_stack([col[xt][path_rows], col[yt][path_rows]]).astype(float),
         tracked=np.column_stack([col[xt][rows], col[yt][rows]]).astype(float),
         windows=[(f.time, f.pattern.label) for f in sc.failures],
+        true_laws=tuple(int(k) for k in true_laws), segments=segs, n_laws=len(sc.bank),
+        trace=_trace(run, t), bound=float(verdict["criteria"]["max_error"]),
+        error_settle=float(verdict["criteria"]["error_settle"]),
     )
     units = run.units or st.log_units
     tracked = st.tracking_law.tracked_point if xt != chain.coordinates[0] else chain.tracked_point
@@ -190,6 +237,23 @@ def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
                     "axis_names": chain.coordinates[:2], "tracked_name": tracked,
                     "title": f"'{sc.name}': {chain.n_robots} robot{'s' * (chain.n_robots > 1)} (model {sc.model}, "
                              f"law {sc.law})"}
+
+
+def _window_verdict(v: dict | None, run_word: str) -> str:
+    """The status line of a window's verdict (and the run's)."""
+    if v is None or v["passed"] is None:
+        return f"window not judged; run: {run_word}"
+    why = "" if v["passed"] else (" (not identified)" if v["identified"] is False else
+                                  " (not compensated)" if v["compensated"] is False else "")
+    return f"window verdict: {'passed' if v['passed'] else 'FAILED'}{why}; run: {run_word}"
+
+
+def _trace(run, t: np.ndarray) -> np.ndarray:
+    """(k, 2): the times and |e| of the error trace (the law's own error, decimated)."""
+    d = distance(run)
+    every = max(1, len(t) // TRACE_POINTS)
+    return np.column_stack([t[::every], smoothed(t, d, every * float(np.median(np.diff(t))) if len(t) > 1 else 0.0)
+                            [::every]]).astype(float)
 
 
 def animate_run(run_dir, *, speed: float = 20.0, fps: float | None = None, size: tuple[int, int] | None = None,
