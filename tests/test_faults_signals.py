@@ -35,8 +35,8 @@ def env(tmp_path_factory) -> dict:
     env = {**{k: v for k, v in os.environ.items() if not k.startswith("LINKEDFTC_TEST_")},
            "LINKEDFTC_CACHE": str(cache)}
     proc = subprocess.run([sys.executable, "-m", "linkedftc", "simulate", "paper-noise-free", "--duration", "0.01",
-                           "--no-plots", "--quiet", "--out", cache.parent / "warm-out"], env=env, capture_output=True,
-                          text=True, timeout=180)
+                           "--no-plots", "--quiet", "--out", cache.parent / "signals-warm-out"], env=env,
+                          capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
     return env
 

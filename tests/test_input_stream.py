@@ -15,7 +15,7 @@ import pytest
 import linkedftc.loop.simulation as simulate_module
 from linkedftc.loop.inputs import InputStream, loop_structure
 from linkedftc.loop.simulation import simulate
-from linkedftc.outputs.metrics import SETTLE_TIME, _time_on, law_segments, window_metrics
+from linkedftc.outputs.metrics import HOLD_MIN, SETTLE_TIME, _time_on, law_segments, window_metrics
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict, true_pattern_at
 
 
@@ -117,6 +117,14 @@ def test_prefetch_thread_changes_nothing(monkeypatch):
 # ------------------------------------------------------------------------------ window metrics
 
 
+def _held(inside: np.ndarray, true_law: int, a: float, b: float) -> float | None:
+    """When the final stretch on the true law began, if it lasts HOLD_MIN (half a short window)."""
+    if not len(inside) or inside[-1, 2] != true_law:
+        return None
+    start = max(inside[-1, 0], a) - a
+    return start if (b - a) - start >= min(HOLD_MIN, (b - a) / 2) else None
+
+
 def _reference_window_metrics(res) -> list[dict]:
     """The per-window metrics with boolean masks over every row and every segment."""
     sc = res.scenario
@@ -142,8 +150,7 @@ def _reference_window_metrics(res) -> list[dict]:
             "n_switches": int(np.sum((res.events[:, 0] * sc.dt >= a) & (res.events[:, 0] * sc.dt < b)))
             if len(res.events) else 0,
             "time_to_true_law": max(first[0, 0], a) - a if len(first) else None,
-            "time_to_hold_true_law": max(inside[-1, 0], a) - a if len(inside) and inside[-1, 2] == true_law
-            else None,
+            "time_to_hold_true_law": _held(inside, true_law, a, b),
             "share_on_true_law": _time_on(segs, true_law, a, b) / (b - a),
             "share_on_true_law_after_settle": _time_on(segs, true_law, settle, b) / (b - settle)
             if b > settle else None,
