@@ -214,7 +214,8 @@ def test_bin_shares_agree_with_the_window_metrics(run):
 
 
 def test_the_paper_report_stays_small_and_readable(paper):
-    """48,000 switches: at most MAX_BINS bins, one path per law, a page under 1 MB, written fast."""
+    """48,000 switches: at most MAX_BINS bins, one path per law, a page under 1.5 MB (1.05 MB with the
+    per-failure zooms of Figs. 5 and 7 and the zoomable time series), written fast."""
     res, folder, seconds = paper
     assert len(res.events) > 40_000
     text = (folder / "report.html").read_text()
@@ -223,7 +224,7 @@ def test_the_paper_report_stays_small_and_readable(paper):
     assert svg.count("H") <= 2 * len(res.scenario.bank) * (MAX_BINS + 1)
     size = (folder / "report.html").stat().st_size
     print(f"paper report: {size / 1e6:.2f} MB in {seconds:.3f} s")
-    assert size < 1_000_000 and seconds < 2.0
+    assert size < 1_500_000 and seconds < 2.0
 
 
 # ---------------------------------------------------------------------------- the sweep report

@@ -126,7 +126,8 @@ def plan(run, *, speed: float, fps: float | None, size: tuple[int, int] | None, 
         raise UsageError(f"--start {a:g} --end {b:g}: must satisfy {t0:g} <= start < end <= {t1:g} "
                          "(the logged times of this run)")
     size = (W + W % 2, H + H % 2)
-    failures = [float(f["time"]) for f in run.scenario.get("failures", [])[1:]]
+    failures = [t for f in run.scenario.get("failures", [])[1:]
+                if a < (t := float(f["time"])) + SLOW_AFTER_S and t - SLOW_BEFORE_S < b]  # slow spans in view
     # refused before a frame time is made: the fast frames, and at most (before + after) s at real speed per failure
     _check_frames(b - a, speed, fps, kind, size, extra=len(failures) * (SLOW_BEFORE_S + SLOW_AFTER_S) * fps)
     times = frame_times(a, b, speed, fps, failures)
