@@ -12,6 +12,19 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from . import render_math as rm
+from . import render_text as rt
+
+
+class Code(str):
+    """A table cell shown as code (a name of the project: a parameter, a record id)."""
+
+
+class Unit(str):
+    """A table cell that is a unit (kg m^2), typeset upright with superscripts."""
+
+
+class Status(str):
+    """A table cell that is a check's status, shown as its badge."""
 
 
 @dataclass
@@ -29,8 +42,9 @@ class Item:
 @dataclass
 class Table:
     header: list[str]
-    rows: list[list[object]]  # cells: text, or an expression (typeset inline)
+    rows: list[list[object]]  # cells: text (its math typeset), Code, Unit, Status, or an expression
     caption: str = ""
+    ids: list[str] = field(default_factory=list)  # an anchor per row (the record ids of a grouped check)
 
 
 @dataclass
@@ -41,6 +55,11 @@ class Section:
 
     def items(self) -> list[Item]:
         return [b for b in self.blocks if isinstance(b, Item)]
+
+    def statuses(self) -> list[str]:
+        """The status of each checked item, in cards and in grouped tables."""
+        return [i.status for i in self.items()] + [c for b in self.blocks if isinstance(b, Table)
+                                                   for row in b.rows for c in row if isinstance(c, Status)]
 
 
 @dataclass
@@ -75,7 +94,8 @@ table.forms th { text-align: left; vertical-align: top; width: 11em; font-weight
 table.forms td { overflow-x: auto; max-width: 55em; padding: .2em 0; }
 table.grid { border-collapse: collapse; margin: .5em 0; }
 table.grid th, table.grid td { border: 1px solid #ccc; padding: .25em .6em; text-align: left; }
-table.grid th { background: #f3f3f3; }
+table.grid th { background: #f3f3f3; } table.grid caption { text-align: left; font-weight: 600; }
+table.grid td .status { margin-left: 0; }
 .note { color: #555; font-size: .9em; } .detail { font-size: .9em; color: #333; }
 .erratum-box { background: #fff7e6; border-radius: 4px; padding: .4em .8em; margin-top: .5em; }
 div.eq { overflow-x: auto; padding: .15em 0; }
@@ -102,24 +122,30 @@ def _form_html(expr) -> str:
 def _cell_html(cell) -> str:
     if isinstance(cell, sp.Basic | sp.MatrixBase) and not rm.too_big(cell):
         return rm.mathml(cell, display=False)
-    return _h(cell)
+    if isinstance(cell, Code):
+        return f"<code>{_h(cell)}</code>"
+    if isinstance(cell, Unit):
+        return rt.unit_html(cell)
+    if isinstance(cell, Status):
+        return f'<span class="status {_h(cell)}">{_h(cell)}</span>'
+    return rt.to_html(str(cell))
 
 
 def _item_html(it: Item) -> str:
     status = f'<span class="status {it.status}">{_h(it.status)}</span>' if it.status else ""
     out = [f'<article class="item {it.status}" id="{_h(it.anchor)}">',
-           f"<h3><code>{_h(it.anchor)}</code> {_h(it.heading)}{status}</h3>"]
+           f"<h3><code>{_h(it.anchor)}</code> {rt.to_html(it.heading)}{status}</h3>"]
     if it.forms:
         out.append('<table class="forms">' + "".join(
-            f"<tr><th>{_h(label)}</th><td>{_form_html(e)}</td></tr>" for label, e in it.forms) + "</table>")
+            f"<tr><th>{rt.to_html(label)}</th><td>{_form_html(e)}</td></tr>" for label, e in it.forms) + "</table>")
     box = it.status == "erratum" or it.status == "failed"
     if box and (it.paras or it.bullets):
         out.append('<div class="erratum-box">')
     for label, text in it.paras:
         lab = f"<strong>{_h(label)}</strong> " if label else ""
-        out.append(f'<p class="detail">{lab}{_h(text)}</p>')
+        out.append(f'<p class="detail">{lab}{rt.to_html(text)}</p>')
     if it.bullets:
-        out.append("<ul>" + "".join(f"<li>{_h(b)}</li>" for b in it.bullets) + "</ul>")
+        out.append("<ul>" + "".join(f"<li>{rt.to_html(b)}</li>" for b in it.bullets) + "</ul>")
     if box and (it.paras or it.bullets):
         out.append("</div>")
     out.append("</article>")
@@ -127,31 +153,33 @@ def _item_html(it: Item) -> str:
 
 
 def _table_html(t: Table) -> str:
-    cap = f"<caption>{_h(t.caption)}</caption>" if t.caption else ""
-    head = "".join(f"<th>{_h(h)}</th>" for h in t.header)
-    body = "".join("<tr>" + "".join(f"<td>{_cell_html(c)}</td>" for c in row) + "</tr>" for row in t.rows)
+    cap = f"<caption>{rt.to_html(t.caption)}</caption>" if t.caption else ""
+    head = "".join(f"<th>{rt.to_html(h)}</th>" for h in t.header)
+    ids = t.ids or [""] * len(t.rows)
+    body = "".join((f'<tr id="{_h(i)}">' if i else "<tr>") + "".join(f"<td>{_cell_html(c)}</td>" for c in row)
+                   + "</tr>" for i, row in zip(ids, t.rows, strict=True))
     return f'<table class="grid">{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
 
 
-def _counts(items: list[Item], statuses) -> str:
-    n = {s: sum(i.status == s for i in items) for s in statuses}
+def _counts(section: Section, statuses) -> str:
+    n = {s: section.statuses().count(s) for s in statuses}
     return ", ".join(f"{n[s]} {s}" for s in statuses if n[s])
 
 
 def to_html(doc: Doc) -> str:
     """The document as one self-contained HTML page (well-formed XML as well)."""
-    toc = "".join(f'<li><a href="#{_h(s.anchor)}">{_h(s.title)}</a> <span class="counts">'
-                  f"{_h(_counts(s.items(), doc.statuses))}</span></li>" for s in doc.sections)
+    toc = "".join(f'<li><a href="#{_h(s.anchor)}">{rt.to_html(s.title)}</a> <span class="counts">'
+                  f"{_h(_counts(s, doc.statuses))}</span></li>" for s in doc.sections)
     parts = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8"/>',
              f"<title>{_h(doc.title)}</title>", f"<style>{CSS}</style>", "</head>", "<body>",
              f"<h1>{_h(doc.title)}</h1>"]
-    parts += [f"<p>{_h(p)}</p>" for p in doc.intro]
+    parts += [f"<p>{rt.to_html(p)}</p>" for p in doc.intro]
     parts.append(f"<nav><ul>{toc}</ul></nav>")
     for s in doc.sections:
-        parts.append(f'<section id="{_h(s.anchor)}"><h2>{_h(s.title)}</h2>')
+        parts.append(f'<section id="{_h(s.anchor)}"><h2>{rt.to_html(s.title)}</h2>')
         for b in s.blocks:
             parts.append(_item_html(b) if isinstance(b, Item) else _table_html(b) if isinstance(b, Table)
-                         else f"<p>{_h(b)}</p>")
+                         else f"<p>{rt.to_html(b)}</p>")
         parts.append("</section>")
     parts += ["</body>", "</html>", ""]
     return "\n".join(parts)
@@ -163,6 +191,11 @@ def _m(text: str) -> str:
     return re.sub(r"([\\*_$|<>\[\]])", r"\\\1", str(text))
 
 
+def _t(text: str) -> str:
+    """Prose for Markdown, its math as $...$ (derivation.render_text)."""
+    return rt.to_markdown(str(text), _m)
+
+
 def _form_md(expr) -> list[str]:
     if isinstance(expr, str):
         return [f"*{_m(expr)}*", ""]
@@ -171,40 +204,49 @@ def _form_md(expr) -> list[str]:
         out = [f"*{_m(note)}*", ""]
         for k, v in listed:
             big = rm.too_big(v)
-            out += [f"- `{k}`: *{_m(big)}*" if big else f"- `{k}`: ${rm.latex(v)}$"]
+            if big or len(rm.rows(v)) == 1:
+                out += [f"- `{k}`: *{_m(big)}*" if big else f"- `{k}`: ${rm.latex(v)}$"]
+            else:
+                out += [f"- `{k}`:", "", "$$", rm.latex_display(v), "$$", ""]
         return out + [""]
     big = rm.too_big(expr)
-    return [f"*{_m(big)}*", ""] if big else ["$$", rm.latex(expr), "$$", ""]
+    return [f"*{_m(big)}*", ""] if big else ["$$", rm.latex_display(expr), "$$", ""]
 
 
 def _cell_md(cell) -> str:
     if isinstance(cell, sp.Basic | sp.MatrixBase) and not rm.too_big(cell):
         return f"${rm.latex(cell)}$".replace("|", "\\vert ")
-    return _m(cell)
+    if isinstance(cell, Code):
+        return f"`{cell}`"
+    if isinstance(cell, Unit):
+        return rt.unit_latex(cell)
+    if isinstance(cell, Status):
+        return f"**{cell}**"
+    return _t(cell).replace("|", "\\vert ")
 
 
 def to_markdown(doc: Doc) -> str:
     """The document as a Markdown page for a repository (GitHub renders the ``$$`` blocks)."""
     out = [f"# {_m(doc.title)}", ""]
     for p in doc.intro:
-        out += [_m(p), ""]
-    out += [f"- [{_m(s.title)}](#{s.anchor}): {_counts(s.items(), doc.statuses)}" for s in doc.sections] + [""]
+        out += [_t(p), ""]
+    out += [f"- [{_t(s.title)}](#{s.anchor}): {_counts(s, doc.statuses)}" for s in doc.sections] + [""]
     for s in doc.sections:
-        out += [f'<a id="{s.anchor}"></a>', "", f"## {_m(s.title)}", ""]
+        out += [f'<a id="{s.anchor}"></a>', "", f"## {_t(s.title)}", ""]
         for b in s.blocks:
             if isinstance(b, Item):
                 status = f" — **{b.status}**" if b.status else ""
-                out += [f'<a id="{b.anchor}"></a>', "", f"### `{b.anchor}` {_m(b.heading)}{status}", ""]
+                out += [f'<a id="{b.anchor}"></a>', "", f"### `{b.anchor}` {_t(b.heading)}{status}", ""]
                 for label, e in b.forms:
-                    out += [f"**{_m(label)}**", ""] + _form_md(e)
+                    out += [f"**{_t(label)}**", ""] + _form_md(e)
                 for label, text in b.paras:
-                    out += [(f"**{_m(label)}** " if label else "") + _m(text), ""]
-                out += [f"- {_m(x)}" for x in b.bullets] + ([""] if b.bullets else [])
+                    out += [(f"**{_m(label)}** " if label else "") + _t(text), ""]
+                out += [f"- {_t(x)}" for x in b.bullets] + ([""] if b.bullets else [])
             elif isinstance(b, Table):
-                out += ([f"*{_m(b.caption)}*", ""] if b.caption else [])
-                out += ["| " + " | ".join(_m(h) for h in b.header) + " |",
+                out += ([f"*{_t(b.caption)}*", ""] if b.caption else [])
+                out += ["| " + " | ".join(_cell_md(h) for h in b.header) + " |",
                         "|" + "---|" * len(b.header)]
                 out += ["| " + " | ".join(_cell_md(c) for c in row) + " |" for row in b.rows] + [""]
             else:
-                out += [_m(b), ""]
+                out += [_t(b), ""]
     return "\n".join(out)

@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import html
 import re
+from functools import lru_cache
 
 import sympy as sp
 from sympy.printing.conventions import split_super_sub
+from sympy.printing.latex import LatexPrinter
 from sympy.printing.latex import translate as latex_translate
 from sympy.printing.mathml import MathMLPresentationPrinter
 from sympy.printing.pretty.pretty_symbology import greek_unicode
@@ -29,8 +31,17 @@ _SPLIT_BASE = {"Im": ("I", "m"), "Ta": ("T", "alpha")}  # Im1 -> I_m1 (the paper
 _GREEK = re.compile("|".join(sorted((n for n in greek_unicode if n.islower()), key=len, reverse=True)))
 
 
+def bar(name: str) -> tuple[str, bool]:
+    """A name without its 'bar' (M1bar, Bbar: the reduced matrices) and whether it had one."""
+    if name.endswith("bar") and len(name) > 3:
+        return name[:-3], True
+    return name, False
+
+
 def parts(name: str) -> tuple[str, int, str]:
-    """(base, number of dots, subscript) of a symbol name, in SymPy's words (e.g. 'theta')."""
+    """(base, number of dots, subscript) of a symbol name, in SymPy's words (e.g. 'theta');
+    a 'bar' suffix is :func:`bar`'s."""
+    name = bar(name)[0]
     dots, m = 0, _DOT.search(name)
     if m and m.start() > 0:
         dots, name = len(m.group(1)) - 2, name[:m.start()]
@@ -51,7 +62,15 @@ class _MathML(MathMLPresentationPrinter):
     def _print_Symbol(self, sym, style="plain"):
         base, dots, sub = parts(sym.name)
         el = self.dom.createElement("mi")
-        el.appendChild(self.dom.createTextNode(greek_unicode.get(base, base)))
+        el.appendChild(self.dom.createTextNode(greek_unicode.get(base, base).replace("prime", "\u2032")))
+        if bar(sym.name)[1]:
+            over = self.dom.createElement("mover")
+            over.setAttribute("accent", "true")
+            mo = self.dom.createElement("mo")
+            mo.appendChild(self.dom.createTextNode("\u00af"))
+            over.appendChild(el)
+            over.appendChild(mo)
+            el = over
         if dots:
             over = self.dom.createElement("mover")
             over.setAttribute("accent", "true")
@@ -70,6 +89,47 @@ class _MathML(MathMLPresentationPrinter):
         return el
 
 
+    def _print_Function(self, expr):
+        if not _is_named(expr):
+            return super()._print_Function(expr)
+        row = self.dom.createElement("mrow")
+        row.appendChild(self._print(sp.Symbol(type(expr).__name__)))
+        fenced = self.dom.createElement("mrow")
+        for k, ch in enumerate(("(", *[None] * len(expr.args), ")")):
+            if ch is None:
+                if k > 1:
+                    comma = self.dom.createElement("mo")
+                    comma.appendChild(self.dom.createTextNode(","))
+                    fenced.appendChild(comma)
+                fenced.appendChild(self._print(expr.args[k - 1]))
+            else:
+                mo = self.dom.createElement("mo")
+                mo.appendChild(self.dom.createTextNode(ch))
+                fenced.appendChild(mo)
+        row.appendChild(fenced)
+        return row
+
+
+def _is_named(expr) -> bool:
+    """An applied undefined function named like a symbol (M(q), M1bar(q), V1(z)), not rank(...)."""
+    from sympy.core.function import AppliedUndef
+
+    name = type(expr).__name__
+    return isinstance(expr, AppliedUndef) and (len(name) <= 2 or bar(name)[1] or "_" in name or name in greek_unicode
+                                               or name[0].isupper() and any(c.isdigit() for c in name))
+
+
+class _Latex(LatexPrinter):
+    """SymPy's LaTeX printer with applied functions named in the paper's notation (M(q))."""
+
+    def _print_Function(self, expr, exp=None):
+        if not _is_named(expr):
+            return super()._print_Function(expr, exp)
+        out = _latex_name(sp.Symbol(type(expr).__name__)) + r"\left(" + ", ".join(
+            self._print(a) for a in expr.args) + r"\right)"
+        return out if exp is None else f"{out}^{{{exp}}}"
+
+
 def _unicode_sub(sub: str) -> str:
     """Greek names inside a subscript (e_theta) as their letters."""
     return _GREEK.sub(lambda m: greek_unicode[m.group(0)], sub)
@@ -86,18 +146,48 @@ def _numeric(m: re.Match) -> str:
     return "".join(f"&#{ord(ch)};" for ch in html.unescape(m.group(0)))
 
 
+_MINUS_MO = re.compile(r"<mo>-</mo>")
+_MINUS_MN = re.compile(r"<mn>-")
+
+
+def mathml_body(expr, order: str | None = None) -> str:
+    """The presentation MathML of ``expr`` without its ``<math>`` element, with true minus signs
+    (U+2212); ``order='none'``: the terms in the order of the expression (as printed)."""
+    body = _ENTITY.sub(_numeric, _MathML({"order": order}).doprint(expr))
+    return _MINUS_MN.sub("<mn>&#8722;", _MINUS_MO.sub("<mo>&#8722;</mo>", body))
+
+
+def symbol_mathml(name: str) -> str:
+    """A symbol name (theta2dot, M1bar, x') in the paper's notation, as MathML (no ``<math>``)."""
+    return mathml_body(sp.Symbol(name.replace("'", "prime")))
+
+
 def mathml(expr, display: bool = True) -> str:
     """``<math>`` element of ``expr`` (presentation MathML, namespaced, well-formed XML);
-    ``display``: in display style (full-size fractions), still inline, so left-aligned."""
-    body = _ENTITY.sub(_numeric, _MathML({}).doprint(sp.sympify(expr)))
+    ``display``: in display style (full-size fractions), still inline, so left-aligned.  A sum
+    wider than :data:`WIDTH` is broken into aligned rows (:func:`rows`); Chromium has no MathML
+    line breaking."""
+    expr = sp.sympify(expr)
     mode = ' displaystyle="true"' if display else ""
+    lines = mathml_lines(expr) if display and not isinstance(expr, sp.MatrixBase) else [mathml_body(expr)]
+    if len(lines) == 1:
+        body = lines[0]
+    else:
+        indent = '<mspace width="2em"/>'
+        cells = "".join(f'<mtr><mtd columnalign="left" style="text-align: left">{indent if k else ""}{line}'
+                        "</mtd></mtr>" for k, line in enumerate(lines))
+        body = f'<mtable columnalign="left" displaystyle="true">{cells}</mtable>'
     return f'<math xmlns="http://www.w3.org/1998/Math/MathML"{mode}>{body}</math>'
 
 
 # --- LaTeX --------------------------------------------------------------------------------------
 def _latex_name(sym: sp.Symbol) -> str:
     base, dots, sub = parts(sym.name)
+    prime = base.endswith("prime") and len(base) > 5
+    base = base[:-5] if prime else base
     out = latex_translate(base) if len(base) > 1 else base
+    out = f"\\bar{{{out}}}" if bar(sym.name)[1] else out
+    out += "'" if prime else ""
     if dots:
         out = "\\" + "d" * (dots - 1) + "dot{" + out + "}"
     if sub:
@@ -105,11 +195,162 @@ def _latex_name(sym: sp.Symbol) -> str:
     return out
 
 
-def latex(expr) -> str:
-    """LaTeX of ``expr`` in the paper's symbol names."""
+def latex(expr, order: str | None = None) -> str:
+    """LaTeX of ``expr`` in the paper's symbol names; ``order='none'``: terms as in ``expr``."""
     expr = sp.sympify(expr)
     names = {s: _latex_name(s) for s in expr.free_symbols if isinstance(s, sp.Symbol)}
-    return sp.latex(expr, symbol_names=names)
+    return _Latex({"symbol_names": names, "order": order}).doprint(expr)
+
+
+def latex_display(expr) -> str:
+    """LaTeX of a displayed ``expr``: one wider than :data:`WIDTH` as aligned rows."""
+    expr = sp.sympify(expr)
+    lines = latex_lines(expr) if not isinstance(expr, sp.MatrixBase) else [latex(expr)]
+    if len(lines) == 1:
+        return lines[0]
+    return "\\begin{aligned}\n& " + " \\\\\n& \\quad ".join(lines) + "\n\\end{aligned}"
+
+
+# --- width and line breaks ----------------------------------------------------------------------
+WIDTH = 36.0  # em of the widest typeset row (the page's formula column is about 52 em at 1400 px)
+_FUNC_W = 1.6  # em of a function name with its brackets
+
+
+def width(expr) -> float:
+    """Estimated width in em of ``expr`` as typeset (a fraction as wide as its wider part;
+    within 0.8 to 1.4 times the width Chromium lays out, measured on the paper's terms)."""
+    if isinstance(expr, sp.MatrixBase):
+        return sum(max(width(expr[i, j]) for i in range(expr.rows)) + 1.0 for j in range(expr.cols)) + 1.0
+    return _width(sp.sympify(expr))
+
+
+def _is_denominator(a) -> bool:
+    return isinstance(a, sp.Pow) and a.exp.is_negative and a.base.is_commutative
+
+
+@lru_cache(maxsize=65536)
+def _width(expr) -> float:
+    if isinstance(expr, sp.Symbol):
+        return 0.65 + 0.45 * len(parts(expr.name)[2])
+    if isinstance(expr, sp.Number):
+        return 0.55 * len(str(expr))
+    if isinstance(expr, sp.Add):
+        return sum(_width(a) for a in expr.args) + 1.6 * (len(expr.args) - 1)
+    if isinstance(expr, sp.Mul):
+        den = [a.base ** -a.exp for a in expr.args if _is_denominator(a)]
+        num = [a for a in expr.args if not _is_denominator(a)]
+        if den:
+            return max(_product(num), _product(den)) + 0.4
+        return _product(num)
+    if isinstance(expr, sp.Pow):
+        if _is_denominator(expr):
+            return _width(expr.base ** -expr.exp) + 0.4
+        return _width(expr.base) + 0.7 * _width(expr.exp) + (1.0 if isinstance(expr.base, sp.Add) else 0)
+    if isinstance(expr, sp.Function):
+        return _FUNC_W + 0.5 * len(type(expr).__name__) + sum(_width(a) + 0.5 for a in expr.args)
+    return sum(_width(a) for a in expr.args) + 1.0 if expr.args else 0.6 * len(str(expr))
+
+
+def _product(factors: list) -> float:
+    return sum(_width(a) + (1.0 if isinstance(a, sp.Add) else 0.2) for a in factors) if factors else 0.55
+
+
+class _Lines:
+    """Line breaking of one expression for one output (MathML or LaTeX): :meth:`lines` gives the
+    rows whose concatenation reads as the expression, each at most ``limit`` em wide where the
+    expression has a place to break (between the terms of a sum, between factors, inside the
+    brackets of a product, a power or a function); an unbreakable piece is a row of its own."""
+
+    def __init__(self, body, op, wrap, name, times: str, limit: float):
+        self.body, self.op, self.wrap, self.name, self.times, self.limit = body, op, wrap, name, times, limit
+
+    def lines(self, expr) -> list[str]:
+        if width(expr) <= self.limit or not expr.args:
+            return [self.body(expr)]
+        if isinstance(expr, sp.Add):
+            return self._join([(None if k == 0 else ("-" if t.could_extract_minus_sign() else "+"),
+                                -t if k and t.could_extract_minus_sign() else t)
+                               for k, t in enumerate(_MathML({})._as_ordered_terms(expr))])
+        if isinstance(expr, sp.Mul):
+            if expr.could_extract_minus_sign():
+                out = self.lines(-expr)
+                return [self.op("-") + out[0], *out[1:]]
+            num, den = expr.as_numer_denom()
+            factors = ([1 / den] if den != 1 else []) + list(sp.Mul.make_args(num))
+            return self._join([(None if k == 0 else self.times, f) for k, f in enumerate(factors)], bracket=True)
+        if isinstance(expr, sp.Pow) and not (expr.exp.is_negative and expr.base.is_commutative):
+            if isinstance(expr.base, sp.Function) and len(expr.base.args) == 1:
+                return self._bracketed(self.lines(expr.base.args[0]), name=self.name(expr.base),
+                                       sup=self.body(expr.exp))
+            if isinstance(expr.base, sp.Add):
+                return self._bracketed(self.lines(expr.base), sup=self.body(expr.exp))
+        if isinstance(expr, sp.Function) and len(expr.args) == 1:
+            return self._bracketed(self.lines(expr.args[0]), name=self.name(expr))
+        return [self.body(expr)]
+
+    def _bracketed(self, inner: list[str], name: str | None = None, sup: str | None = None) -> list[str]:
+        return [self.wrap("open", name) + inner[0], *inner[1:-1], inner[-1] + self.wrap("close", sup)] \
+            if len(inner) > 1 else [self.wrap("open", name) + inner[0] + self.wrap("close", sup)]
+
+    def _join(self, pieces: list[tuple[str | None, object]], bracket: bool = False) -> list[str]:
+        out: list[str] = []
+        used = self.limit + 1
+        for op, piece in pieces:
+            w = width(piece) + (1.6 if op else 0)
+            sub = (self.lines(piece) if not (bracket and isinstance(piece, sp.Add)) else
+                   self._bracketed(self.lines(piece))) if w > self.limit else [self._print(piece, bracket)]
+            lead = self.op(op) if op and op != self.times else (op or "")
+            if used + w > self.limit or len(sub) > 1:
+                out.append(lead + sub[0])
+                out += sub[1:]
+                used = width(piece) if len(sub) == 1 else self.limit  # after a broken piece, a new row
+            else:
+                out[-1] += lead + sub[0]
+                used += w
+        return out
+
+    def _print(self, piece, bracket: bool) -> str:
+        return self._bracketed([self.body(piece)]) [0] if bracket and isinstance(piece, sp.Add) else self.body(piece)
+
+
+def _mathml_wrap(kind: str, extra: str | None) -> str:
+    if kind == "open":
+        return (f"<mrow>{extra}</mrow>" if extra else "") + "<mo>(</mo>"
+    return f"<msup><mo>)</mo>{extra}</msup>" if extra else "<mo>)</mo>"
+
+
+def _latex_wrap(kind: str, extra: str | None) -> str:
+    if kind == "open":
+        return (extra or "") + r"\Bigl("  # not \left( ... \right): the pair may span rows
+    return r"\Bigr)" + (f"^{{{extra}}}" if extra else "")
+
+
+def _mathml_name(f) -> str:
+    name = type(f).__name__
+    return mathml_body(sp.Symbol(name)) if _is_named(f) else f"<mi>{name}</mi>"
+
+
+def _latex_name_of(f) -> str:
+    name = type(f).__name__
+    if _is_named(f):
+        return _latex_name(sp.Symbol(name))
+    return "\\" + name if name in ("sin", "cos", "tan", "exp", "log") else rf"\operatorname{{{name}}}"
+
+
+def mathml_lines(expr, limit: float = WIDTH) -> list[str]:
+    """The MathML rows of a displayed ``expr`` (:class:`_Lines`)."""
+    return _Lines(mathml_body, lambda o: f"<mo>{'&#8722;' if o == '-' else o}</mo>", _mathml_wrap, _mathml_name,
+                  "<mo>&#8290;</mo>", limit).lines(sp.sympify(expr))
+
+
+def latex_lines(expr, limit: float = WIDTH) -> list[str]:
+    """The LaTeX rows of a displayed ``expr`` (:class:`_Lines`)."""
+    return _Lines(latex, lambda o: f" {o} ", _latex_wrap, _latex_name_of, " ", limit).lines(sp.sympify(expr))
+
+
+def rows(expr, limit: float = WIDTH) -> list[str]:
+    """The rows a displayed ``expr`` is broken into (one when it fits in ``limit`` em)."""
+    return mathml_lines(expr, limit)
 
 
 # --- size ---------------------------------------------------------------------------------------
@@ -130,8 +371,10 @@ def too_big(expr) -> str:
 
 
 def is_listed(expr) -> bool:
-    """Whether ``expr`` is a matrix given entry by entry (:func:`entries`)."""
-    return isinstance(expr, sp.MatrixBase) and len(expr) > 1 and (len(expr) > FULL_ENTRIES or ops(expr) > LIST_OPS)
+    """Whether ``expr`` is a matrix given entry by entry (:func:`entries`): more than
+    :data:`FULL_ENTRIES` entries, :data:`LIST_OPS` operations or :data:`WIDTH` em."""
+    return isinstance(expr, sp.MatrixBase) and len(expr) > 1 and (
+        len(expr) > FULL_ENTRIES or ops(expr) > LIST_OPS or width(expr) > WIDTH)
 
 
 def entries(M: sp.Matrix) -> tuple[list[tuple[str, sp.Expr]], str]:

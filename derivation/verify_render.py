@@ -131,6 +131,38 @@ def _redundancy_table(dv: Derived) -> rd.Table:
                     rows, f"All {len(rows)} failure patterns sigma = diag(s_1r, s_1l, ...): (21) needs rank 2")
 
 
+GROUP = 4  # this many consecutive checks of one kind and no typeset form are one table
+
+
+def _kind(r: Record) -> str:
+    """What a check says after its subject ('M1bar(q, p): generated CasADi = derived SymPy' ->
+    'generated CasADi = derived SymPy'), '' when it has a typeset form or no subject."""
+    if r.printed is not None or r.derived is not None or ": " not in r.equation:
+        return ""
+    return r.equation.split(": ", 1)[1]
+
+
+def check_blocks(records: list[Record]) -> list:
+    """The checks as cards, except that a run of at least :data:`GROUP` checks of one kind (the
+    generated functions against SymPy) is one table, a row per check, anchored by its id."""
+    out, k = [], 0
+    while k < len(records):
+        kind, j = _kind(records[k]), k + 1
+        while kind and j < len(records) and _kind(records[j]) == kind:
+            j += 1
+        if kind and j - k >= GROUP:
+            run = records[k:j]
+            rows = [[rd.Code(r.id), r.equation.split(": ", 1)[0], rd.Status(r.status), r.detail] for r in run]
+            out.append(rd.Table(["check", "subject", "status", "detail"], rows,
+                                f"{kind}: {len(run)} checks, {summary_line(run).split(': ', 1)[1]}",
+                                [r.id for r in run]))
+            k = j
+        else:
+            out.append(record_item(records[k], paper=False))
+            k += 1
+    return out
+
+
 def model_report(dv: Derived, records: list[Record]) -> rd.Doc:
     """A model's derivation and its model-independent checks as a document."""
     model = dv.model
@@ -141,7 +173,7 @@ def model_report(dv: Derived, records: list[Record]) -> rd.Doc:
              f"typeset by SymPy {sp.__version__} (MathML in HTML, LaTeX in Markdown). A matrix of more than 16 entries "
              "is listed entry by entry (non-zero entries only; one triangle of a symmetric one)."]
     params = rd.Table(["symbol", "name", "unit", "default", "bound", "meaning"],
-                      [[p.symbol, p.name, p.unit, f"{p.default:g}", p.bound, p.description]
+                      [[p.symbol, rd.Code(p.name), rd.Unit(p.unit), f"{p.default:g}", p.bound, p.description]
                        for p in model.declarations], "Parameters (derivation/model.py)")
     sections = [rd.Section("Coordinates and parameters", "parameters", [params])]
     for title, keys in _MATRICES:
@@ -149,7 +181,7 @@ def model_report(dv: Derived, records: list[Record]) -> rd.Doc:
         sections.append(rd.Section(title, rd.anchor(title), items))
     sections.append(rd.Section("Actuation redundancy (21)", "redundancy", [_redundancy_table(dv)]))
     sections.append(rd.Section("Model-independent checks (linkedftc verify --model)", "checks",
-                               [record_item(r, paper=False) for r in records]))
+                               check_blocks(records)))
     return rd.Doc(f"The derivation of model '{model.name}'", intro, sections, STATUSES)
 
 

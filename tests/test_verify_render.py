@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import shutil
 import subprocess
 import sys
@@ -64,6 +65,13 @@ class _Balanced(HTMLParser):
         self.stack.pop()
 
 
+def _plain(text: str) -> str:
+    """The visible text of ``text`` as the pages typeset it (derivation.render_text)."""
+    from linkedftc.derivation import render_text as rt
+
+    return "".join(ET.fromstring(f"<div>{rt.to_html(text)}</div>").itertext())
+
+
 def _articles(html: str) -> dict[str, ET.Element]:
     root = ET.fromstring(html)
     return {a.get("id"): a for a in root.iter("article")}
@@ -96,7 +104,7 @@ def test_one_entry_per_record_with_both_forms_typeset(paper_html, records):
             assert "printed (as transcribed)" in labels and any(t.startswith("derived") for t in labels)
             notes = "".join(a.itertext())
             assert len(maths) >= 2 or "not typeset" in notes, r.id
-        assert r.detail.split(".")[0][:40] in "".join(a.itertext())
+        assert _plain(r.detail.split(". ")[0])[:40] in "".join(a.itertext())
 
 
 def test_printed_form_is_the_transcription(records):
@@ -118,12 +126,12 @@ def test_errata_carry_what_is_consistent_and_why(paper_html, records, render):
         text = " ".join("".join(arts[r.id].itertext()).split())
         what, consistent, evidence = render.erratum_parts(r.detail)
         assert consistent and "Consistent instead:" in text, r.id
-        assert " ".join(consistent.split())[:60] in text
+        assert " ".join(_plain(consistent).split())[:60] in text
         assert all(e.endswith("[yes]") for e in evidence)
-        assert all(" ".join(e.split()) in text for e in evidence)
+        assert all(" ".join(_plain(e).split()) in text for e in evidence)
     a = arts["eq35-alpha1"]
     assert "derived = the consistent form" in [th.text for th in a.iter("th")]
-    assert len(arts["appA-A4-ey-2"].findall(f".//{MATHML}")) == 3  # printed, derived, corrected line
+    assert len(arts["appA-A4-ey-2"].findall(f"table/tr/td//{MATHML}")) == 3  # printed, derived, corrected line
 
 
 def test_markdown_has_latex_blocks(sections, render, records):
@@ -134,7 +142,9 @@ def test_markdown_has_latex_blocks(sections, render, records):
     forms = [e for r in records for e in (r.printed, r.derived, r.consistent if r.consistent is not r.derived
                                           else None) if e is not None]
     blocks = sum(1 for e in forms if not rm.too_big(e) and not rm.is_listed(e))
-    assert md.count("\n$$\n") == 2 * blocks and blocks > len(records)
+    broken = sum(1 for e in forms if rm.is_listed(e) for _, v in rm.entries(e)[0]
+                 if not rm.too_big(v) and len(rm.latex_lines(v)) > 1)  # a long entry: a block of its own
+    assert md.count("\n$$\n") == 2 * (blocks + broken) and blocks > len(records)
     assert r"\cos{\left(e_{\theta} \right)}" in md  # (35) as printed, in the paper's symbols
     for r in records:
         assert f'<a id="{r.id}"></a>' in md
@@ -173,7 +183,124 @@ def test_large_matrices_listed_and_huge_expressions_named():
     html = render_doc.to_html(render_doc.Doc("t", [], [render_doc.Section("s", "s", [
         render_doc.Item("m", "a matrix", "verified", [("M", M), ("big", huge)])])]))
     root = ET.fromstring(html)
-    assert len(root.findall(f".//{MATHML}")) == 9 and "not typeset" in html
+    assert len(root.findall(f".//td/div/{MATHML}")) == 9 and "not typeset" in html
+
+
+# --- the prose typeset (derivation.render_text) ---------------------------------------------------
+ASCII_MATH = ("theta", "sigma", "Bbar", "M1bar", "e_theta", "tau_", "eta_", "alpha", "_dot", "kg m^2", "^2")
+
+
+def _visible(el: ET.Element) -> str:
+    """The text of ``el`` a reader sees as prose: outside <code> and outside MathML."""
+    skip = {"code", MATHML}
+    out = [el.text or ""] if el.tag not in skip else []
+    for child in el:
+        if child.tag not in skip:
+            out.append(_visible(child))
+        out.append(child.tail or "")
+    return "".join(out)
+
+
+def test_titles_notes_and_conditions_typeset(paper_html):
+    """No ASCII math left in the prose of the paper page: every title, erratum note and condition
+    (Remark 1's rank(Bbar sigma), tan(theta1 - theta2) = -d/b2) is MathML, minus signs are U+2212."""
+    root = ET.fromstring(paper_html)
+    body = root.find("body")
+    prose = _visible(body)
+    leftover = [w for w in ASCII_MATH if w in prose]
+    assert not leftover, leftover
+    assert " - " not in prose and not re.search(r"(?<![\w-])-\d", prose)  # a minus is U+2212 in prose
+    for mo in body.iter("{http://www.w3.org/1998/Math/MathML}mo"):
+        assert mo.text != "-"
+    arts = _articles(paper_html)
+    assert arts["eq1"].find(f"h3/{MATHML}") is not None  # the title
+    cross = arts["remark1-cross-pairs"]
+    notes = [p for p in cross.iter("p")][:2]  # what differs, what is consistent instead
+    assert len(notes) == 2 and all(p.find(MATHML) is not None for p in notes), "erratum notes typeset"
+    text = "".join(cross.itertext())
+    assert "tan(\u03b81\u2212\u03b82)=\u2212d" in text.replace(" ", "")  # tan(theta1 - theta2) = -d/b2
+    assert "rank(B\u00af" in "".join(arts["remark1-fault-free"].itertext())  # B with its bar
+    assert "\u2013" in "".join(root.find("body/nav").itertext())  # (1)\u2013(14): a range, an en dash
+
+
+def test_spans_and_their_parse():
+    from linkedftc.derivation import render_text as rt
+
+    assert rt.spans("(1) v2 = v1 cos(theta1 - theta2)") == [("text", "(1) "),
+                                                           ("math", "v2 = v1 cos(theta1 - theta2)")]
+    assert rt.spans("printed = derived, symbolically (is_zero of the difference)")[0][0] == "text"
+    assert [p for k, p in rt.spans("a generic 2x4 M1bar^-1 Bbar sigma, e.g. A(q)") if k == "math"] == [
+        "M1bar^-1 Bbar sigma", "A(q)"]  # an article and e.g. stay prose; a matrix name does not
+    assert rt.math_latex("tan(theta1 - theta2) = -d/b2") == \
+        r"\tan{\left(\theta_{1} - \theta_{2} \right)} = - \frac{d}{b_{2}}"
+    assert rt.math_latex("eta_c = T_alpha^-1 (alpha_c - f_alpha)") == \
+        r"\eta_{c} = T_{\alpha}^{-1} \left(\alpha_{c} - f_{\alpha}\right)"  # a matrix inverse, not 1/T
+    assert rt.math_latex("v_d cos(e_theta) - v_d") == r"v_{d} \cos{\left(e_{\theta} \right)} - v_{d}"  # as printed
+    assert rt.to_markdown("kg m^2 (a moment of inertia)", lambda t: t) == r"$\mathrm{kg\,m^{2}}$ (a moment of inertia)"
+    assert rt.unit_html("N m s/rad") == "N\u2009m\u2009s/rad" and "<sup>2</sup>" in rt.unit_html("kg m^2")
+    assert "\u2212" in rt.to_html("-66.2 deg") and "\u2013" in rt.to_html("(3)-(6)")
+
+
+def test_no_machine_path_in_any_page(tmp_path):
+    """A check's text may name a folder of this machine (verify_casadi: the generated files);
+    the pages write it relative to the project."""
+    from linkedftc.derivation import render_doc as rd
+    from linkedftc.derivation import render_text as rt
+    from linkedftc.derivation.verify_checks import Record
+
+    home = str(Path.home())
+    for folder in (ROOT / "generated" / "friction", Path("/opt/elsewhere/cache/friction")):
+        r = Record("casadi-functions", "the manifest lists every function", "verified",
+                   f"25 functions in {folder}; emit writes 25")
+        from linkedftc.derivation import verify_render
+
+        doc = rd.Doc("t", [f"made in {ROOT}"], [rd.Section("s", "s", verify_render.check_blocks([r]))])
+        for page in (rd.to_html(doc), rd.to_markdown(doc)):
+            assert str(ROOT) not in page and home + "/" not in page and "/opt/" not in page
+    assert rt.no_paths(f"25 functions in {ROOT}/generated/friction;") == "25 functions in generated/friction;"
+
+
+def test_repetitive_checks_are_one_table():
+    from linkedftc.derivation import render_doc as rd
+    from linkedftc.derivation import verify_render
+    from linkedftc.derivation.verify_checks import Record
+
+    recs = [Record("kane", "Kane's method", "verified", "max rel. error 2.6e-15")]
+    recs += [Record(f"casadi-{f}", f"{f}(q, p): generated CasADi = derived SymPy", st,
+                    "max rel. error < 1e-12 at 64 random points (tolerance 1e-09)")
+             for f, st in (("M", "verified"), ("E", "verified"), ("M1bar", "failed"), ("Bbar", "verified"))]
+    blocks = verify_render.check_blocks(recs)
+    assert [type(b).__name__ for b in blocks] == ["Item", "Table"]
+    assert blocks[1].ids == [r.id for r in recs[1:]] and "4 checks" in blocks[1].caption
+    doc = rd.Doc("t", [], [rd.Section("checks", "checks", blocks)])
+    root = ET.fromstring(rd.to_html(doc))
+    rows = {tr.get("id"): tr for tr in root.iter("tr") if tr.get("id")}
+    assert list(rows) == [r.id for r in recs[1:]]
+    assert rows["casadi-M1bar"].find(".//span[@class='status failed']") is not None
+    assert rows["casadi-M1bar"].find(f".//{MATHML}") is not None  # M1bar(q, p), typeset
+    assert "4 verified, 1 failed" in "".join(root.find("body/nav").itertext())  # the rows are counted
+
+
+def test_long_expressions_broken_into_rows(records):
+    """No typeset row wider than render_math.WIDTH (estimated) where the expression can be broken;
+    the LaTeX of a broken one is an aligned block whose rows each balance their brackets."""
+    from linkedftc.derivation import render_math as rm
+
+    by = {r.id: r for r in records}
+    long_one = by["eq48-model"].printed  # a sum of about 1400 em on one line
+    lines = rm.mathml_lines(long_one)
+    assert len(lines) > 5
+    html = rm.mathml(long_one)
+    assert html.count("<mtr>") == len(lines)
+    tex = rm.latex_display(long_one)
+    assert tex.startswith("\\begin{aligned}") and tex.count("\\\\\n") == len(lines) - 1
+    for row in tex.split("\\\\\n"):
+        assert row.count("\\left") == row.count("\\right"), row
+    x = sp.symbols("x0:40")
+    e = x[0] * sum(x[1:30]) - sp.cos(sum(x[3:35])) ** 2 / x[2]
+    for row in rm.mathml_lines(e, limit=12):
+        assert "<mrow>" in row or "<msub>" in row
+    assert len(rm.mathml_lines(e, limit=12)) > 4 and len(rm.mathml_lines(x[0] + x[1])) == 1
 
 
 # --- the model reports --------------------------------------------------------------------------
@@ -193,7 +320,9 @@ def test_model_report(name, derived, render):
     red = [t for t in tables if "failure patterns" in "".join(t.find("caption").itertext() if
                                                              t.find("caption") is not None else "")]
     assert len(red) == 1 and len(red[0].findall("tbody/tr")) == 16
-    assert len(red[0].findall(f".//{MATHML}")) == 4  # the four cross pairs' singular sets, typeset
+    singular = [tr.findall("td")[4] for tr in red[0].findall("tbody/tr")]
+    assert sum(td.find(MATHML) is not None for td in singular) == 4  # the four cross pairs' singular sets
+    assert all(tr.find(f"td/{MATHML}") is not None for tr in red[0].findall("tbody/tr"))  # sigma, typeset
     names = "".join(root.itertext())
     assert all(p.name in names for p in dv.model.declarations)
     if name == "friction":
