@@ -31,17 +31,28 @@ _SPLIT_BASE = {"Im": ("I", "m"), "Ta": ("T", "alpha")}  # Im1 -> I_m1 (the paper
 _GREEK = re.compile("|".join(sorted((n for n in greek_unicode if n.islower()), key=len, reverse=True)))
 
 
+_ACCENTS = {"bar": ("\u00af", "bar"), "_tilde": ("~", "tilde")}  # M1bar, e_tilde: (MathML, LaTeX)
+
+
+def accent(name: str) -> tuple[str, str]:
+    """A name without its accent suffix (M1bar, Bbar: the reduced matrices; e_tilde) and the
+    accent ('bar', '_tilde' or '')."""
+    for suffix in _ACCENTS:
+        if name.endswith(suffix) and len(name) > len(suffix):
+            return name[:-len(suffix)], suffix
+    return name, ""
+
+
 def bar(name: str) -> tuple[str, bool]:
-    """A name without its 'bar' (M1bar, Bbar: the reduced matrices) and whether it had one."""
-    if name.endswith("bar") and len(name) > 3:
-        return name[:-3], True
-    return name, False
+    """A name without its 'bar' and whether it had one."""
+    base, acc = accent(name)
+    return (base, True) if acc == "bar" else (name, False)
 
 
 def parts(name: str) -> tuple[str, int, str]:
     """(base, number of dots, subscript) of a symbol name, in SymPy's words (e.g. 'theta');
-    a 'bar' suffix is :func:`bar`'s."""
-    name = bar(name)[0]
+    an accent suffix ('bar', '_tilde') is :func:`accent`'s."""
+    name = accent(name)[0]
     dots, m = 0, _DOT.search(name)
     if m and m.start() > 0:
         dots, name = len(m.group(1)) - 2, name[:m.start()]
@@ -63,11 +74,14 @@ class _MathML(MathMLPresentationPrinter):
         base, dots, sub = parts(sym.name)
         el = self.dom.createElement("mi")
         el.appendChild(self.dom.createTextNode(greek_unicode.get(base, base).replace("prime", "\u2032")))
-        if bar(sym.name)[1]:
+        if "prime" in base:
+            el.setAttribute("mathvariant", "italic")
+        acc = accent(sym.name)[1]
+        if acc:
             over = self.dom.createElement("mover")
             over.setAttribute("accent", "true")
             mo = self.dom.createElement("mo")
-            mo.appendChild(self.dom.createTextNode("\u00af"))
+            mo.appendChild(self.dom.createTextNode(_ACCENTS[acc][0]))
             over.appendChild(el)
             over.appendChild(mo)
             el = over
@@ -88,6 +102,14 @@ class _MathML(MathMLPresentationPrinter):
             el = msub
         return el
 
+
+    def _print_Pow(self, expr):
+        if expr.base.is_commutative is False and expr.exp.is_negative:  # a matrix inverse: M^-1, not 1/M
+            sup = self.dom.createElement("msup")
+            sup.appendChild(self._print(expr.base))
+            sup.appendChild(self._print(expr.exp))
+            return sup
+        return super()._print_Pow(expr)
 
     def _print_Function(self, expr):
         if not _is_named(expr):
@@ -186,7 +208,8 @@ def _latex_name(sym: sp.Symbol) -> str:
     prime = base.endswith("prime") and len(base) > 5
     base = base[:-5] if prime else base
     out = latex_translate(base) if len(base) > 1 else base
-    out = f"\\bar{{{out}}}" if bar(sym.name)[1] else out
+    acc = accent(sym.name)[1]
+    out = f"\\{_ACCENTS[acc][1]}{{{out}}}" if acc else out
     out += "'" if prime else ""
     if dots:
         out = "\\" + "d" * (dots - 1) + "dot{" + out + "}"

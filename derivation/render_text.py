@@ -30,12 +30,13 @@ MINUS, EN_DASH, TIMES = "\u2212", "\u2013", "\u00d7"
 FUNCTIONS = {"sin", "cos", "tan", "atan2", "sqrt", "exp", "rank", "det", "diag", "max", "min", "grad"}
 _GREEK = {n for n in greek_unicode if n.islower()} | {"Lambda", "Sigma", "Omega", "Delta", "Phi"}
 _TOKEN = re.compile(r"""
-    (?P<tag>(?<![\w)])\((?:[A-C]\d+|\d+|i{1,3}|iv)\)(?!\w))  # (16), (A4), (iii): a number, not math
-  | (?P<ddt>d/dt\b)                                     # an operator word, as prose
+    (?P<tag>(?<![\w)])\((?:[A-C]\d+|\d+|i{1,3}|iv)\)(?!\w)      # (16), (A4), (iii): a number, not math
+           |(?<=Sec\.\ )\d+(?:\.\d+)*)                        # Sec. 4.1
+  | (?P<ddt>d/dt\b|(?<=\w)\(s\))                          # d/dt, robot(s): prose
   | (?P<unit>(?:kg|N)(?:(?:[*/]|\ (?=m\b|s\b|m\^|rad\b))(?:kg|m|s|rad)(?:(?:\^|\*\*)-?\d+)?)+
-            |(?<=\d\ )m/s\b)                                 # kg m^2, N m s/rad, 0.76 m/s
+            |(?<=\d\ )(?:m/s|s|m|rad|deg)\b)                  # kg m^2, N m s/rad, 0.76 m/s, 0.002 s
   | (?P<dim>\d+x\d+\b)                                  # 2x4: a size, not a product
-  | (?P<num>\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![A-Za-z_]))   # 0.148, 1e-12
+  | (?P<num>\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![_\d]))      # 0.148, 1e-12, the 2 of 2c
   | (?P<word>[A-Za-z](?:'+(?:_[A-Za-z0-9]+)*|[A-Za-z0-9]*(?:_[A-Za-z0-9]+)*))  # theta1, e_theta, x'_dot
   | (?P<op>!=|<=|>=|==|[-+*/^=<>|,])
   | (?P<paren>[()\[\]])
@@ -59,7 +60,8 @@ def is_symbol_word(word: str) -> bool:
     theta1, tau_1r, T_alpha11, M1bar, qdot, Greek names; a single letter is decided by its neighbours."""
     if "_" in word:
         head, *rest = word.split("_")
-        return bool(_HEAD.fullmatch(head)) and all(p and (len(p) <= 4 or re.match(_G, p)) for p in rest)
+        return bool(_HEAD.fullmatch(head)) and all(p and (len(p) <= 4 or re.match(_G, p) or p == "tilde")
+                                                   for p in rest)
     return bool(word in _GREEK or _NUMBERED.fullmatch(word) or _ACCENTED.fullmatch(word))
 
 
@@ -105,6 +107,9 @@ def spans(text: str) -> list[tuple[str, str]]:
             kind, tok = toks[j]
             if kind == "word" and not math[j] or kind in ("other", "dim", "tag", "unit", "ddt"):
                 break
+            if kind == "num" and j > i and toks[j - 1][0] == "space" and toks[j - 2][0] in ("word", "paren") \
+                    and toks[j - 2][1] not in "([":
+                break  # 'T + D 4.0e-11': a number after an operand starts the prose again
             if tok in "([":
                 depth += 1
             elif tok in ")]":
@@ -148,8 +153,8 @@ def _merge(pieces: list[tuple[str, str]]) -> list[tuple[str, str]]:
 # --- one math span -------------------------------------------------------------------------------
 _SYMPY_FUNCTIONS = {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "sqrt": sp.sqrt, "exp": sp.exp,
                     "atan2": sp.atan2, "Abs": sp.Abs}
-#: Names of matrices and vectors (their products keep their order; T^-1 is an inverse, not 1/T).
-_VECTORS = {"q", "qdot", "qddot", "eta", "eta_e", "tau", "sigma"}
+#: Bases of the names of vectors (with the matrices, their products keep their order).
+_VECTORS = {"q", "eta", "tau", "sigma", "lambda"}
 
 
 def _locals(names: set[str], calls: set[str]) -> dict[str, object]:
@@ -158,7 +163,7 @@ def _locals(names: set[str], calls: set[str]) -> dict[str, object]:
     out: dict[str, object] = dict(_SYMPY_FUNCTIONS)
     out |= {n: sp.Function(n) for n in (FUNCTIONS - set(_SYMPY_FUNCTIONS)) | calls}
     for name in names - set(out):
-        matrix = name[0].isupper() and name not in {"Im1", "Im2", "T"} or name in _VECTORS
+        matrix = name[0].isupper() and name not in {"Im1", "Im2", "T"} or rm.parts(name)[0] in _VECTORS
         out[name] = sp.Symbol(name, commutative=not matrix)
     out["pi"] = sp.pi
     return out
@@ -207,6 +212,8 @@ def _tidy(expr):
         return expr
     args = [_tidy(a) for a in expr.args]
     if isinstance(expr, sp.Mul) and not any(isinstance(a, sp.Add) for a in args):
+        if any(a.is_commutative is False for a in args):  # T_e e_tilde: a matrix keeps its place
+            return sp.Mul(*args, evaluate=False)
         return sp.Mul(*args)
     if isinstance(expr, sp.Add):
         return sp.Add(*args, evaluate=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 import shutil
 import subprocess
@@ -457,6 +458,75 @@ def test_mathml_is_laid_out_in_chromium(tmp_path):
 
     frac, prod = _ink_rows(page(a / b), tmp_path / "frac"), _ink_rows(page(a * b), tmp_path / "prod")
     assert prod > 0 and frac > prod + 8, (frac, prod)
+
+
+ARTIFACTS = Path(os.environ.get("LINKEDFTC_TEST_ARTIFACTS", Path(__file__).parent / "artifacts"))
+#: What overflows a page: the page itself, an element that has to scroll, or one past the right edge
+#: whose parent is not (so that each overflow is named once).
+OVERFLOW = """(() => {
+  const W = document.documentElement.clientWidth, out = [];
+  for (const e of document.querySelectorAll('body *')) {
+    const r = e.getBoundingClientRect(), p = e.parentElement.getBoundingClientRect();
+    const scrolls = e.scrollWidth > e.clientWidth + 1 && getComputedStyle(e).overflowX !== 'visible';
+    if (scrolls || (r.right > W + 1 && p.right <= W + 1))
+      out.push([e.tagName, (e.closest('article, tr[id]') || {}).id || '', Math.round(r.right), e.scrollWidth]);
+  }
+  return {width: W, page: document.documentElement.scrollWidth, wide: out,
+          maths: document.querySelectorAll('math').length};
+})()"""
+
+
+def _look(monkeypatch, tmp_path, pages: dict[str, str]) -> dict[str, dict]:
+    """Each page at 1400 px in headless Chromium: what overflows it; screenshots to ARTIFACTS."""
+    import browser
+
+    monkeypatch.setattr(browser, "PAGE_INFO", OVERFLOW)
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    out = {}
+    with browser.Chromium(tmp_path / "profile") as b:
+        for name, html in pages.items():
+            path = tmp_path / f"{name}.html"
+            path.write_text(html, encoding="utf-8")
+            page = b.open(path, width=1400)
+            (ARTIFACTS / f"{name}.png").write_bytes(page.screenshot)
+            assert page.errors == [], page.errors
+            out[name] = page.info
+    return out
+
+
+def _fits(info: dict) -> None:
+    assert info["page"] <= info["width"] and info["wide"] == [], info["wide"][:10]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="needs a headless chromium")
+def test_pages_fit_1400px_in_chromium(monkeypatch, tmp_path, paper_html, derived, render):
+    """The paper page and the friction model's page at 1400 px: nothing wider than the page and
+    nothing that has to scroll (long expressions broken into rows); screenshots in tests/artifacts/."""
+    from linkedftc.derivation import render_doc, verify_generic
+
+    dv = derived("friction")  # the model's matrices; its slow checks in the slow test below
+    friction = render_doc.to_html(render.model_report(dv, verify_generic.run_model_checks(
+        dv, checks=["constraints", "redundancy"])))
+    seen = _look(monkeypatch, tmp_path, {"verification-paper": paper_html, "verification-friction": friction})
+    for info in seen.values():
+        _fits(info)
+    assert seen["verification-paper"]["maths"] > 500
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHROMIUM is None, reason="needs a headless chromium")
+@pytest.mark.parametrize("name", ["friction", "chain-3"])
+def test_model_page_with_every_check_fits_1400px(name, monkeypatch, tmp_path, derived, render):
+    """`verify --model friction` and `--model chain-3` pages (every check) at 1400 px, no machine
+    path in them, the CasADi checks one table; screenshots in tests/artifacts/."""
+    from linkedftc.derivation import render_doc, verify_generic
+
+    dv = derived(name)
+    doc = render.model_report(dv, verify_generic.run_model_checks(dv))
+    html, md = render_doc.to_html(doc), render_doc.to_markdown(doc)
+    assert str(ROOT) not in html + md and str(Path.home()) + "/" not in html + md
+    assert "casadi-M1bar" in html and '<article class="item verified" id="casadi-M1bar"' not in html
+    _fits(_look(monkeypatch, tmp_path, {f"verification-{name}": html})[f"verification-{name}"])
 
 
 def test_committed_page_is_current(sections, render):
