@@ -278,6 +278,9 @@ def _product(factors: list) -> float:
     return sum(_width(a) + (1.0 if isinstance(a, sp.Add) else 0.2) for a in factors) if factors else 0.55
 
 
+Row = tuple[str, float]  # a typeset row and its estimated width in em
+
+
 class _Lines:
     """Line breaking of one expression for one output (MathML or LaTeX): :meth:`lines` gives the
     rows whose concatenation reads as the expression, each at most ``limit`` em wide where the
@@ -288,52 +291,57 @@ class _Lines:
         self.body, self.op, self.wrap, self.name, self.times, self.limit = body, op, wrap, name, times, limit
 
     def lines(self, expr) -> list[str]:
-        if width(expr) <= self.limit or not expr.args:
-            return [self.body(expr)]
+        return [text for text, _ in self._rows(expr)]
+
+    def _rows(self, expr) -> list[Row]:
+        w = width(expr)
+        if w <= self.limit or not expr.args:
+            return [(self.body(expr), w)]
         if isinstance(expr, sp.Add):
             return self._join([(None if k == 0 else ("-" if t.could_extract_minus_sign() else "+"),
                                 -t if k and t.could_extract_minus_sign() else t)
                                for k, t in enumerate(_MathML({})._as_ordered_terms(expr))])
         if isinstance(expr, sp.Mul):
             if expr.could_extract_minus_sign():
-                out = self.lines(-expr)
-                return [self.op("-") + out[0], *out[1:]]
+                (first, fw), *rest = self._rows(-expr)
+                return [(self.op("-") + first, fw + 1.0), *rest]
             num, den = expr.as_numer_denom()
             factors = ([1 / den] if den != 1 else []) + list(sp.Mul.make_args(num))
             return self._join([(None if k == 0 else self.times, f) for k, f in enumerate(factors)], bracket=True)
         if isinstance(expr, sp.Pow) and not (expr.exp.is_negative and expr.base.is_commutative):
             if isinstance(expr.base, sp.Function) and len(expr.base.args) == 1:
-                return self._bracketed(self.lines(expr.base.args[0]), name=self.name(expr.base),
+                return self._bracketed(self._rows(expr.base.args[0]), name=self.name(expr.base),
                                        sup=self.body(expr.exp))
             if isinstance(expr.base, sp.Add):
-                return self._bracketed(self.lines(expr.base), sup=self.body(expr.exp))
+                return self._bracketed(self._rows(expr.base), sup=self.body(expr.exp))
         if isinstance(expr, sp.Function) and len(expr.args) == 1:
-            return self._bracketed(self.lines(expr.args[0]), name=self.name(expr))
-        return [self.body(expr)]
+            return self._bracketed(self._rows(expr.args[0]), name=self.name(expr))
+        return [(self.body(expr), w)]
 
-    def _bracketed(self, inner: list[str], name: str | None = None, sup: str | None = None) -> list[str]:
-        return [self.wrap("open", name) + inner[0], *inner[1:-1], inner[-1] + self.wrap("close", sup)] \
-            if len(inner) > 1 else [self.wrap("open", name) + inner[0] + self.wrap("close", sup)]
+    def _bracketed(self, inner: list[Row], name: str | None = None, sup: str | None = None) -> list[Row]:
+        (first, fw), (last, lw) = inner[0], inner[-1]
+        opened = (self.wrap("open", name) + first, fw + (3.0 if name else 0.6))
+        if len(inner) == 1:
+            return [(opened[0] + self.wrap("close", sup), opened[1] + 1.2)]
+        return [opened, *inner[1:-1], (last + self.wrap("close", sup), lw + 1.2)]
 
-    def _join(self, pieces: list[tuple[str | None, object]], bracket: bool = False) -> list[str]:
-        out: list[str] = []
-        used = self.limit + 1
+    def _join(self, pieces: list[tuple[str | None, object]], bracket: bool = False) -> list[Row]:
+        out: list[Row] = []
         for op, piece in pieces:
             w = width(piece) + (1.6 if op else 0)
-            sub = (self.lines(piece) if not (bracket and isinstance(piece, sp.Add)) else
-                   self._bracketed(self.lines(piece))) if w > self.limit else [self._print(piece, bracket)]
-            lead = self.op(op) if op and op != self.times else (op or "")
-            if used + w > self.limit or len(sub) > 1:
-                out.append(lead + sub[0])
-                out += sub[1:]
-                used = width(piece) if len(sub) == 1 else self.limit  # after a broken piece, a new row
+            bracketed = bracket and isinstance(piece, sp.Add)
+            if w > self.limit:
+                sub = self._bracketed(self._rows(piece)) if bracketed else self._rows(piece)
             else:
-                out[-1] += lead + sub[0]
-                used += w
+                sub = self._bracketed([(self.body(piece), w)]) if bracketed else [(self.body(piece), w)]
+            lead = self.op(op) if op and op != self.times else (op or "")
+            (first, fw), rest = sub[0], sub[1:]
+            if out and out[-1][1] + fw + (1.6 if op else 0) <= self.limit:
+                out[-1] = (out[-1][0] + lead + first, out[-1][1] + fw + (1.6 if op else 0))
+            else:
+                out.append((lead + first, fw + (1.6 if op else 0) + (2.0 if out else 0)))  # + the indent
+            out += rest
         return out
-
-    def _print(self, piece, bracket: bool) -> str:
-        return self._bracketed([self.body(piece)]) [0] if bracket and isinstance(piece, sp.Add) else self.body(piece)
 
 
 def _mathml_wrap(kind: str, extra: str | None) -> str:

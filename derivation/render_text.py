@@ -34,7 +34,7 @@ _TOKEN = re.compile(r"""
            |(?<=Sec\.\ )\d+(?:\.\d+)*)                        # Sec. 4.1
   | (?P<ddt>d/dt\b|(?<=\w)\(s\))                          # d/dt, robot(s): prose
   | (?P<unit>(?:kg|N)(?:(?:[*/]|\ (?=m\b|s\b|m\^|rad\b))(?:kg|m|s|rad)(?:(?:\^|\*\*)-?\d+)?)+
-            |(?<=\d\ )(?:m/s|s|m|rad|deg)\b)                  # kg m^2, N m s/rad, 0.76 m/s, 0.002 s
+            |(?<=\d\ )(?:m/s|s|m)\b)                          # kg m^2, N m s/rad, 0.76 m/s, 0.002 s
   | (?P<dim>\d+x\d+\b)                                  # 2x4: a size, not a product
   | (?P<num>\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![_\d]))      # 0.148, 1e-12, the 2 of 2c
   | (?P<word>[A-Za-z](?:'+(?:_[A-Za-z0-9]+)*|[A-Za-z0-9]*(?:_[A-Za-z0-9]+)*))  # theta1, e_theta, x'_dot
