@@ -204,7 +204,7 @@ def _form_md(expr) -> list[str]:
         out = [f"*{_m(note)}*", ""]
         for k, v in listed:
             big = rm.too_big(v)
-            if big or len(rm.rows(v)) == 1:
+            if big or len(rm.latex_lines(v)) == 1:
                 out += [f"- `{k}`: *{_m(big)}*" if big else f"- `{k}`: ${rm.latex(v)}$"]
             else:
                 out += [f"- `{k}`:", "", "$$", rm.latex_display(v), "$$", ""]

@@ -5,9 +5,12 @@ natively, no script and no network) for HTML, LaTeX (``sympy.latex``) for Markdo
 which GitHub renders.  Both print the symbols in the paper's notation: ``theta2dot`` as
 theta-dot with subscript 2, ``e_theta_dot`` as e-dot with subscript theta, ``Im1`` as I_m1.
 
-A matrix with more than :data:`FULL_ENTRIES` entries or :data:`LIST_OPS` operations is given as
-the list of its non-zero entries (the upper triangle only when it is symmetric); an expression of more than
-:data:`MAX_OPS` operations is not typeset but named by its size (:func:`too_big`).
+A matrix with more than :data:`FULL_ENTRIES` entries, :data:`LIST_OPS` operations or :data:`WIDTH`
+em is given as the list of its non-zero entries (the upper triangle only when it is symmetric); an
+expression of more than :data:`MAX_OPS` operations is not typeset but named by its size
+(:func:`too_big`).  Chromium does not break MathML lines: a displayed expression wider than
+:data:`WIDTH` (:func:`width`, an estimate) is broken into left-aligned rows here (:class:`_Lines`:
+an ``mtable`` in MathML, an ``aligned`` block in LaTeX).  Minus signs are U+2212.
 """
 
 from __future__ import annotations
@@ -377,11 +380,6 @@ def mathml_lines(expr, limit: float = WIDTH) -> list[str]:
 def latex_lines(expr, limit: float = WIDTH) -> list[str]:
     """The LaTeX rows of a displayed ``expr`` (:class:`_Lines`)."""
     return _Lines(latex, lambda o: f" {o} ", _latex_wrap, _latex_name_of, " ", limit).lines(sp.sympify(expr))
-
-
-def rows(expr, limit: float = WIDTH) -> list[str]:
-    """The rows a displayed ``expr`` is broken into (one when it fits in ``limit`` em)."""
-    return mathml_lines(expr, limit)
 
 
 # --- size ---------------------------------------------------------------------------------------
