@@ -21,7 +21,13 @@ from functools import lru_cache
 from pathlib import Path
 
 import sympy as sp
-from sympy.parsing.sympy_parser import convert_xor, implicit_multiplication, parse_expr, standard_transformations
+from sympy.parsing.sympy_parser import (
+    convert_xor,
+    implicit_application,
+    implicit_multiplication,
+    parse_expr,
+    standard_transformations,
+)
 from sympy.printing.pretty.pretty_symbology import greek_unicode
 
 from . import render_math as rm
@@ -84,8 +90,9 @@ def spans(text: str) -> list[tuple[str, str]]:
     for i, (kind, tok) in enumerate(toks):
         if kind == "word":
             nxt, prv = neighbour(i, 1), neighbour(i, -1)
-            if tok in FUNCTIONS:
-                math[i] = i + 1 < n and toks[i + 1][1] in "([^"
+            if tok in FUNCTIONS:  # cos(x), cos^2(x), diag[...], and cos theta_d (applied to a symbol)
+                math[i] = i + 1 < n and (toks[i + 1][1] in "([^" or toks[i + 1][0] == "space" and tok in _TRIG
+                                         and nxt[0] == "word" and is_symbol_word(nxt[1]))
             elif is_symbol_word(tok):
                 math[i] = True
             elif _single(tok):
@@ -151,6 +158,7 @@ def _merge(pieces: list[tuple[str, str]]) -> list[tuple[str, str]]:
 
 
 # --- one math span -------------------------------------------------------------------------------
+_TRIG = {"sin", "cos", "tan"}
 _SYMPY_FUNCTIONS = {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "sqrt": sp.sqrt, "exp": sp.exp,
                     "atan2": sp.atan2, "Abs": sp.Abs}
 #: Bases of the names of vectors (with the matrices, their products keep their order).
@@ -163,7 +171,9 @@ def _locals(names: set[str], calls: set[str]) -> dict[str, object]:
     out: dict[str, object] = dict(_SYMPY_FUNCTIONS)
     out |= {n: sp.Function(n) for n in (FUNCTIONS - set(_SYMPY_FUNCTIONS)) | calls}
     for name in names - set(out):
-        matrix = name[0].isupper() and name not in {"Im1", "Im2", "T"} or rm.parts(name)[0] in _VECTORS
+        base, _, sub = rm.parts(name)
+        vector = base in _VECTORS and not any(c.isdigit() for c in sub)  # eta_c, not sigma_2 or tau_1r
+        matrix = name[0].isupper() and name not in {"Im1", "Im2", "T"} or vector
         out[name] = sp.Symbol(name, commutative=not matrix)
     out["pi"] = sp.pi
     return out
@@ -186,7 +196,7 @@ def _parse_side(side: str):
             warnings.simplefilter("error")
             with sp.evaluate(False):
                 expr = parse_expr(text, local_dict=loc, transformations=standard_transformations
-                                  + (implicit_multiplication, convert_xor), evaluate=False)
+                                  + (implicit_multiplication, implicit_application, convert_xor), evaluate=False)
             return _tidy(expr) if isinstance(expr, sp.Expr) and not expr.has(sp.Tuple) else None
     except Exception:  # noqa: BLE001 - SymPy's parser raises many kinds; the fallback typesets tokens
         return None
@@ -256,7 +266,8 @@ def _tokens_latex(side: str) -> str:
     for m in _TOKEN.finditer(side):
         kind, tok = m.lastgroup, m.group(0)
         if kind == "word":
-            out.append(rm.latex(sp.Symbol(tok)) if tok not in FUNCTIONS else rf"\operatorname{{{tok}}}")
+            out.append(rm.latex(sp.Symbol(tok)) if tok not in FUNCTIONS else
+                       "\\" + tok if tok in _TRIG else rf"\operatorname{{{tok}}}")
         elif kind != "space":
             out.append({"*": r"\cdot", "|": r"\vert", "[": r"\lbrack", "]": r"\rbrack"}.get(tok, tok))
     return " ".join(out)
@@ -310,6 +321,7 @@ def _prose(text: str) -> str:
     text = re.sub(r"(?<=[\d)])-(?=[(\d])", EN_DASH, text)
     text = re.sub(r"(?<![\w)])-(?=\d)|(?<=\de)-(?=\d)", MINUS, text)
     text = re.sub(r"(?<= )-(?= )", MINUS, text)
+    text = text.replace("<=", "\u2264").replace(">=", "\u2265").replace("!=", "\u2260")
     return re.sub(r"(?<=\d)x(?=\d)", TIMES, text)
 
 
