@@ -17,6 +17,7 @@ a folder being replaced stays as it was).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -61,15 +62,20 @@ OPTION_KEYS = {"duration": "--duration", "dt": "--dt", "noise.seed": "--seed", "
                "monitor.name": "--monitor", "switching.gamma": "--gamma"}
 
 
-def _overrides(args) -> dict:
-    out = {}
+def _overrides(args) -> tuple[dict, list[str]]:
+    """The overrides the options ask for, and one notice per value asked for that another one of the
+    same key replaces (``--gamma 5 --set switching.gamma=4``: the ``--set`` wins; of a ``--set``
+    repeated, the last wins)."""
+    out, given, dropped = {}, {}, []
     for key, option in OPTION_KEYS.items():
         if (val := getattr(args, option[2:].replace("-", "_"))) is not None:
-            out[key] = val
+            out[key], given[key] = val, f"{option} {val:g}" if isinstance(val, float) else f"{option} {val}"
     for item in args.set:
         key, val = parse_override(item)
-        out[key] = val
-    return out
+        if key in out and out[key] != val:
+            dropped.append(f"{given[key]} not used: --set {item.strip()} sets {key} as well, and wins")
+        out[key], given[key] = val, f"--set {item.strip()}"
+    return out, dropped
 
 
 def _source(args, key: str) -> str:
@@ -119,8 +125,10 @@ def slip_warning(slip: dict | None) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    ov = _overrides(args)
+    ov, dropped = _overrides(args)
     sc = load_scenario(args.scenario, ov, source=lambda key: _source(args, key))
+    if dropped:  # said beside the scenario's own notices (stderr, summary.json, the report)
+        sc = dataclasses.replace(sc, change_notices=(*dropped, *sc.change_notices))
     check_run_size(sc)
     with _output_folder(args, sc.name) as folder:  # refuses a bad --out now, before the run
         out = folder.out

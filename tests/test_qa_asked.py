@@ -1,0 +1,41 @@
+"""What a user asked for and did not get is named (found trying the merged issue-17/20 work as a stranger).
+
+- ``simulate --gamma 5 --set switching.gamma=4``: one of the two values is not used;
+- ``simulate --set gains.k4=3 --set gains.k4=5``: the first is not used;
+- ``export ... --set noise.std=0.1`` (or ``verdict.*``, ``slip.*``, ...): the exported part has no such thing.
+"""
+
+from __future__ import annotations
+
+import json
+
+from linkedftc.cli import main
+
+
+def _simulate(capsys, tmp_path, *args):
+    out = tmp_path / "run"
+    code = main(["simulate", "paper", "--duration", "1", *map(str, args), "--no-plots", "--quiet", "--out", str(out)])
+    return code, capsys.readouterr().err, json.loads((out / "summary.json").read_text())
+
+
+def test_an_option_that_a_set_of_the_same_key_overrides_is_named(capsys, tmp_path):
+    code, err, s = _simulate(capsys, tmp_path, "--gamma", 5, "--set", "switching.gamma=4")
+    assert code == 0
+    assert s["parameters"]["switching.gamma"] == {"value": 4.0, "unit": "1/s", "source": "--set"}
+    said = [n for n in s["notices"] if "--gamma 5" in n]
+    assert len(said) == 1 and "not used" in said[0] and "switching.gamma=4" in said[0], s["notices"]
+    assert f"linkedftc simulate: notice: {said[0]}" in err.splitlines()
+
+
+def test_a_set_repeated_with_another_value_is_named(capsys, tmp_path):
+    code, err, s = _simulate(capsys, tmp_path, "--set", "gains.k4=3", "--set", "gains.k4=5")
+    assert code == 0
+    assert s["parameters"]["gains.k4"]["value"] == 5.0
+    said = [n for n in s["notices"] if "gains.k4=3" in n]
+    assert len(said) == 1 and "not used" in said[0] and "gains.k4=5" in said[0], s["notices"]
+
+
+def test_a_set_repeated_with_the_same_value_says_nothing(capsys, tmp_path):
+    code, err, s = _simulate(capsys, tmp_path, "--seed", 1, "--set", "noise.seed=1")
+    assert code == 0
+    assert not any("not used" in n for n in s["notices"]), s["notices"]
