@@ -39,3 +39,31 @@ def test_a_set_repeated_with_the_same_value_says_nothing(capsys, tmp_path):
     code, err, s = _simulate(capsys, tmp_path, "--seed", 1, "--set", "noise.seed=1")
     assert code == 0
     assert not any("not used" in n for n in s["notices"]), s["notices"]
+
+
+def test_export_names_what_the_exported_part_does_not_use(capsys, tmp_path):
+    out = tmp_path / "ctl"
+    code = main(["export", "controller", "paper", "--out", str(out), "--set", "verdict.share=0.8",
+                 "--set", "noise.seed=3", "--set", "gains.k4=5", "--set", "model=friction"])
+    err = capsys.readouterr().err.splitlines()
+    assert code == 0 and (out / "linkedftc_controller.h").is_file()
+    notices = [line for line in err if line.startswith("linkedftc export controller: notice: ")]
+    assert any("--set verdict.share=0.8: no effect on the exported controller" in n for n in notices), err
+    assert any("--set noise.seed=3: no effect on the exported controller" in n for n in notices), err
+    assert not any("gains.k4" in n for n in notices), err  # the controller's own gain: used
+    # a model changed by --set: the old model's [parameters] do not carry, as simulate says
+    assert any("model nominal -> friction" in n and "[parameters]" in n for n in notices), err
+
+
+def test_export_the_plant_uses_no_gain_and_the_controller_no_failure():
+    from linkedftc.commands.export import unused_override
+    from linkedftc.scenarios.scenario import load_scenario
+
+    sc = load_scenario("paper-hardware")
+    assert "controller" in unused_override("plant", "gains.k4", sc)
+    assert unused_override("plant", "failures[1].time", sc) is None
+    assert unused_override("plant", "plant.m1", sc) is None
+    assert "plant" in unused_override("controller", "failures[1].time", sc)
+    assert unused_override("controller", "failures[1].time", sc, check=True) is None  # --check runs the schedule
+    assert unused_override("controller", "noise.std", sc) is None  # the memory monitor's start mu0
+    assert unused_override("controller", "noise.std", load_scenario("paper")) is not None

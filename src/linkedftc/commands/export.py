@@ -47,10 +47,62 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
         q.add_argument("--force", action="store_true", help="replace the output if linkedftc wrote it")
 
 
-def _scenario(args):
-    sc = load_scenario(args.scenario)
+#: The scenario's tables (and top-level keys) each exported part is made of; a --set of another one
+#: has no effect on it -> why, said in one notice.
+PART_USES = {
+    "controller": frozenset({"name", "description", "model", "dt", "allow_noncompensable", "bank", "parameters",
+                             "reference", "controller", "gains", "switching", "monitor", "limits", "sampling",
+                             "initial", "noise"}),
+    "plant": frozenset({"name", "description", "model", "dt", "duration", "parameters", "plant", "initial",
+                        "failures"}),
+}
+#: What --check adds to the controller's: the run in the loop it compares with `linkedftc simulate`.
+CHECK_USES = frozenset({"duration", "failures", "noise", "logging", "plant"})
+#: Why a table is in no exported part, or in the other one.
+NOT_EXPORTED = {
+    "verdict": "the verdict judges a simulated run; `linkedftc simulate` uses it",
+    "slip": "the no-slip check is the simulation's",
+    "logging": "an export logs nothing; the caller samples the outputs",
+    "noise": "no sensor noise is exported: add yours between the plant and the controller",
+    "duration": "the caller steps it as long as it wants",
+    "failures": "the fault schedule is the plant's (`export fmu --part plant`)",
+    "plant": "the simulated plant's values are the plant's (`export fmu --part plant`); the controller keeps "
+             "[parameters]",
+}
+
+
+def _table(key: str) -> str:
+    return key.split(".", 1)[0].split("[", 1)[0]
+
+
+def unused_override(part: str, key: str, sc, check: bool = False) -> str | None:
+    """Why an override of ``key`` has no effect on the exported ``part`` (``"controller"`` or
+    ``"plant"``) of scenario ``sc``, or None when the part uses it (``check``: controller --check)."""
+    table = _table(key)
+    uses = PART_USES[part] | (CHECK_USES if check else frozenset())
+    if table not in uses:
+        return NOT_EXPORTED.get(table, "that is the controller's (`export fmu --part controller`, "
+                                       "`export controller`)" if part == "plant" else "")
+    if table == "noise" and not check and (key == "noise.seed" or sc.monitor.name != "memory"):
+        return NOT_EXPORTED["noise"] + (" (the memory monitor's start takes the noise std, not the seed)"
+                                        if sc.monitor.name == "memory" else "")
+    return None
+
+
+def _scenario(args, part: str):
+    """The scenario with the --set overrides (applied as `linkedftc simulate` applies them), after one
+    notice per override the exported part does not use and per value a changed model does not carry."""
     overrides = dict(parse_override(item) for item in args.set)
-    return sc.with_overrides(overrides) if overrides else sc
+    sc = load_scenario(args.scenario, overrides, source="--set")
+    command = f"linkedftc export {args.what}"
+    for notice in sc.change_notices:  # e.g. a new model: the old one's [parameters] do not carry
+        print(f"{command}: notice: {notice}", file=sys.stderr)
+    for item in args.set:
+        key = parse_override(item)[0]
+        if (why := unused_override(part, key, sc, check=getattr(args, "check", False))) is not None:
+            print(f"{command}: notice: --set {item.strip()}: no effect on the exported {part}"
+                  + (f" ({why})" if why else ""), file=sys.stderr)
+    return sc
 
 
 def _refuse_if_not_exportable(sc) -> None:
@@ -73,7 +125,7 @@ def run_controller(args) -> int:
     from ..export.controller_c import write_controller
     from ..outputs.run_folder import RunFolder
 
-    sc = _scenario(args)
+    sc = _scenario(args, "controller")
     _refuse_if_not_exportable(sc)
     if args.check and not sil.compilers():
         raise UsageError("--check needs gcc or clang on PATH; install one, or export without --check")
@@ -104,7 +156,7 @@ def run_controller(args) -> int:
 def run_fmu(args) -> int:
     from ..export.fmu import write_fmu
 
-    sc = _scenario(args)
+    sc = _scenario(args, args.part)
     _refuse_if_not_exportable(sc)
     from ..export.fmu import binary_platform
 
