@@ -273,3 +273,21 @@ def test_every_shipped_scenario_passes_or_says_why_not(name):
     assert res.verdict["passed"] is not says, (name, res.verdict["text"], sc.description)
     if name == "paper":
         assert res.verdict["identified"] is False and "does not identify" in sc.description
+
+
+def test_a_report_of_a_folder_without_a_verdict_recomputes_time_to_hold(paper_runs, tmp_path):
+    """An older linkedftc wrote 'time to hold' 99.99 s for a law back 10 ms before the window's end;
+    its report must not show that stale number beside a verdict that says 'not identified'."""
+    _, folder = paper_runs["instantaneous"]
+    old = tmp_path / "old"
+    shutil.copytree(folder, old)
+    summary = json.loads((old / "summary.json").read_text())
+    summary.pop("verdict")
+    del summary["scenario"]["verdict"]
+    assert summary["windows"][0]["time_to_hold_true_law"] is None  # this version: never held
+    summary["windows"][0]["time_to_hold_true_law"] = 99.99  # what the older version wrote
+    (old / "summary.json").write_text(json.dumps(summary))
+    windows = write_run_report(old).read_text().split("<h2>Failure windows</h2>")[1].split("<h2>")[0]
+    row = windows.split("<tr>")[2]  # the header, then window 1
+    assert "99.99" not in row and "never" in row
+    assert "computed again from its switches" in windows

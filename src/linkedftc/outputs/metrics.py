@@ -25,6 +25,17 @@ def law_segments(events: np.ndarray, steps: int, dt: float, first_law: int = 1) 
     return np.column_stack([starts, ends, laws])
 
 
+def hold_time(inside: np.ndarray, true_law: int, a: float, b: float) -> float | None:
+    """The time from ``a`` to the last switch onto ``true_law`` in the window [a, b), after which it
+    stays in force to ``b`` for at least :data:`HOLD_MIN` (clipped to half the window); None when
+    it never holds.  ``inside``: the rows (t_start, t_end, law) of :func:`law_segments` that meet
+    the window, in time order."""
+    t_held = max(inside[-1, 0], a) - a if len(inside) and inside[-1, 2] == true_law else None
+    if t_held is not None and (b - a) - t_held < min(HOLD_MIN, (b - a) / 2):
+        return None  # back on the true law only at the very end: never held
+    return t_held
+
+
 def _time_on(segs: np.ndarray, law: int, a: float, b: float) -> float:
     lo, hi = np.clip(segs[:, 0], a, b), np.clip(segs[:, 1], a, b)
     return float(np.sum((hi - lo) * (segs[:, 2] == law)))
@@ -120,9 +131,7 @@ def window_metrics(res) -> list[dict]:
         inside, inside_laws = segs[meet], laws[meet]
         first = inside[inside_laws == true_law]
         t_first = max(first[0, 0], a) - a if len(first) else None
-        t_held = max(inside[-1, 0], a) - a if len(inside) and inside[-1, 2] == true_law else None
-        if t_held is not None and (b - a) - t_held < min(HOLD_MIN, (b - a) / 2):
-            t_held = None  # back on the true law only at the very end: never held
+        t_held = hold_time(inside, true_law, a, b)
         # the laws applied in the window, ascending (as np.unique(inside[:, 2]))
         present = np.flatnonzero(np.bincount(inside_laws)) if len(inside) else np.array([], dtype=np.int64)
         times = {int(law): time_on(int(law), a, b) for law in present}

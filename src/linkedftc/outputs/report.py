@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..errors import UsageError
 from .html_page import Bad, esc, figure, key_values, media, num, page, percent, size_text, table, write_report
+from .metrics import hold_time
 from .provenance import notices_section, parameters_section
 from .run_reader import RunRecord, read_run
 from .timeline import legend, timeline_svg
@@ -131,8 +132,24 @@ def _verdict_section(v: dict | None, computed: bool = False) -> str:
             f"<p><small>{rule}</small></p>" + table(header, rows))
 
 
-def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
+def _windows(run: RunRecord) -> tuple[list[dict], bool]:
+    """summary.json's windows, and whether 'time to hold' was computed again here: a folder written
+    before the verdict existed holds the older rule's value (a law back 10 ms before the window's
+    end was 'held' at 99.99 s), so it is recomputed from the folder's switches by this version's."""
     windows = run.summary["windows"]
+    if "verdict" in run.summary or not windows:
+        return windows, False
+    segs = run.law_segments()
+    out = []
+    for w in windows:
+        a, b = w["start"], w["end"]
+        inside = segs[(segs[:, 1] > a) & (segs[:, 0] < b)]
+        out.append({**w, "time_to_hold_true_law": hold_time(inside, w["true_law"], a, b)})
+    return out, True
+
+
+def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
+    windows, recomputed = _windows(run)
     if not windows:
         return "<h2>Failure windows</h2><p>No failure window was simulated (the run stopped at once).</p>"
     bank = run.scenario.get("bank", [])
@@ -169,7 +186,9 @@ def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
             "which it stays in force to the window's end (for at least 1 s; &ldquo;never&rdquo; otherwise). "
             "An admissible law drives only working motors. Marked: a dominant law that is not the true one, "
             "a law never held, the shares of a window the verdict finds not identified. "
-            "Errors are those of the tracked point and heading against the reference.</small></p>")
+            "Errors are those of the tracked point and heading against the reference."
+            + (" This folder was written before the verdict existed: its time to hold is computed again from its "
+               "switches by this rule." if recomputed else "") + "</small></p>")
     return "<h2>Failure windows</h2>" + table(header, rows, numeric={1, *range(5, 16)}) + note
 
 
