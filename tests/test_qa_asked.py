@@ -67,3 +67,15 @@ def test_export_the_plant_uses_no_gain_and_the_controller_no_failure():
     assert unused_override("controller", "failures[1].time", sc, check=True) is None  # --check runs the schedule
     assert unused_override("controller", "noise.std", sc) is None  # the memory monitor's start mu0
     assert unused_override("controller", "noise.std", load_scenario("paper")) is not None
+
+
+def test_a_cut_csv_beside_a_damaged_npz_is_one_line_without_numpys_advice(capsys, tmp_path):
+    code, _, _ = _simulate(capsys, tmp_path)
+    run = tmp_path / "run"
+    (run / "trajectory.npz").write_bytes(b"PK\x03\x04 cut")
+    text = (run / "trajectory.csv").read_text()
+    (run / "trajectory.csv").write_text(text[:text.index("\n", 2000) + 1] + "0.5,1,2\n")
+    assert main(["report", str(run)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "both trajectory files are damaged" in err[0], err
+    assert "usecols" not in err[0] and "the number of columns changed" in err[0]

@@ -81,8 +81,8 @@ def unused_override(part: str, key: str, sc, check: bool = False) -> str | None:
     table = _table(key)
     uses = PART_USES[part] | (CHECK_USES if check else frozenset())
     if table not in uses:
-        return NOT_EXPORTED.get(table, "that is the controller's (`export fmu --part controller`, "
-                                       "`export controller`)" if part == "plant" else "")
+        return NOT_EXPORTED.get(table, "that is the controller's: `export fmu --part controller` or "
+                                       "`export controller`" if part == "plant" else "")
     if table == "noise" and not check and (key == "noise.seed" or sc.monitor.name != "memory"):
         return NOT_EXPORTED["noise"] + (" (the memory monitor's start takes the noise std, not the seed)"
                                         if sc.monitor.name == "memory" else "")

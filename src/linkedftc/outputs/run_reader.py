@@ -207,8 +207,8 @@ def _read_csv(path: Path, version: str) -> dict[str, np.ndarray]:
                 data = np.loadtxt(fh, delimiter=",", ndmin=2)
     except UnicodeDecodeError as exc:
         raise DamagedFile(path, f"not UTF-8 text at byte {exc.start}") from None
-    except ValueError as exc:
-        raise DamagedFile(path, _why(exc)) from None
+    except ValueError as exc:  # without NumPy's advice to its own callers ("; use `usecols` to ...")
+        raise DamagedFile(path, _why(ValueError(str(exc).partition("; use `usecols`")[0]))) from None
     except OSError as exc:
         raise UsageError(f"{path}: cannot read it ({exc.strerror or exc}); re-run `linkedftc simulate` to write it "
                          "again") from None
