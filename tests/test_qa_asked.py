@@ -79,3 +79,15 @@ def test_a_cut_csv_beside_a_damaged_npz_is_one_line_without_numpys_advice(capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "both trajectory files are damaged" in err[0], err
     assert "usecols" not in err[0] and "the number of columns changed" in err[0]
+
+
+def test_a_sweep_not_judged_is_not_the_failure_expected(capsys, tmp_path):
+    """As for `simulate --expect-verdict fail`, a sweep none of whose runs was judged (no window
+    lasted the settling time) is not a known failure that stays one: exit 4."""
+    spec = tmp_path / "short.toml"
+    spec.write_text('base = "paper"\ndescription = "too short to judge"\n[set]\nduration = 1.0\n'
+                    '[grid]\n"gains.k1" = [1.0]\n')
+    args = ["sweep", str(spec), "--workers", "1", "--no-plots", "--quiet"]
+    assert main([*args, "--out", str(tmp_path / "a"), "--expect-verdict", "fail"]) == 4
+    assert capsys.readouterr().out.strip().splitlines()[-1].startswith("verdict: NOT JUDGED")
+    assert main([*args, "--out", str(tmp_path / "b"), "--expect-verdict", "pass"]) == 4

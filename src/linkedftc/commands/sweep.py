@@ -7,7 +7,8 @@ at a time works in a folder.  Exit 0 when every run finished (diverged runs incl
 are results), 1 when some failed or the Dask cluster was lost (resume it), 2 for a mistake in
 the spec or the options, 130 on Ctrl-C, 143 on SIGTERM, 129 on SIGHUP (resume it).  The last
 line printed is the sweep's verdict: how many runs passed their fault-tolerance verdict;
---expect-verdict pass exits 4 unless every run passed (fail: unless none did).
+--expect-verdict pass exits 4 unless every run passed (fail: unless every run failed; a run not
+judged is neither).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plots", action="store_true", help="do not draw the sweep figures")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")
     p.add_argument("--expect-verdict", choices=("pass", "fail"), metavar="pass|fail",
-                   help=f"exit {EXIT_VERDICT} unless every run passed its verdict (pass) or none did (fail)")
+                   help=f"exit {EXIT_VERDICT} unless every run passed its verdict (pass) or every run failed it (fail)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,7 +62,9 @@ def run(args: argparse.Namespace) -> int:
     print(verdict["text"], flush=True)  # the last line: "ran" is not "worked"
     if failed:
         return 1
-    expected = {"pass": verdict["n_passed"] == verdict["n_runs"], "fail": verdict["n_passed"] == 0}
+    # as simulate's: a run that was not judged is neither the pass nor the known failure expected
+    expected = {"pass": verdict["n_passed"] == verdict["n_runs"],
+                "fail": verdict["n_passed"] == 0 and verdict["n_unjudged"] == 0}
     if args.expect_verdict and not expected[args.expect_verdict]:
         return EXIT_VERDICT
     return 0
