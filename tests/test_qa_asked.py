@@ -91,3 +91,18 @@ def test_a_sweep_not_judged_is_not_the_failure_expected(capsys, tmp_path):
     assert main([*args, "--out", str(tmp_path / "a"), "--expect-verdict", "fail"]) == 4
     assert capsys.readouterr().out.strip().splitlines()[-1].startswith("verdict: NOT JUDGED")
     assert main([*args, "--out", str(tmp_path / "b"), "--expect-verdict", "pass"]) == 4
+
+
+def test_a_key_written_under_a_table_header_by_mistake_is_found_there(tmp_path):
+    """A [verdict] table written at the top of a copy of paper.toml takes every key below it:
+    'dt: missing; add dt = 0.001' sent the user to add what the file has."""
+    import pytest
+
+    from linkedftc.errors import UsageError
+    from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
+
+    path = tmp_path / "mine.toml"
+    path.write_text("[verdict]\nshare = 0.8\n" + (SCENARIO_DIR / "paper.toml").read_text())
+    with pytest.raises(UsageError) as err:
+        load_scenario(path)
+    assert "is inside [verdict]" in str(err.value) and "above the first [table]" in str(err.value), err.value

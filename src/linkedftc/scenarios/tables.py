@@ -40,6 +40,11 @@ def is_integer(value: object) -> bool:
     return isinstance(value, numbers.Integral) and is_number(value)
 
 
+def _table_holding(data: dict, key: str) -> str | None:
+    """The name of the table of ``data`` (one level down) that holds ``key``, if one does."""
+    return next((name for name, value in data.items() if isinstance(value, dict) and key in value), None)
+
+
 class Table:
     """One TOML table being read; ``where`` is ``""`` (top level), ``"[gains]"``, ``"[[failures]][1]"``;
     ``kind`` (``"scenario"``, ``"sweep"``) and ``source`` (the file) begin every message."""
@@ -93,6 +98,10 @@ class Table:
             return self.data[key]
         if default is MISSING:
             under = f" under {self.where}" if self.where else ""
+            if not self.where and (table := _table_holding(self.data, key)) is not None:
+                raise self.fail(key, f"missing at the top of the file: it is inside [{table}] (every key after a "
+                                     f"[{table}] header belongs to that table); move {key} = ... above the first "
+                                     "[table]")
             raise self.fail(key, f"missing; add {key} = {example}{under}")
         return default
 
