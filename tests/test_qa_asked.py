@@ -106,3 +106,19 @@ def test_a_key_written_under_a_table_header_by_mistake_is_found_there(tmp_path):
     with pytest.raises(UsageError) as err:
         load_scenario(path)
     assert "is inside [verdict]" in str(err.value) and "above the first [table]" in str(err.value), err.value
+
+
+def test_the_report_says_which_values_the_run_changed_beside_the_files_description(capsys, tmp_path):
+    """paper.toml's description says 'its verdict FAILS by design'; the report of `--monitor memory`
+    showed it above PASSED with no word that this run is not the file's."""
+    code, _, _ = _simulate(capsys, tmp_path, "--monitor", "memory", "--set", "gains.k4=3.5")
+    head = (tmp_path / "run" / "report.html").read_text().split("<h2>")[0]
+    assert "this run changes it:" in head
+    assert "monitor.name = memory (--monitor)" in head and "gains.k4 = 3.5 (--set)" in head
+    assert "duration = 1 (--duration)" in head
+
+
+def test_a_run_of_the_file_as_it_is_says_no_change(capsys, tmp_path):
+    out = tmp_path / "plain"
+    assert main(["simulate", "single-noise-free", "--no-plots", "--quiet", "--out", str(out)]) == 0
+    assert "this run changes it" not in (out / "report.html").read_text().split("<h2>")[0]

@@ -48,3 +48,17 @@ def parameters_section(summary: dict) -> str:
 
 
 __all__ = ["parameters_section", "notices_section"]
+
+
+def changed_values(summary: dict) -> list[str]:
+    """``monitor.name = memory (--monitor)``: each value of the run that neither its scenario file
+    nor a default gave (an option, ``--set``, a sweep's axis), by its key; [] for a run of the file as
+    it is, or one written before the values had sources."""
+    record = summary.get("parameters") or {}
+    return [f"{key} = {_plain(e['value'])} ({e['source']})" for key, e in record.items()
+            if isinstance(e, dict) and e.get("source") not in _DEFAULTS
+            and not str(e.get("source", "scenario ")).startswith("scenario ")]
+
+
+def _plain(v) -> str:
+    return str(v) if isinstance(v, bool) or not isinstance(v, int | float) else f"{v:g}"

@@ -16,7 +16,7 @@ from pathlib import Path
 from ..errors import UsageError
 from .html_page import Bad, esc, figure, key_values, media, num, page, percent, size_text, table, write_report
 from .metrics import hold_time
-from .provenance import notices_section, parameters_section
+from .provenance import changed_values, notices_section, parameters_section
 from .run_reader import RunRecord, read_run
 from .timeline import legend, timeline_svg
 from .verdict import judge_saved
@@ -44,8 +44,11 @@ def run_report_html(run: RunRecord) -> str:
     status = s["status"]
     ran = (f"ran to the end ({esc(status['text'])})" if not status.get("code")
            else f'<span class="bad">diverged: {esc(status["text"])} at t = {num(status.get("time"))} s</span>')
-    sub = (f"{esc(sc.get('description', ''))}<br>model <b>{esc(sc.get('model', ''))}</b>, "
-           f"{num(sc['duration'])} s, {ran}")
+    changed = changed_values(s)  # the file's description is of the file: say what this run changed
+    sub = (f"{esc(sc.get('description', ''))}"
+           + (f"<br><small>(the scenario file's description; this run changes it: {esc('; '.join(changed))})"
+              "</small>" if changed else "")
+           + f"<br>model <b>{esc(sc.get('model', ''))}</b>, {num(sc['duration'])} s, {ran}")
     verdict = _verdict(run)
     body = [_verdict_section(verdict, computed="verdict" not in s), notices_section(s), _scenario_section(sc),
             parameters_section(s), _run_section(run), _windows_section(run, verdict),
