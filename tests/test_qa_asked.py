@@ -63,6 +63,9 @@ def test_export_the_plant_uses_no_gain_and_the_controller_no_failure():
     assert "controller" in unused_override("plant", "gains.k4", sc)
     assert unused_override("plant", "failures[1].time", sc) is None
     assert unused_override("plant", "plant.m1", sc) is None
+    assert "set plant.m1" in unused_override("plant", "parameters.m1", sc)  # [plant] gives the plant its own m1
+    assert unused_override("plant", "parameters.d", sc) is None  # [plant] leaves d to [parameters]
+    assert unused_override("controller", "parameters.m1", sc) is None
     assert "plant" in unused_override("controller", "failures[1].time", sc)
     assert unused_override("controller", "failures[1].time", sc, check=True) is None  # --check runs the schedule
     assert unused_override("controller", "noise.std", sc) is None  # the memory monitor's start mu0

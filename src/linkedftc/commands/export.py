@@ -83,6 +83,9 @@ def unused_override(part: str, key: str, sc, check: bool = False) -> str | None:
     if table not in uses:
         return NOT_EXPORTED.get(table, "that is the controller's: `export fmu --part controller` or "
                                        "`export controller`" if part == "plant" else "")
+    name = key.partition(".")[2]
+    if part == "plant" and table == "parameters" and name in (plant := dict(sc.plant)):
+        return f"the scenario's [plant] gives the simulated plant {name} = {plant[name]:g}: set plant.{name}"
     if table == "noise" and not check and (key == "noise.seed" or sc.monitor.name != "memory"):
         return NOT_EXPORTED["noise"] + (" (the memory monitor's start takes the noise std, not the seed)"
                                         if sc.monitor.name == "memory" else "")
