@@ -125,3 +125,13 @@ def test_a_run_of_the_file_as_it_is_says_no_change(capsys, tmp_path):
     out = tmp_path / "plain"
     assert main(["simulate", "single-noise-free", "--no-plots", "--quiet", "--out", str(out)]) == 0
     assert "this run changes it" not in (out / "report.html").read_text().split("<h2>")[0]
+
+
+def test_a_scenario_file_without_toml_in_its_name_is_read_as_sweep_reads_a_spec(tmp_path, monkeypatch):
+    """`simulate mine` with a file `mine` here said 'unknown scenario mine' (a sweep spec is read)."""
+    from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
+
+    (tmp_path / "mine").write_text((SCENARIO_DIR / "single-noise-free.toml").read_text())
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario("mine").name == "single-noise-free"
+    assert load_scenario("paper").description.startswith("Section 4.1")  # a shipped name stays the shipped one

@@ -202,7 +202,9 @@ def _read_scenario(name_or_path: str | Path) -> tuple[dict, str]:
         path, source = Path(name_or_path), text
     else:
         path, source = SCENARIO_DIR / f"{text}.toml", f"{text}.toml"
-        if not path.is_file():
+        if not path.is_file() and (Path(text).exists() or Path(text).is_symlink()):
+            path, source = Path(text), text  # a file of that name here, as `sweep` reads a spec
+        elif not path.is_file():
             raise UsageError(f"unknown scenario '{text}'{suggest(text, shipped_scenarios())}; shipped: "
                              f"{', '.join(shipped_scenarios())} (or give a path to a .toml file)")
     if not path.exists() and not path.is_symlink():
