@@ -135,3 +135,31 @@ def test_a_scenario_file_without_toml_in_its_name_is_read_as_sweep_reads_a_spec(
     monkeypatch.chdir(tmp_path)
     assert load_scenario("mine").name == "single-noise-free"
     assert load_scenario("paper").description.startswith("Section 4.1")  # a shipped name stays the shipped one
+
+
+def test_a_stop_signal_during_a_child_lets_the_child_clean_up(tmp_path):
+    """SIGTERM to `export`/`simulate` while a C compiler runs: subprocess.run SIGKILLs the
+    compiler driver, whose cc1/as go on and leave their cc*.s, cc*.o in TMPDIR; run_child gives
+    it SIGTERM first, so it removes its own temporary files."""
+    import signal
+
+    import pytest
+
+    from linkedftc.interrupts import run_child
+
+    mark = tmp_path / "child-temp"
+    script = f"trap 'rm -f {mark}; exit 143' TERM; touch {mark}; sleep 5 & wait"
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, stop)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.5)
+        with pytest.raises(KeyboardInterrupt):
+            run_child(["sh", "-c", script], capture_output=True, text=True)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    assert not mark.exists()
+    assert run_child(["sh", "-c", "echo ok"], capture_output=True, text=True).stdout == "ok\n"

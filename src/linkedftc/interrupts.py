@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import subprocess
 import threading
 
 #: The signals that end a run from outside: Ctrl-C, a polite kill, a terminal that closed.
@@ -151,3 +152,27 @@ class FirstInterrupt:
 
     def __exit__(self, *exc):
         _restore(self.old)
+
+
+#: How long a child given SIGTERM on a stop has to clean up before it is killed.
+CHILD_GRACE_S = 5.0
+
+
+def run_child(cmd, **kwargs) -> subprocess.CompletedProcess:
+    """:func:`subprocess.run` that, when a stop signal (or any exception) arrives while ``cmd``
+    runs, gives the child SIGTERM and :data:`CHILD_GRACE_S` to clean up before it is killed
+    (``subprocess.run`` kills at once: a C compiler's driver dies and its cc1 and as go on, leaving
+    their temporary files behind)."""
+    if kwargs.pop("capture_output", False):
+        kwargs.update(stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    with subprocess.Popen(cmd, **kwargs) as proc:
+        try:
+            out, err = proc.communicate()
+        except BaseException:
+            proc.terminate()
+            try:
+                proc.wait(timeout=CHILD_GRACE_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            raise
+        return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)

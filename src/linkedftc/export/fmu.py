@@ -25,7 +25,6 @@ import hashlib
 import os
 import platform
 import shutil
-import subprocess
 import sys
 import tempfile
 import uuid
@@ -37,6 +36,7 @@ from xml.sax.saxutils import quoteattr
 
 from .. import __version__
 from ..errors import UsageError
+from ..interrupts import run_child
 from ..loop.inputs import loop_structure
 from ..model.generated import model_chain
 from ..scenarios.faults import stuck_torques, true_gains
@@ -250,7 +250,7 @@ def build_binary(files: dict[str, str], identifier: str, cc: str = "cc") -> byte
         sources = sorted(n for n in files if n.endswith(".c"))
         cmd = [cc, *STRICT, "-O2", "-fPIC", "-shared", "-fvisibility=hidden", *sources, "-lm",
                "-o", f"{identifier}.so"]
-        proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
+        proc = run_child(cmd, cwd=tmp, capture_output=True, text=True)  # a stop lets cc clean up
         if proc.returncode != 0:
             raise BuildError(f"building the FMU's binary failed ({' '.join(cmd)}):\n{proc.stderr[-3000:]}")
         return Path(tmp, f"{identifier}.so").read_bytes()

@@ -9,13 +9,13 @@ Nothing here imports the compiled loop's code: the program is C from the export 
 from __future__ import annotations
 
 import shutil
-import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import LinkedFTCError
+from ..interrupts import run_child
 from ..loop.inputs import InputStream
 from .controller import exported_structure
 from .controller_c import write_controller
@@ -61,7 +61,7 @@ def _run(cmd: list[str], cwd: Path) -> None:
     if shutil.which(cmd[0]) is None:
         raise BuildError(f"building the exported C needs '{cmd[0]}' on PATH; install it "
                          "(e.g. apt-get install make gcc)")
-    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    proc = run_child(cmd, cwd=cwd, capture_output=True, text=True)  # a stop lets make and cc clean up
     if proc.returncode != 0:
         raise BuildError(f"{' '.join(cmd)} failed in {cwd}:\n{(proc.stderr or proc.stdout)[-3000:]}")
 
@@ -76,8 +76,8 @@ def run(sc, program: Path, steps: int | None = None) -> dict[str, np.ndarray]:
     work = program.parent
     inputs, output = work / "sil-inputs.bin", work / "sil-log.bin"
     np.concatenate([np.asarray(sc.initial.values, dtype=float), U.ravel()]).tofile(inputs)
-    proc = subprocess.run([str(program), str(inputs), str(output), str(n), str(log_every)], capture_output=True,
-                          text=True)
+    proc = run_child([str(program), str(inputs), str(output), str(n), str(log_every)], capture_output=True,
+                     text=True)
     if proc.returncode != 0:
         raise BuildError(f"the SIL program failed: {proc.stderr.strip()}")
     names = ["t", *st.measured_signals, *st.chain.torques, "active_law", *(s.name for s in output_signals(st))]
