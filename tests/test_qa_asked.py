@@ -163,3 +163,19 @@ def test_a_stop_signal_during_a_child_lets_the_child_clean_up(tmp_path):
         signal.signal(signal.SIGALRM, old)
     assert not mark.exists()
     assert run_child(["sh", "-c", "echo ok"], capture_output=True, text=True).stdout == "ok\n"
+
+
+def test_force_replaces_only_a_folder_of_the_same_kind(capsys, tmp_path):
+    """`export controller paper --out RUN --force` replaced a simulated run's folder with C sources
+    (both carry linkedftc's marker); and `simulate --out CTL --force` the other way round."""
+    _simulate(capsys, tmp_path)
+    run, ctl = tmp_path / "run", tmp_path / "ctl"
+    assert main(["export", "controller", "paper", "--out", str(run), "--force"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "--force replaces only a folder of the same kind" in err[-1] and (run / "summary.json").is_file(), err
+    assert main(["export", "controller", "paper", "--out", str(ctl)]) == 0
+    assert main(["export", "controller", "paper", "--out", str(ctl), "--force"]) == 0  # its own kind: replaced
+    capsys.readouterr()
+    assert main(["simulate", "paper", "--duration", "1", "--quiet", "--out", str(ctl), "--force"]) == 2
+    assert "--force replaces only a folder of the same kind" in capsys.readouterr().err
+    assert (ctl / "linkedftc_controller.h").is_file()

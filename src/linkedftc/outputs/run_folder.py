@@ -64,6 +64,17 @@ def is_run_folder(folder: Path) -> bool:
     return isinstance(data, dict) and data.get("tool") == "linkedftc"
 
 
+def folder_kind(folder: Path) -> str:
+    """What wrote a folder of linkedftc's, from its marker: ``"simulate"`` (also for markers older
+    than the kinds), ``"export controller"``, ..."""
+    try:
+        data = json.loads((folder / MARKER).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return "simulate"
+    kind = data.get("kind", "simulate") if isinstance(data, dict) else "simulate"
+    return kind if isinstance(kind, str) else "simulate"
+
+
 def _remove(path: Path) -> None:
     """Remove a folder of ours (it carries the marker) or an empty one; leave anything else."""
     if path.is_dir() and not path.is_symlink() and (is_run_folder(path) or not any(path.iterdir())):
@@ -115,6 +126,9 @@ class RunFolder:
         if not is_run_folder(out):
             raise UsageError(f"output folder {out} exists and was not written by linkedftc (it has no {MARKER}); "
                              "it is never replaced, not even with --force: choose another --out")
+        if (kind := folder_kind(out)) != self.kind:  # a run is not replaced by an export, nor the other way
+            raise UsageError(f"output folder {out} holds what `linkedftc {kind}` wrote, not `linkedftc {self.kind}`; "
+                             "--force replaces only a folder of the same kind: choose another --out")
         if not self.force:
             raise UsageError(f"output folder {out} exists; choose another --out or pass --force to replace it")
 
