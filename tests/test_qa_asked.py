@@ -179,3 +179,15 @@ def test_force_replaces_only_a_folder_of_the_same_kind(capsys, tmp_path):
     assert main(["simulate", "paper", "--duration", "1", "--quiet", "--out", str(ctl), "--force"]) == 2
     assert "--force replaces only a folder of the same kind" in capsys.readouterr().err
     assert (ctl / "linkedftc_controller.h").is_file()
+
+
+def test_a_sweep_whose_errors_were_not_judged_says_so(capsys, tmp_path):
+    """`verdict: PASSED — 2 of 2 runs passed (identified 100 %)` for runs shorter than error_settle:
+    simulate flags 'error not judged'; the sweep said nothing of compensation."""
+    spec = tmp_path / "short.toml"
+    spec.write_text('base = "paper-noise-free"\ndescription = "shorter than error_settle"\n[set]\nduration = 4.0\n'
+                    '[grid]\n"gains.k1" = [1.0]\n')
+    assert main(["sweep", str(spec), "--workers", "1", "--no-plots", "--quiet", "--out", str(tmp_path / "a")]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("verdict: PASSED — 1 of 1 runs passed (identified 100 %)")
+    assert "compensation not judged" in last, last

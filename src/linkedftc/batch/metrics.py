@@ -112,6 +112,8 @@ def sweep_verdict(rows: list[dict]) -> dict:
     flags = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("saturated", "slipped") if rates[m])
     text = (f"verdict: {word} — {n_passed} of {len(done)} runs passed" + (f" ({shown})" if shown else "")
             + (f"; {n_unjudged} not judged (no window lasted its settling time)" if n_unjudged else "")
+            + ("; compensation not judged (no window lasted its error_settle)"
+               if done and rates["compensated"] is None and n_unjudged < len(done) else "")
             + (f"; flags: {flags} of the runs checked" if flags else "")
             + (f"; {n_failed_runs} runs failed to run" if n_failed_runs else ""))
     return {"word": word, "n_runs": len(done), "n_passed": n_passed, "n_unjudged": n_unjudged, "rates": rates,
