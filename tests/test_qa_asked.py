@@ -191,3 +191,13 @@ def test_a_sweep_whose_errors_were_not_judged_says_so(capsys, tmp_path):
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert last.startswith("verdict: PASSED — 1 of 1 runs passed (identified 100 %)")
     assert "compensation not judged" in last, last
+
+
+def test_report_of_an_exported_library_names_what_it_is(capsys, tmp_path):
+    """`report CTL` said 'no .linkedftc-run marker' of a folder that has one (export controller's)."""
+    ctl = tmp_path / "ctl"
+    assert main(["export", "controller", "paper", "--out", str(ctl)]) == 0
+    capsys.readouterr()
+    assert main(["report", str(ctl)]) == 2
+    line = capsys.readouterr().err.strip()
+    assert "no .linkedftc-run marker" not in line and "`linkedftc export controller` wrote it" in line, line

@@ -295,7 +295,10 @@ def read_run(path, notice=None) -> RunRecord:
         raise UsageError(f"{path} {what}; give a folder that `linkedftc simulate` wrote")
     marker_path = path / MARKER
     marker = _read_json(marker_path, MARKER) if marker_path.is_file() else {}
-    if marker.get("tool") != "linkedftc" or marker.get("kind", "simulate") != "simulate":
+    if marker.get("tool") == "linkedftc" and (kind := marker.get("kind", "simulate")) != "simulate":
+        raise UsageError(f"{path} is not a run folder: `linkedftc {kind}` wrote it; give a folder that "
+                         "`linkedftc simulate` wrote")
+    if marker.get("tool") != "linkedftc":
         hint = " (a sweep folder: open its report.html)" if (path / "sweep.json").is_file() else ""
         raise UsageError(f"{path} is not a run folder of linkedftc (no {MARKER} marker){hint}; "
                          "give a folder that `linkedftc simulate` wrote")
