@@ -17,7 +17,8 @@ from ..errors import UsageError
 from .html_page import Bad, esc, figure, key_values, media, num, page, percent, size_text, table, write_report
 from .interactive import interactive_section
 from .law_errors import LAW_ERRORS, LawErrors, law_of
-from .provenance import notices_section, parameters_section
+from .metrics import hold_time
+from .provenance import changed_values, notices_section, parameters_section
 from .run_reader import RunRecord, read_run
 from .timeline import legend, timeline_svg
 from .verdict import judge_saved
@@ -45,8 +46,11 @@ def run_report_html(run: RunRecord) -> str:
     status = s["status"]
     ran = (f"ran to the end ({esc(status['text'])})" if not status.get("code")
            else f'<span class="bad">diverged: {esc(status["text"])} at t = {num(status.get("time"))} s</span>')
-    sub = (f"{esc(sc.get('description', ''))}<br>model <b>{esc(sc.get('model', ''))}</b>, "
-           f"{num(sc['duration'])} s, {ran}")
+    changed = changed_values(s)  # the file's description is of the file: say what this run changed
+    sub = (f"{esc(sc.get('description', ''))}"
+           + (f"<br><small>(the scenario file's description; this run changes it: {esc('; '.join(changed))})"
+              "</small>" if changed else "")
+           + f"<br>model <b>{esc(sc.get('model', ''))}</b>, {num(sc['duration'])} s, {ran}")
     verdict = _verdict(run)
     body = [_verdict_section(verdict, computed="verdict" not in s), notices_section(s), _scenario_section(sc),
             parameters_section(s), _run_section(run), _windows_section(run, verdict),
@@ -134,8 +138,24 @@ def _verdict_section(v: dict | None, computed: bool = False) -> str:
             f"<p><small>{rule}</small></p>" + table(header, rows))
 
 
-def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
+def _windows(run: RunRecord) -> tuple[list[dict], bool]:
+    """summary.json's windows, and whether 'time to hold' was computed again here: a folder written
+    before the verdict existed holds the older rule's value (a law back 10 ms before the window's
+    end was 'held' at 99.99 s), so it is recomputed from the folder's switches by this version's."""
     windows = run.summary["windows"]
+    if "verdict" in run.summary or not windows:
+        return windows, False
+    segs = run.law_segments()
+    out = []
+    for w in windows:
+        a, b = w["start"], w["end"]
+        inside = segs[(segs[:, 1] > a) & (segs[:, 0] < b)]
+        out.append({**w, "time_to_hold_true_law": hold_time(inside, w["true_law"], a, b)})
+    return out, True
+
+
+def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
+    windows, recomputed = _windows(run)
     if not windows:
         return "<h2>Failure windows</h2><p>No failure window was simulated (the run stopped at once).</p>"
     bank = run.scenario.get("bank", [])
@@ -175,7 +195,9 @@ def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
             "An admissible law drives only working motors. Marked: a dominant law that is not the true one, "
             "a law never held, the shares of a window the verdict finds not identified. "
             "Errors are those of the tracked point and heading against the reference (the look-ahead law has no "
-            "heading error: its robot turns off the reference's heading by geometry).</small></p>")
+            "heading error: its robot turns off the reference's heading by geometry)."
+            + (" This folder was written before the verdict existed: its time to hold is computed again from its "
+               "switches by this rule." if recomputed else "") + "</small></p>")
     return "<h2>Failure windows</h2>" + table(header, rows, numeric={1, *range(5, 16)}) + note
 
 

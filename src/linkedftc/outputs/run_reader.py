@@ -207,8 +207,8 @@ def _read_csv(path: Path, version: str) -> dict[str, np.ndarray]:
                 data = np.loadtxt(fh, delimiter=",", ndmin=2)
     except UnicodeDecodeError as exc:
         raise DamagedFile(path, f"not UTF-8 text at byte {exc.start}") from None
-    except ValueError as exc:
-        raise DamagedFile(path, _why(exc)) from None
+    except ValueError as exc:  # without NumPy's advice to its own callers ("; use `usecols` to ...")
+        raise DamagedFile(path, _why(ValueError(str(exc).partition("; use `usecols`")[0]))) from None
     except OSError as exc:
         raise UsageError(f"{path}: cannot read it ({exc.strerror or exc}); re-run `linkedftc simulate` to write it "
                          "again") from None
@@ -295,7 +295,10 @@ def read_run(path, notice=None) -> RunRecord:
         raise UsageError(f"{path} {what}; give a folder that `linkedftc simulate` wrote")
     marker_path = path / MARKER
     marker = _read_json(marker_path, MARKER) if marker_path.is_file() else {}
-    if marker.get("tool") != "linkedftc" or marker.get("kind", "simulate") != "simulate":
+    if marker.get("tool") == "linkedftc" and (kind := marker.get("kind", "simulate")) != "simulate":
+        raise UsageError(f"{path} is not a run folder: `linkedftc {kind}` wrote it; give a folder that "
+                         "`linkedftc simulate` wrote")
+    if marker.get("tool") != "linkedftc":
         hint = " (a sweep folder: open its report.html)" if (path / "sweep.json").is_file() else ""
         raise UsageError(f"{path} is not a run folder of linkedftc (no {MARKER} marker){hint}; "
                          "give a folder that `linkedftc simulate` wrote")
