@@ -55,6 +55,18 @@ def kinematic_matrix(A: sp.Matrix | None = None, model: ChainModel = NOMINAL) ->
     return full.jacobian(model.eta)
 
 
+def heading_rate_determinant(A: sp.Matrix, model: ChainModel) -> sp.Expr:
+    """det of the no-slip constraints of P_1..P_{N-1} as equations in theta_Ndot..theta_2dot, in the
+    relative angles: S(q) exists exactly where it is not 0 (1 for a single robot).  With every hinge
+    on an axle it is proportional to prod_i d_i cos(theta_i - theta_{i+1}), so it vanishes only on the
+    edge of |theta_i - theta_{i+1}| < pi/2; a hinge offset moves part of that singular set inside
+    (N = 3: d1 cos phi1 cos phi2 + e2 sin phi1 sin phi2 = 0), where the chain's kinematics break."""
+    N = model.n_robots
+    if N < 2:
+        return sp.S.One
+    return model.relative(A[:N - 1, 2:N + 1].det(method="berkowitz"))
+
+
 def link_point_speed(model: ChainModel = NOMINAL) -> sp.Expr:
     """v1 = speed of P1 along Robot 1's heading, in terms of q and eta (for (1)-(2))."""
     v = model.time_derivative(model.points()["P1"]).subs(
@@ -99,4 +111,5 @@ def numerically_zero(expr: sp.Matrix, model: ChainModel, tol: float = 1e-9) -> b
     return all(abs(complex(v)) < tol for subs in _random_points(model, 8) for v in expr.subs(subs).evalf())
 
 
-__all__ = ["constraint_matrix", "kinematic_matrix", "check_annihilation", "link_point_speed", "d"]
+__all__ = ["constraint_matrix", "kinematic_matrix", "heading_rate_determinant", "check_annihilation",
+           "link_point_speed", "d"]

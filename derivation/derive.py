@@ -83,7 +83,7 @@ def derive(model: ChainModel | str = "nominal", check: bool = True,
     ex["kinetic_energy"] = sp.Matrix([sp.Rational(1, 2) * (eta.T * ex["M1bar"] * eta)[0]])
     ex["wheel_speed"] = along_kinematics(ex["B"].T * model.qdot, ex["S"], model)
     ex["points"] = step("points", lambda: point_matrix(model))
-    table = step("redundancy (21)", lambda: redundancy_table(ex["Bbar"], model))
+    table = step("redundancy (21)", lambda: redundancy_table(ex["Bbar"], model, ex["A"]))
     derived = Derived(model, ex, table, timings, laws)
     if check:
         step("identities", lambda: check_identities(derived))

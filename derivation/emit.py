@@ -85,9 +85,10 @@ def emitting_sources() -> list[Path]:
 
 
 def derivation_hash() -> str:
-    """SHA-256 of the derivation sources that produce generated/ (:func:`emitting_sources`)."""
+    """SHA-256 of the derivation sources that produce generated/ (:func:`emitting_sources`) and of
+    the shipped model descriptions (``models/*.toml``)."""
     h = hashlib.sha256()
-    for f in emitting_sources():
+    for f in [*emitting_sources(), *sorted((HERE / "models").glob("*.toml"))]:
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 

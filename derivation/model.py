@@ -32,20 +32,27 @@ the runtime, which checks scenarios against it and keeps no copy.
 Generalized coordinates q = [x, y, theta2, theta1]; quasi-velocities eta = [v2, omega1]
 (eq. 7); wheel torques tau = [tau_1r, tau_1l, tau_2r, tau_2l] (eq. 15).
 
-Every model the toolkit ships is one :class:`~.chain.ChainModel` in ``MODELS`` at the end of
-this file: its robots and links, each field a :class:`~.parameters.Parameter`.  To add a model,
-append a description there; ``make generate`` (``linkedftc derive``) emits it into
-``generated/<name>/``.  The symbols below are the paper's (N = 2), shared with the paper check.
+Every model the toolkit ships is a description file, ``derivation/models/<name>.toml`` (the
+format: :mod:`.description`), read into a :class:`~.chain.ChainModel` in ``MODELS``: its robots
+and links, each field a :class:`~.parameters.Parameter`.  To add a model, add a file there (or
+derive your own file: ``linkedftc derive --description FILE --out DIR``); ``make generate``
+(``linkedftc derive``) emits it into ``generated/<name>/``.  The symbols below are the paper's
+(N = 2), shared with the paper check.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import sympy as sp
+
+from linkedftc.errors import UsageError
 
 from .chain import ChainModel, Link, Robot
 from .chain import heading as heading
 from .chain import right_normal as right_normal
 from .chain import time_derivative as _time_derivative
+from .description import LINK_FIELDS, ROBOT_FIELDS, field_parameter, load_description, read_description
 from .parameters import BOUNDS as BOUNDS
 from .parameters import Parameter
 
@@ -89,17 +96,10 @@ REF_RATES: dict[sp.Symbol, sp.Expr] = {
 # --- descriptions ---------------------------------------------------------------------
 def robot(i: int, a: float = 0.3, b: float = 0.75, r: float = 0.15, m: float = 30.0, Im: float = 15.625,
           friction: tuple[Parameter | None, Parameter | None] = (None, None)) -> Robot:
-    """Robot ``i`` with parameters named a<i>, b<i>, r<i>, m<i>, Im<i> (defaults: Section 4.1)."""
-    who = f"Robot {i}"
-    return Robot(
-        a=Parameter(f"a{i}", "m", a, "nonnegative",
-                    f"{who}: distance from the axle midpoint P{i} to the centre of mass C{i}"),
-        b=Parameter(f"b{i}", "m", b, "positive", f"{who}: half the wheel track"),
-        r=Parameter(f"r{i}", "m", r, "positive", f"{who}: wheel radius"),
-        m=Parameter(f"m{i}", "kg", m, "positive", f"{who}: mass"),
-        Im=Parameter(f"Im{i}", "kg m^2", Im, "positive", f"{who}: moment of inertia about C{i}"),
-        friction=friction,
-    )
+    """Robot ``i`` with parameters named a<i>, b<i>, r<i>, m<i>, Im<i> (defaults: Section 4.1), declared
+    as a description file declares them (:data:`.description.ROBOT_FIELDS`)."""
+    values = {"a": a, "b": b, "r": r, "m": m, "Im": Im}
+    return Robot(**{k: field_parameter(ROBOT_FIELDS[k], i, v) for k, v in values.items()}, friction=friction)
 
 
 def friction(name: str, default: float = 0.0, what: str = "") -> Parameter:
@@ -107,52 +107,77 @@ def friction(name: str, default: float = 0.0, what: str = "") -> Parameter:
 
 
 #: The paper's link (Section 4.1): d = 1.7 m, hinged on Robot 1's axle, massless.
-PAPER_LINK = Link(d=Parameter("d", "m", 1.7, "positive", "length of the link from the hinge P1 to P2"))
+PAPER_LINK = Link(d=field_parameter(LINK_FIELDS["d"], 1, 1.7, paper=True))
 
-_c1 = friction("c1", what="each wheel of Robot 1")
-_c2 = friction("c2", what="each wheel of Robot 2")
-_per_wheel = {w: friction(f"c_{w}", what=f"wheel {w}") for w in ("1r", "1l", "2r", "2l")}
-
-def _chain(n: int, description: str) -> ChainModel:
-    """n of the paper's robots, links of 1.7 m hinged on the axles (d1 .. d_{n-1})."""
-    return ChainModel(f"chain-{n}", description, robots=tuple(robot(i) for i in range(1, n + 1)),
-                      links=tuple(Link(d=Parameter(f"d{i}", "m", 1.7, "positive",
-                                                   f"length of link {i}, from P{i + 1} to the hinge on Robot {i}"))
-                                  for i in range(1, n)))
+#: The shipped model descriptions, one TOML file each (format: description.py); the file's stem
+#: is the model's name.  They are package data of linkedftc.derivation.
+MODELS_FOLDER = Path(__file__).resolve().parent / "models"
 
 
-#: Every shipped model.  ``nominal`` is the paper's; its p order is a public contract.
-MODELS: dict[str, ChainModel] = {
-    m.name: m
-    for m in (
-        ChainModel("nominal", "The paper's model: no dissipative forces (Section 2.3).",
-                   robots=(robot(1), robot(2)), links=(PAPER_LINK,)),
-        ChainModel("friction", "Viscous friction at each driven wheel, torque -c_i * phi_dot (c1 on Robot 1, "
-                   "c2 on Robot 2); not in the paper.",
-                   robots=(robot(1, friction=(_c1, _c1)), robot(2, friction=(_c2, _c2))), links=(PAPER_LINK,)),
-        ChainModel("friction-per-wheel", "Viscous friction with its own coefficient at each of the four wheels "
-                   "(torque -c_j * phi_dot_j); not in the paper.",
-                   robots=(robot(1, friction=(_per_wheel["1r"], _per_wheel["1l"])),
-                           robot(2, friction=(_per_wheel["2r"], _per_wheel["2l"]))), links=(PAPER_LINK,)),
-        ChainModel("massive-link", "The paper's chain with a massive link: a uniform rod of mass m_L from P2 to "
-                   "the hinge P1, inertia I_L about its middle (defaults: 5 kg, 5 * 1.7^2 / 12 kg m^2).",
-                   robots=(robot(1), robot(2)),
-                   links=(Link(d=PAPER_LINK.d,
-                               mass=Parameter("m_L", "kg", 5.0, "nonnegative", "mass of the link"),
-                               inertia=Parameter("I_L", "kg m^2", 5.0 * 1.7**2 / 12, "nonnegative",
-                                                 "moment of inertia of the link about its middle")),)),
-        ChainModel("offset-hitch", "The paper's chain with the hinge e = 0.2 m behind Robot 1's axle midpoint "
-                   "(an off-axle hitch); the paper's kinematic law does not apply, and tracking P2 is unstable in "
-                   "forward motion (zero_dynamics.py): the look-ahead law tracks a point ahead of Robot 1.",
-                   robots=(robot(1), robot(2)),
-                   links=(Link(d=PAPER_LINK.d, e=Parameter("e", "m", 0.2, "real",
-                                                           "hinge offset: the hinge lies e behind P1")),)),
-        ChainModel("single", "One of the paper's robots alone (N = 1): a 2WD robot, no link.",
-                   robots=(robot(1),), links=()),
-        _chain(3, "Three of the paper's robots in a chain, both links d = 1.7 m, hinges on the axles."),
-        _chain(4, "Four of the paper's robots in a chain, the three links d = 1.7 m, hinges on the axles."),
-    )
-}
+def shipped_files() -> dict[str, Path]:
+    """The shipped description files by model name, ``nominal`` first."""
+    return {p.stem: p for p in sorted(MODELS_FOLDER.glob("*.toml"), key=lambda p: (p.stem != "nominal", p.stem))}
+
+
+def _load_shipped() -> tuple[dict[str, ChainModel], dict[str, str]]:
+    """(the models read, {name: the one-line reason} of those whose file is refused): a broken
+    file breaks only its own model's commands."""
+    models, broken = {}, {}
+    for name, path in shipped_files().items():
+        try:
+            model = load_description(path, source=f"derivation/models/{path.name}")
+        except UsageError as exc:
+            broken[name] = str(exc)
+            continue
+        if model.name != name:
+            broken[name] = (f"model derivation/models/{path.name}: name = {model.name!r} differs from the file's "
+                            f"name; a shipped model is named by its file: remove the name line or rename the file")
+            continue
+        models[name] = model
+    return models, broken
+
+
+#: Every shipped model (``linkedftc derive`` derives them; ``register`` adds a user's).
+#: ``nominal`` is the paper's; its p order is a public contract.
+MODELS, BROKEN = _load_shipped()
+#: Model name -> where it is described (the shipped file, a user's file, ``--chain N``).
+SOURCES: dict[str, str] = {name: f"derivation/models/{name}.toml" for name in MODELS}
+if "nominal" not in MODELS:
+    _why = BROKEN.get("nominal", f"{MODELS_FOLDER / 'nominal.toml'} is missing")
+    raise UsageError(f"{_why}; the paper's model is needed by every derivation command (restore the file from "
+                     "the repository)")
+
+
+def register(model: ChainModel, source: str) -> ChainModel:
+    """Make a model read from a user's description ``source`` (or ``--chain N``) known by name to
+    this process's derivation and emission; a known model's name is refused unless it is that model."""
+    if model.name in MODELS and MODELS[model.name] != model:
+        raise UsageError(f"model {source}: name {model.name!r} is taken by {source_of(model.name)}, which "
+                         f'describes another chain; give yours its own name (name = "my-{model.name}" in the file)')
+    if model.name in BROKEN:
+        raise UsageError(f"model {source}: name {model.name!r} is a shipped model's (whose file is refused: "
+                         f'{BROKEN[model.name]}); give yours its own name (name = "my-{model.name}")')
+    MODELS[model.name] = model
+    SOURCES.setdefault(model.name, source)
+    return model
+
+
+def source_of(name: str) -> str:
+    """Where model ``name`` was described: its file (or ``--chain N``)."""
+    return SOURCES.get(name, f"model {name!r}")
+
+
+def uniform_chain(n: int) -> ChainModel:
+    """A chain of ``n`` of the paper's robots, links d_i = 1.7 m on the axles (``derive --chain N``):
+    the shipped ``chain-N`` (``single`` for one, ``nominal`` for two, where the names differ) if
+    there is one, else one built the same way as a description file would."""
+    shipped = {1: "single", 2: "nominal"}.get(n, f"chain-{n}")
+    if shipped in MODELS:
+        return MODELS[shipped]
+    return read_description({"robots": n, "description": f"A uniform chain of {n} of the paper's robots, links "
+                             "d = 1.7 m, hinges on the axles (linkedftc derive --chain N)."},
+                            f"--chain {n}", default_name=f"chain-{n}")
+
 
 #: The paper's model; module-level helpers of the paper check read its geometry.
 NOMINAL = MODELS["nominal"]
@@ -165,9 +190,6 @@ a1, a2, b1, b2, r1, r2, m1, m2, Im1, Im2, d = (p.symbol for p in NOMINAL_PARAMET
 PARAMETERS: tuple[sp.Symbol, ...] = tuple(p.symbol for p in NOMINAL_PARAMETERS)
 #: Section 4.1 of the paper (Fukao et al. 2000 robots, d = 1.7 m): the nominal defaults.
 PAPER_PARAMETERS: dict[str, float] = {p.name: p.default for p in NOMINAL_PARAMETERS}
-#: The friction model's extra parameters (c1, c2).
-FRICTION_PARAMETERS: tuple[Parameter, ...] = (_c1, _c2)
-c1, c2 = _c1.symbol, _c2.symbol
 
 
 def points() -> dict[str, sp.Matrix]:

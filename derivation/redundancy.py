@@ -11,7 +11,12 @@ For the paper's chain (two robots, on-axle hinge) the singular set is solved in 
 as values of tan(theta1 - theta2) in the parameters.  For every other chain it is
 characterised numerically at the default parameters: the rank measure
 rho = sigma_2 / sigma_1 of Bbar sigma is sampled on a grid of the admissible relative angles
-and each local minimum refined; rho < RANK_TOL is a singular configuration.  Bbar is evaluated
+and each local minimum refined; rho < RANK_TOL is a singular configuration.  The admissible set is
+also cut by the chain's kinematic singularity, where the heading rates stop being determined by
+eta (``constraints.heading_rate_determinant`` D = 0): with every hinge on an axle D vanishes only
+on the edge of the box, but a hinge offset moves part of it inside (N = 3, e2 != 0), where S, and
+so Bbar, grows without bound and rho -> 0 as at the box's edge.  The grid and the searches keep to
+the region around the straight chain where D keeps its sign, EDGE away from where it changes.  Bbar is evaluated
 on the grid once, as the 2x2 minors of its column pairs, from which each pattern's rho and the
 sign changes of its minors follow; the local searches evaluate one point with plain floats.  The
 manifest records which method gave each entry; it never holds a complex or infinite value.
@@ -25,10 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
-from scipy.ndimage import maximum_filter
+from scipy.ndimage import label, maximum_filter
 from scipy.optimize import minimize
 
 from .chain import ChainModel
+from .constraints import constraint_matrix, heading_rate_determinant
 from .model import NOMINAL, theta1, theta2
 from .symbolic import phi
 
@@ -85,11 +91,13 @@ def pattern_rank(Bbar: sp.Matrix, sigma) -> PatternRank:
     return PatternRank(tuple(sigma), 2, "generic", where)
 
 
-def redundancy_table(Bbar: sp.Matrix, model: ChainModel = NOMINAL) -> list[PatternRank]:
+def redundancy_table(Bbar: sp.Matrix, model: ChainModel = NOMINAL, A: sp.Matrix | None = None) -> list[PatternRank]:
+    """The class of every failure pattern (``A``: the constraint matrix, for the chain's kinematic
+    singular set; derived again when not given)."""
     patterns = all_patterns(len(model.wheels))
     if model.n_robots == 2 and model.on_axle:
         return [pattern_rank(Bbar, s) for s in patterns]
-    return _numeric_table(Bbar, model, patterns)
+    return _numeric_table(Bbar, model, patterns, A)
 
 
 # --- numeric characterisation -------------------------------------------------------------------
@@ -100,7 +108,7 @@ class _Sampled:
     evaluation; at one point of a local search, a plain-float function shares its common
     subexpressions (about 100x faster than NumPy on one point)."""
 
-    def __init__(self, Bbar: sp.Matrix, model: ChainModel):
+    def __init__(self, Bbar: sp.Matrix, model: ChainModel, A: sp.Matrix | None = None):
         defaults = {p.symbol: sp.sympify(p.default) for p in model.declarations}
         rel = model.relative(Bbar.xreplace(defaults))  # the same as .subs(defaults), 20x faster
         args = [*model.phi, model.theta[-1]]
@@ -112,11 +120,46 @@ class _Sampled:
         axis = np.linspace(-ADMISSIBLE, ADMISSIBLE, self.size)
         self.grid = np.array(list(itertools.product(axis, repeat=n_rel))) if n_rel else np.zeros((1, 0))
         self.pairs = list(itertools.combinations(range(self.n), 2))
-        m = self.matrices(self.grid)
+        A = constraint_matrix(model) if A is None else A
+        det = heading_rate_determinant(A, model).xreplace(defaults)
+        self._det = sp.lambdify(model.phi, det, "numpy")
+        self._det_point = sp.lambdify(model.phi, det, "math")  # one point of a search, plain floats
+        self._det0 = float(det.xreplace(dict.fromkeys(model.phi, 0)))
+        self.regular = self.regular_at(self.grid)
+        if n_rel:  # the region around the straight chain (grid index of angle 0: the middle)
+            parts, _ = label(self.regular.reshape((self.size,) * n_rel))
+            middle = parts[(self.size // 2,) * n_rel]
+            self.regular = (parts.ravel() == middle) & (middle > 0)
+        step = 2 * ADMISSIBLE / (self.size - 1)
+        reach = 2 * math.ceil(EDGE / step) + 1  # grid points within EDGE of the kinematic singular set
+        self.cut = not bool(np.all(self.regular))
+        self.far = ~maximum_filter(~self.regular.reshape((self.size,) * n_rel), size=reach, mode="nearest").ravel() \
+            if n_rel and self.cut else self.regular
+        with np.errstate(all="ignore"):  # beyond the kinematic singular set (not regular: never read)
+            m = self.matrices(self.grid)
         x, y = m[:, 0, :], m[:, 1, :]
         self._xx, self._yy, self._xy = x * x, y * y, x * y
         self._minors = np.stack([x[:, i] * y[:, j] - x[:, j] * y[:, i] for i, j in self.pairs], axis=1)
         self._near = _near_sign_changes(self._minors, (self.size,) * n_rel) if n_rel else None
+
+    def regular_at(self, angles: np.ndarray) -> np.ndarray:
+        """Whether the chain's kinematics are regular at each row of relative angles: D keeps the
+        sign it has on the straight chain (D is a few products of sines and cosines: no division)."""
+        angles = np.atleast_2d(angles)
+        if angles.shape[1] == 0:
+            return np.ones(len(angles), dtype=bool)
+        d = np.broadcast_to(np.asarray(self._det(*angles.T), dtype=float), (len(angles),))
+        return d / self._det0 > 0
+
+    def far_from_singular(self, x: np.ndarray) -> bool:
+        """``x`` is regular, and so is every point EDGE away from it along each angle (inside the box)."""
+        trials = [np.asarray(x, dtype=float)]
+        for j in range(len(x)):
+            for sign in (-1.0, 1.0):
+                t = np.array(x, dtype=float)
+                t[j] = min(max(t[j] + sign * EDGE, -ADMISSIBLE), ADMISSIBLE)
+                trials.append(t)
+        return bool(np.all(self.regular_at(np.array(trials))))
 
     def matrices(self, angles: np.ndarray) -> np.ndarray:
         """Bbar for each row of relative angles: (points, 2, 2N)."""
@@ -129,10 +172,13 @@ class _Sampled:
         return [k for k, (i, j) in enumerate(self.pairs) if i in cols and j in cols]
 
     def grid_rho(self, cols: list[int]) -> np.ndarray:
-        """rho of Bbar sigma (``cols``: the healthy wheels) at every grid point."""
+        """rho of Bbar sigma (``cols``: the healthy wheels) at every grid point (NaN where not regular)."""
         det = np.sum(self._minors[:, self._pairs_of(cols)] ** 2, axis=1)
         a, c, b = (np.sum(v[:, cols], axis=1) for v in (self._xx, self._yy, self._xy))
-        return _rho_of(a, b, c, det)
+        if not self.cut:
+            return _rho_of(a, b, c, det)
+        with np.errstate(all="ignore"):
+            return np.where(self.regular, _rho_of(a, b, c, det), np.nan)
 
     def near_all(self, cols: list[int]) -> np.ndarray:
         """The grid points within one grid step of a sign change of every minor of Bbar sigma."""
@@ -143,6 +189,8 @@ class _Sampled:
         n, pairs = self.n, [self.pairs[k] for k in self._pairs_of(cols)]
 
         def rho(angles) -> float:
+            if self.cut and not self._det_point(*angles) / self._det0 > 0:
+                return 1.0  # beyond the kinematic singular set: not admissible (rho <= 1 inside)
             v = self._point(*angles, 0.3)
             x, y = v[:n], v[n:]
             det = sum((x[i] * y[j] - x[j] * y[i]) ** 2 for i, j in pairs)
@@ -174,8 +222,8 @@ def _near_sign_changes(minors: np.ndarray, shape: tuple[int, ...]) -> np.ndarray
     return near
 
 
-def _numeric_table(Bbar: sp.Matrix, model: ChainModel, patterns) -> list[PatternRank]:
-    bbar = _Sampled(Bbar, model)
+def _numeric_table(Bbar: sp.Matrix, model: ChainModel, patterns, A: sp.Matrix | None = None) -> list[PatternRank]:
+    bbar = _Sampled(Bbar, model, A)
     mirror = _mirror_symmetric(bbar.matrices, model)
     out: dict[tuple[int, ...], PatternRank] = {}
     for sigma in patterns:
@@ -210,12 +258,12 @@ def _reflected(rank: PatternRank, sigma: tuple[int, ...], model: ChainModel) -> 
     return _generic(sigma, sorted(points, key=_order), model, rank.method, total=rank.total_points)
 
 
-def _starts(near_all: np.ndarray, rho: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Where the local searches start: grid points inside the EDGE margin that lie within one
-    grid step of a sign change of every 2x2 minor (rank < 2 needs all of them to vanish), the
-    lowest rho first."""
-    inner = np.all(np.abs(grid) <= ADMISSIBLE - EDGE, axis=1)
-    order = np.argsort(rho, kind="stable")
+def _starts(near_all: np.ndarray, rho: np.ndarray, grid: np.ndarray, far: np.ndarray) -> np.ndarray:
+    """Where the local searches start: grid points inside the EDGE margin (of the box and of the
+    kinematic singular set, ``far``) that lie within one grid step of a sign change of every 2x2
+    minor (rank < 2 needs all of them to vanish), the lowest rho first."""
+    inner = np.all(np.abs(grid) <= ADMISSIBLE - EDGE, axis=1) & far
+    order = np.argsort(np.where(far, rho, np.inf), kind="stable")
     return order[(near_all & inner)[order]]
 
 
@@ -226,14 +274,14 @@ def _numeric_rank(model, sigma, bbar: _Sampled) -> PatternRank:
     if len(cols) < 2:
         return PatternRank(tuple(sigma), len(cols) and 1, "never", "everywhere", **kw)
     rho = bbar.grid_rho(cols)
-    if np.max(rho) < RANK_TOL:
+    if np.max(rho[bbar.regular]) < RANK_TOL:
         return PatternRank(tuple(sigma), 1, "never", "everywhere", **kw)
     if grid.shape[1] == 0:
         return PatternRank(tuple(sigma), 2, "always", "", **kw)
     rank_of = bbar.rank_of(cols)
     step = 2 * ADMISSIBLE / (bbar.size - 1)
     points: list[tuple[float, ...]] = []
-    for i in _starts(bbar.near_all(cols), rho, grid)[:MAX_STARTS]:
+    for i in _starts(bbar.near_all(cols), rho, grid, bbar.far)[:MAX_STARTS]:
         if any(_near(grid[i], p, 2 * step) for p in points):  # already on a found point or line
             continue
         # The nearest singular point: rho plus a small pull to the start, so that the search
@@ -244,7 +292,9 @@ def _numeric_rank(model, sigma, bbar: _Sampled) -> PatternRank:
                        options={"xatol": 1e-12, "fatol": 1e-16, "maxiter": 4000})
         if rank_of(res.x) >= RANK_TOL or np.max(np.abs(res.x)) > ADMISSIBLE - 1e-4:  # not singular, or at the edge
             continue
-        point = _free_angles(res.x, rank_of)
+        if bbar.cut and not bbar.far_from_singular(res.x):  # rho -> 0 where the kinematics break, too
+            continue
+        point = _free_angles(res.x, rank_of, bbar)
         if all(not _same(point, p) for p in points):
             points.append(point)
     if not points:
@@ -267,15 +317,18 @@ def _generic(sigma, points, model: ChainModel, method: str, total: int) -> Patte
     return PatternRank(tuple(sigma), 2, "generic", where, model.wheels, method, tuple(points), total)
 
 
-def _free_angles(x: np.ndarray, rank_of) -> tuple[float, ...]:
+def _free_angles(x: np.ndarray, rank_of, bbar: _Sampled) -> tuple[float, ...]:
     """The singular point ``x``, with NaN for each relative angle along which it stays singular
-    (a line of the singular set parallel to that axis: "any theta_i - theta_{i+1}")."""
+    (a line of the singular set parallel to that axis, as far as the chain's kinematics are
+    regular: "any theta_i - theta_{i+1}")."""
     out = [float(v) for v in x]
     for j in range(len(x)):
         trial = np.array(x, dtype=float)
         free = True
         for v in np.linspace(-ADMISSIBLE + EDGE, ADMISSIBLE - EDGE, 9):
             trial[j] = v
+            if bbar.cut and not bbar.far_from_singular(trial):
+                continue
             if rank_of(trial) >= 100 * RANK_TOL:
                 free = False
                 break

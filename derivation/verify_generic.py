@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from .constraints import heading_rate_determinant
 from .derive import Derived
 from .redundancy import RANK_TOL
 from .symbolic import is_zero
@@ -36,6 +37,7 @@ from .verify_points import (
     ANGLE,
     SEED,
     Numeric,
+    Regularity,
     Sample,
     configurations_at,
     default_parameters,
@@ -218,7 +220,9 @@ def run_model_checks(dv: Derived, root=None, log: Callable[[str], None] | None =
     """The model-independent checks of ``dv`` (all of :data:`CHECKS`, or those named), in
     order; ``root``: the folder of the generated functions; ``log`` gets each one's time."""
     names = list(CHECKS) if checks is None else [n for n in CHECKS if n in set(checks)]
-    ctx = Context(sample(dv.model, N_POINTS, np.random.default_rng(SEED)), np.random.default_rng(SEED + 1), root)
+    regular = Regularity(heading_rate_determinant(dv["A"], dv.model), dv.model) if not dv.model.on_axle else None
+    ctx = Context(sample(dv.model, N_POINTS, np.random.default_rng(SEED), regular), np.random.default_rng(SEED + 1),
+                  root)
     out: list[Record] = []
     for name in names:
         t0 = time.perf_counter()

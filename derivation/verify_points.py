@@ -78,17 +78,28 @@ class Sample:
         return self.values[group]
 
 
-def sample(model: ChainModel, n: int, rng: np.random.Generator) -> Sample:
-    """Random points for every input group (see emit.input_symbols)."""
+def sample(model: ChainModel, n: int, rng: np.random.Generator, regular: Regularity | None = None) -> Sample:
+    """Random points for every input group (see emit.input_symbols); with ``regular``, the
+    configurations where the chain's kinematics are singular for the drawn parameters (a hinge
+    offset puts some inside |theta_i - theta_{i+1}| < ANGLE) are drawn again."""
     q = random_configurations(model, rng, n)
     thN = q[2]
     ref = np.vstack([q[0] + rng.normal(0, 0.5, n), q[1] + rng.normal(0, 0.5, n),
                      thN + rng.uniform(-1.2, 1.2, n), rng.uniform(0.3, 2.0, n), rng.normal(0, 0.5, (5, n))])
-    return Sample(n, {
+    values = {
         "q": q, "qdot": rng.normal(0.0, 1.0, (len(model.q), n)), "eta": rng.normal(0.0, 1.0, (2, n)),
         "tau": rng.normal(0.0, 5.0, (len(model.wheels), n)), "ref": ref, "k": rng.uniform(0.2, 2.0, (3, n)),
         "p": random_parameters(model, rng, n),
-    })
+    }
+    if regular is not None:  # new relative angles (from another generator) where the kinematics break
+        again = np.random.default_rng(SEED + 7)
+        for _ in range(200):
+            bad = ~regular(relative_angles(model, q), values["p"])
+            if not bad.any():
+                break
+            fresh = random_configurations(model, again, int(bad.sum()))
+            q[3:, bad] = q[2, bad] + (fresh[3:] - fresh[2])
+    return Sample(n, values)
 
 
 def law_inputs(groups: dict, base: dict, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -108,6 +119,34 @@ def law_inputs(groups: dict, base: dict, rng: np.random.Generator) -> dict[str, 
     out["xi"] = xi
     out["k"] = rng.uniform(0.2, 2.0, (len(groups["k"]), *tail))
     return out
+
+
+class Regularity:
+    """Where the chain's kinematics are regular: the heading-rate determinant D(phi, p)
+    (``constraints.heading_rate_determinant``) keeps the sign it has on the straight chain at the
+    point and EDGE rad away from it along each relative angle."""
+
+    EDGE = 0.1
+
+    def __init__(self, det: sp.Expr, model: ChainModel):
+        self.f = sp.lambdify([list(model.phi), list(model.parameters)], det, "numpy")
+        self.n_rel = model.n_robots - 1
+
+    def __call__(self, phis: np.ndarray, p: np.ndarray) -> np.ndarray:
+        phis = np.asarray(phis, float).reshape(self.n_rel, -1)
+        n = phis.shape[1]
+        if self.n_rel == 0:
+            return np.ones(n, dtype=bool)
+        d0 = np.broadcast_to(np.asarray(self.f(np.zeros_like(phis), p), float), (n,))
+        ok = np.ones(n, dtype=bool)
+        for j in range(-1, self.n_rel):
+            for step in ((0.0,) if j < 0 else (-self.EDGE, self.EDGE)):
+                moved = phis.copy()
+                if j >= 0:
+                    moved[j] += step
+                with np.errstate(all="ignore"):
+                    ok &= np.broadcast_to(np.asarray(self.f(moved, p), float), (n,)) / d0 > 0
+        return ok
 
 
 class Numeric:

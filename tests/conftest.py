@@ -11,7 +11,7 @@ PAPER_P = np.array([0.3, 0.3, 0.75, 0.75, 0.15, 0.15, 30.0, 30.0, 15.625, 15.625
 
 
 #: Shipped models whose derivation takes more than ~25 s here: their tests are marked slow.
-SLOW_MODELS = frozenset({"offset-hitch", "chain-3", "chain-4"})
+SLOW_MODELS = frozenset({"offset-hitch", "chain-3", "chain-4", "offset-chain-3"})
 
 
 def shipped_models(*, fast_only: bool = False) -> list:

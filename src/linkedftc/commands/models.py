@@ -26,8 +26,8 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
                         "parameters (name, unit, default, bound, description), functions}")
 
 
-def _origin(root) -> str:
-    if os.environ.get("LINKEDFTC_GENERATED"):
+def _origin(root, default: bool = False) -> str:
+    if os.environ.get("LINKEDFTC_GENERATED") and not default:
         return "$LINKEDFTC_GENERATED"
     if gen.is_installed_copy(root):
         return "installed with linkedftc"
@@ -94,6 +94,14 @@ def run(args: argparse.Namespace) -> int:
             for p in it["parameters"]:
                 print(_param_text(p))
         print('\nuse one with model = "NAME" in a scenario, or --set model=NAME')
+        other = gen.shadowed_folder()
+        if other is not None:
+            here = set(gen.available_models(root))
+            names = [m for m in gen.available_models(other) if m not in here]
+            if names:
+                print(f"not read while $LINKEDFTC_GENERATED is set, in {other} ({_origin(other, default=True)}): "
+                      f"{', '.join(names)}; unset LINKEDFTC_GENERATED to use them, or derive them into {root} "
+                      f"(linkedftc derive --model NAME --out {root} --force)")
     for line in broken:
         print(line, file=sys.stderr)
     return 2 if broken else 0

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 from ..errors import UsageError
+from ..scenarios.tables import suggest
 from ._derivation import import_derivation
 
 HELP = "verify the derivation: the paper's printed equations, or --model NAME's model-independent checks"
@@ -37,6 +38,8 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", metavar="NAME", default=None,
                    help="run the model-independent checks of this model (`linkedftc models` lists them) "
                         "instead of the paper check")
+    p.add_argument("--description", metavar="FILE", type=Path, default=None,
+                   help="run the model-independent checks of the model a TOML description FILE describes")
     p.add_argument("--json", action="store_true", help="print a JSON list of {id, equation, status, detail}")
     p.add_argument("--html", metavar="FILE", type=Path, default=None,
                    help="also write the verification rendered as one self-contained HTML file (MathML)")
@@ -78,7 +81,14 @@ def _write(outputs: dict[str, Path], doc, force: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.model is not None and args.description is not None:
+        raise UsageError("give --model NAME or --description FILE, not both")
     outputs = _outputs(args)
+    if args.description is not None:
+        mdl = import_derivation("model")
+        model = mdl.register(import_derivation("description").load_description(args.description),
+                             str(args.description))
+        return _run_model(model.name, args.json, outputs, args.force)
     if args.model is not None:
         return _run_model(args.model, args.json, outputs, args.force)
     verify = import_derivation("verify")
@@ -98,13 +108,20 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None, force: bool = False) -> int:
     model = import_derivation("model")
+    if name in model.BROKEN:
+        raise UsageError(model.BROKEN[name])
     if name not in model.MODELS:
-        raise UsageError(f"unknown model '{name}'; available models: {', '.join(model.MODELS)}")
+        known = [*model.MODELS, *sorted(model.BROKEN)]
+        raise UsageError(f"unknown model '{name}'{suggest(name, known)}; available models: {', '.join(known)}; "
+                         "or check your own with --description FILE")
     derive = import_derivation("derive")
     generic = import_derivation("verify_generic")
     log = None if as_json else (lambda line: print(line, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
-    dv = derive.derive(name, check=False, log=log)
+    try:
+        dv = derive.derive(name, check=False, log=log)
+    except (derive.DescriptionError, derive.DerivationError) as exc:
+        raise UsageError(f"{exc}; fix the description: {model.source_of(name)}") from None
     t1 = time.perf_counter()
     records = generic.run_model_checks(dv, log=log)
     t2 = time.perf_counter()

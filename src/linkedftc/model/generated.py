@@ -267,6 +267,15 @@ def load_model(model: str = "nominal", root: Path | None = None) -> GeneratedMod
     return _load(model, model_folder(model, root).resolve())
 
 
+def shadowed_folder() -> Path | None:
+    """The default folder of generated models (the checkout's generated/ or the installed copy)
+    while ``$LINKEDFTC_GENERATED`` points elsewhere: its models exist but are not read (None otherwise)."""
+    env = os.environ.get("LINKEDFTC_GENERATED")
+    if not env or Path(env).resolve() == DEFAULT_FOLDER.resolve() or not (DEFAULT_FOLDER / "manifest.json").is_file():
+        return None
+    return DEFAULT_FOLDER
+
+
 def available_models(root: Path | None = None) -> list[str]:
     """The models in ``root`` (``nominal`` first); an error when it holds none at all."""
     root = generated_root() if root is None else Path(root)
