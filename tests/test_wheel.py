@@ -170,7 +170,7 @@ def derived(we):
     done = {}
     for k, p in started.items():
         try:
-            out, err = p.communicate(timeout=600)
+            out, err = p.communicate(timeout=1200)  # all models: make generate took 971 s, cores shared
         except subprocess.TimeoutExpired:
             p.kill()
             out, err = p.communicate()
