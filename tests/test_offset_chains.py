@@ -8,6 +8,7 @@ region is checked fast; deriving and verifying such a chain takes minutes here, 
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -82,5 +83,10 @@ def test_the_shipped_offset_chain_verifies():
 def test_a_negative_offset_with_a_massive_link_verifies(tmp_path):
     path = tmp_path / "oc-mass.toml"
     path.write_text("robots = 3\n[[links]]\ne = -0.15\n[[links]]\ne = -0.15\nmass = 5.0\ninertia = 1.2\n")
-    res = verify("--description", str(path))
-    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stdout[-3000:] + res.stderr[-3000:]
+    res = verify("--description", str(path), "--json")
+    assert "Traceback" not in res.stderr, res.stderr[-3000:]
+    records = {r["id"]: r for r in json.loads(res.stdout)}
+    # not derived into a generated folder: the CasADi comparison has nothing to load, and says so
+    assert records.pop("casadi")["status"] == "failed" and res.returncode == 1
+    assert {r["status"] for r in records.values()} == {"verified"}, records
+    assert {"M-spd", "M1bar-spd", "StAt", "energy", "kane", "redundancy"} <= set(records)
