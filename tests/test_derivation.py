@@ -23,8 +23,6 @@ from linkedftc.derivation.model import (
     a2,
     b1,
     b2,
-    c1,
-    c2,
     d,
     eta,
     m1,
@@ -214,6 +212,10 @@ def test_E_is_Mdot_qdot_minus_dT_dq(nominal, T_ind):
 
 
 def test_friction_E_adds_rayleigh_force(nominal, friction, T_ind):
+    # the friction model's own symbols (declared in derivation/models/friction.toml), after the paper's p
+    extra = tuple(friction.variant.parameters)[len(PARAMETERS):]
+    assert tuple(friction.variant.parameters) == PARAMETERS + extra and [str(c) for c in extra] == ["c1", "c2"]
+    c1, c2 = extra
     w = independent_wheel_rates()
     R = sp.Rational(1, 2) * (c1 * (w[0] ** 2 + w[1] ** 2) + c2 * (w[2] ** 2 + w[3] ** 2))
     dR = sp.Matrix([sp.diff(R, c) for c in qdot])
@@ -223,7 +225,6 @@ def test_friction_E_adds_rayleigh_force(nominal, friction, T_ind):
     for k in ("M", "B", "A", "S", "M1bar", "M2bar", "Bbar"):
         assert_zero_matrix(friction[k] - nominal[k], f"friction {k} - nominal {k}")
     assert_zero_matrix(friction["E"].subs({c1: 0, c2: 0}) - nominal["E"], "E_friction(c=0) - E_nominal")
-    assert tuple(friction.variant.parameters) == PARAMETERS + (c1, c2)
 
 
 # --- reduced dynamics (17)-(18) ---------------------------------------------------------------
