@@ -369,7 +369,7 @@ def test_figures_draw_the_true_points_of_the_chain(model, rng):
     from types import SimpleNamespace
 
     from linkedftc.model.generated import model_chain
-    from linkedftc.outputs.plots import _draw_chain, chain_points, new_figure
+    from linkedftc.outputs.plots import _draw_chain, chain_points, new_figure, point_label
     from linkedftc.scenarios.scenario import parameter_defaults
 
     chain, p = model_chain(model), parameter_defaults(model)
@@ -396,7 +396,8 @@ def test_figures_draw_the_true_points_of_the_chain(model, rng):
         np.testing.assert_allclose(np.hypot(*(right - left).T), 2 * p[rp["b"]], rtol=1e-12)
     ax = new_figure().subplots()
     _draw_chain(ax, res)
-    assert {f"Robot {i} (P{i})" for i in range(1, chain.n_robots + 1)} <= {ln.get_label() for ln in ax.lines}
+    assert {f"Robot {i} ({point_label(f'P{i}')})" for i in range(1, chain.n_robots + 1)} <= {
+        ln.get_label() for ln in ax.lines}
 
 
 def test_the_structure_of_a_chain_of_three_holds_the_flat_law_s_states():

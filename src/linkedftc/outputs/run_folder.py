@@ -160,7 +160,10 @@ class RunFolder:
     def _make_parents(self) -> None:
         missing = [p for p in (self.out.parent, *self.out.parent.parents) if not p.exists()]
         for p in reversed(missing):
-            p.mkdir()
+            try:
+                p.mkdir()
+            except FileExistsError:  # another run made it meanwhile (two runs into a new runs/): not ours
+                continue
             self._created.append(p)
 
     def _write_marker(self, folder: Path) -> None:
