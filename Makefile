@@ -29,11 +29,15 @@ demo: $(STAMP)  ## the paper's scenario (Section 4.1) with its figures, then wit
 	$(PY) -m linkedftc simulate paper --monitor memory --out runs/paper-memory --force
 	@echo "figures: runs/paper/fig*.png and runs/paper-memory/fig*.png"
 
+# Test processes (pytest-xdist; each test file stays in one process, so its module fixtures are
+# built once): 2, CI's cores, halves the default run here (docs/choices.md). TEST_WORKERS=0: one process.
+TEST_WORKERS ?= 2
+
 test: $(STAMP)  ## the default test run (fast; slow tests excluded)
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 test-slow: $(STAMP)  ## only the tests marked slow
-	$(PY) -m pytest -m slow
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile -m slow
 
 generate: $(STAMP)  ## derive both models and rewrite generated/
 	$(PY) -m linkedftc derive

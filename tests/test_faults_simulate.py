@@ -439,8 +439,10 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout: float = 60.0) -> bool
 
 #: (seconds after the run folder was opened, empty cache): the first catches the compile (an
 #: empty cache) or the run, the others the run and the writing of the figures; the delays are
-#: drawn from a seeded generator printed with any failure.
-SEED = random.randrange(1 << 30)
+#: drawn from a seeded generator printed with any failure (one seed per test run: pytest-xdist's
+#: workers collect the same delays from the run's shared id).
+SEED = (int(os.environ["PYTEST_XDIST_TESTRUNUID"][:7], 16) if "PYTEST_XDIST_TESTRUNUID" in os.environ
+        else random.randrange(1 << 30))
 DELAYS = [(round(random.Random(SEED + i).uniform(lo, hi), 3), fresh)
           for i, (lo, hi, fresh) in enumerate([(0.0, 1.0, True), (0.0, 1.5, False), (0.5, 3.0, False)])]
 
