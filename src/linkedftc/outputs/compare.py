@@ -63,7 +63,12 @@ def flatten(value, prefix: str = "") -> dict[str, object]:
 
 def scenario_differences(runs: list[RunRecord]) -> list[tuple[str, list[object]]]:
     """(key, the value of each run) of every scenario key whose values differ (absent: None)."""
-    flat = [flatten({k: v for k, v in r.scenario.items() if k not in NOT_COMPARED}) for r in runs]
+    return differences([{k: v for k, v in r.scenario.items() if k not in NOT_COMPARED} for r in runs])
+
+
+def differences(dicts: list[dict]) -> list[tuple[str, list[object]]]:
+    """(dotted key, the value in each dict) of every key whose values differ (absent: None)."""
+    flat = [flatten(d) for d in dicts]
     keys = sorted(set().union(*flat), key=lambda k: (k.split(".")[0], k))
     return [(k, [f.get(k) for f in flat]) for k in keys if len({repr(f.get(k)) for f in flat}) > 1]
 
@@ -86,8 +91,8 @@ def compare_html(runs: list[RunRecord]) -> str:
     return page(f"linkedftc compare: {names}", sub, "\n".join(body))
 
 
-def write_compare(paths: list[Path], out: Path, *, force: bool = False) -> Path:
-    """Write the comparison of the runs in ``paths`` to ``out`` (whole or not at all)."""
+def check_out(out: Path, *, force: bool = False) -> Path:
+    """``out`` as a file that may be written, or a one-line UsageError."""
     out = Path(out)
     if out.is_dir():
         raise UsageError(f"{out} is a folder; give a file name for --out (e.g. {out / 'compare.html'})")
@@ -95,6 +100,12 @@ def write_compare(paths: list[Path], out: Path, *, force: bool = False) -> Path:
         raise UsageError(f"{out} exists; add --force to replace it or give another --out")
     if not out.parent.is_dir():
         raise UsageError(f"{out.parent} does not exist; create it or give another --out")
+    return out
+
+
+def write_compare(paths: list[Path], out: Path, *, force: bool = False) -> Path:
+    """Write the comparison of the runs in ``paths`` to ``out`` (whole or not at all)."""
+    out = check_out(out, force=force)
     text = compare_html(read_runs(paths))
     return write_report(out.parent, text, out.name)
 
