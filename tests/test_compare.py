@@ -5,6 +5,7 @@ refused in one line."""
 from __future__ import annotations
 
 import contextlib
+import csv
 import io
 import os
 import re
@@ -117,3 +118,103 @@ def test_the_page_renders_at_1400_px_with_nothing_cut_off(page, tmp_path):
     artifacts = Path(os.environ.get("LINKEDFTC_TEST_ARTIFACTS", Path(__file__).parent / "artifacts"))
     artifacts.mkdir(parents=True, exist_ok=True)
     (artifacts / "compare-paper-memory.png").write_bytes(page.screenshot)
+
+
+# ---------------------------------------------------------------------------- sweeps side by side
+SWEEP = """
+base = "paper"
+description = "k1 with the {monitor} monitor"
+[set]
+duration = 2.0
+"failures[1].time" = 1.0
+"verdict.settle" = 0.3
+"verdict.error_settle" = 0.3
+"monitor.name" = "{monitor}"
+[grid]
+"{key}" = [1.0, 2.0]
+[analysis]
+curves = ["max_abs_error"]
+"""
+
+
+@pytest.fixture(scope="module")
+def sweeps(tmp_path_factory):
+    """Three 2-run sweeps of 2 s: gains.k1 with each monitor, and gains.k4 (no key shared with k1)."""
+    root = tmp_path_factory.mktemp("sweeps")
+    out = {}
+    for name, monitor, key in (("inst", "instantaneous", "gains.k1"), ("mem", "memory", "gains.k1"),
+                               ("k4", "memory", "gains.k4")):
+        spec = root / f"{name}.toml"
+        spec.write_text(SWEEP.format(monitor=monitor, key=key))
+        assert main(["sweep", str(spec), "--out", str(root / name), "--workers", "1", "--no-plots", "--quiet"]) == 0
+        out[name] = root / name
+    return out
+
+
+@pytest.fixture(scope="module")
+def sweep_page(sweeps, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep-page") / "sweeps.html"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["compare", str(sweeps["inst"]), str(sweeps["mem"]), "--out", str(out)]) == 0
+    assert printed.getvalue().strip() == f"wrote {out}"
+    return out
+
+
+def _aggregate(folder: Path) -> list[dict]:
+    with (folder / "aggregate.csv").open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_sweeps_side_by_side_verdicts_differences_points_and_curves(sweeps, sweep_page):
+    from linkedftc.batch.compare import matched_points, read_sweeps, spec_differences
+    from linkedftc.batch.metrics import sweep_verdict
+
+    text = sweep_page.read_text()
+    assert "<script" not in text
+    assert re.findall(r"<h2>([^<]+)</h2>", text) == [
+        "Verdicts", "What differs", "Grid points", "Against gains.k1"]
+    assert text.count('src="data:image/png;base64,') == 1
+    pair = read_sweeps([sweeps["inst"], sweeps["mem"]])
+    for s in pair:  # each sweep's verdict line, as `linkedftc sweep` printed it
+        assert sweep_verdict(s.rows)["text"].partition(" — ")[2] in text
+    diffs = dict(spec_differences(pair))
+    assert diffs["set.monitor.name"] == ["instantaneous", "memory"] and "description" not in diffs
+    assert "<code>set.monitor.name</code>" in text
+    # every grid point in both, with each sweep's mean error and B's difference to A
+    assert [p for p, _ in matched_points(pair)] == [(1.0,), (2.0,)]
+    for a, b in zip(_aggregate(sweeps["inst"]), _aggregate(sweeps["mem"]), strict=True):
+        ea, eb = float(a["max_abs_error_mean"]), float(b["max_abs_error_mean"])
+        row = next(r for r in text.split("<tr>") if r.startswith(f"<td>{a['gains.k1']}</td>"))
+        d = eb - ea
+        assert f"{ea:.4g}" in row and f"{eb:.4g}" in row
+        assert ("+" if d > 0 else "−" if d < 0 else "±") + f"{abs(d):.4g}" in row, row
+
+
+def test_sweeps_refused_in_one_line_exit_2(sweeps, runs, tmp_path, capsys):
+    (_, pa), _ = runs
+    out = tmp_path / "c.html"
+
+    def refused(args, words):
+        assert main(["compare", *map(str, args), "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and err.startswith("linkedftc compare: error:") and words in err, err
+        assert not out.exists()
+
+    refused([sweeps["inst"], pa], "compare either run folders or sweep folders")
+    refused([pa, sweeps["inst"]], "compare either run folders or sweep folders")
+    refused([sweeps["inst"], sweeps["k4"]], "share no varied key")
+    refused([sweeps["inst"]], "two or more sweep folders")
+
+
+def test_the_sweep_page_renders_at_1400_px_with_nothing_cut_off(sweep_page, tmp_path):
+    if not available():
+        pytest.skip("chromium is not installed (/usr/bin/chromium)")
+    with Chromium(tmp_path / "profile") as browser:
+        page = browser.open(sweep_page, width=1400)
+    assert page.errors == [] and page.info["scripts"] == 0 and page.info["remote"] == []
+    assert page.info["page_width"] <= 1400 and page.info["cut_off"] == []
+    assert all(ok and w > 500 for ok, w, _ in page.info["images"]) and len(page.info["images"]) == 1
+    artifacts = Path(os.environ.get("LINKEDFTC_TEST_ARTIFACTS", Path(__file__).parent / "artifacts"))
+    artifacts.mkdir(parents=True, exist_ok=True)
+    (artifacts / "compare-sweeps.png").write_bytes(page.screenshot)
