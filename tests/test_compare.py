@@ -148,6 +148,12 @@ def sweeps(tmp_path_factory):
         spec.write_text(SWEEP.format(monitor=monitor, key=key))
         assert main(["sweep", str(spec), "--out", str(root / name), "--workers", "1", "--no-plots", "--quiet"]) == 0
         out[name] = root / name
+    spec = root / "k1k4.toml"  # 2 x 2 points: k1 shared with inst, but no point the same
+    text = SWEEP.format(monitor="memory", key="gains.k1").replace(
+        '"gains.k1" = [1.0, 2.0]', '"gains.k1" = [1.0, 2.0]\n"gains.k4" = [2.0, 3.0]')
+    spec.write_text(text)
+    assert main(["sweep", str(spec), "--out", str(root / "k1k4"), "--workers", "1", "--no-plots", "--quiet"]) == 0
+    out["k1k4"] = root / "k1k4"
     return out
 
 
@@ -218,3 +224,14 @@ def test_the_sweep_page_renders_at_1400_px_with_nothing_cut_off(sweep_page, tmp_
     artifacts = Path(os.environ.get("LINKEDFTC_TEST_ARTIFACTS", Path(__file__).parent / "artifacts"))
     artifacts.mkdir(parents=True, exist_ok=True)
     (artifacts / "compare-sweeps.png").write_bytes(page.screenshot)
+
+
+def test_sweeps_with_other_varied_keys_share_the_axis_but_no_point(sweeps):
+    from linkedftc.batch.compare import _points_section, compare_sweeps_html, matched_points, read_sweeps
+
+    pair = read_sweeps([sweeps["inst"], sweeps["k1k4"]])
+    assert matched_points(pair) == []
+    assert "No grid point is in every sweep" in _points_section(pair, ["A", "B"], ["max_abs_error"], {})
+    text = compare_sweeps_html(pair, ["A", "B"])
+    assert re.findall(r"<h2>([^<]+)</h2>", text)[-1] == "Against gains.k1"
+    assert text.count('src="data:image/png;base64,') == 1

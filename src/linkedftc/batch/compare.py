@@ -138,7 +138,8 @@ def compare_sweeps_html(sweeps: list[SweepRecord], letters: list[str]) -> str:
 
             body.append(_figure(f"Against {key}", data,
                                 f"Each sweep's mean over the runs of each point against {key}, on the same axes "
-                                "(a sweep that varies other keys: one line style per combination of them)."))
+                                "(a sweep that varies other keys: one line style per combination of them, "
+                                f"at most {MAX_LINES})."))
     names = " vs ".join(s.path.name for s in sweeps)
     sub = f"{len(sweeps)} sweeps; A is the baseline of every difference"
     return page(f"linkedftc compare: {names}", sub, "\n".join(body))
@@ -177,9 +178,15 @@ def _differences_section(sweeps, letters) -> str:
 
 def _table_metrics(sweeps) -> list[str]:
     wanted = sweep_report._shown_metrics(sweeps[0].spec, sweeps[0].agg_cols)
-    shown = [m for m in wanted if all(f"{m}_mean" in s.agg_cols for s in sweeps)]
+    shown = [m for m in wanted if all(f"{m}_mean" in s.agg_cols for s in sweeps) and _judged(sweeps, m)]
     per = 2 * len(sweeps) - 1
     return shown[:max(1, MAX_TABLE_CELLS // per)]
+
+
+def _judged(sweeps, m: str) -> bool:
+    """True when metric ``m`` has a finite mean at some point of some sweep (a verdict rate no run
+    judged is left out of the table and figures; the verdicts section says not judged)."""
+    return any(math.isfinite(cell_number(a[f"{m}_mean"])) for s in sweeps for a in s.agg)
 
 
 def _cell(m: str, a: dict) -> str:
@@ -230,7 +237,7 @@ def _figure_metrics(sweeps) -> list[str]:
     for m in wanted:
         if m in out or not all(f"{m}_mean" in s.agg_cols for s in sweeps):
             continue
-        if any(math.isfinite(cell_number(a[f"{m}_mean"])) for s in sweeps for a in s.agg):
+        if _judged(sweeps, m):
             out.append(m)
     return out[:MAX_PANELS]
 
@@ -256,11 +263,13 @@ def _curve_png(sweeps, letters, key: str, units: dict) -> bytes | None:
             for j, combo in enumerate(combos):
                 pts = sorted((_norm(a[key]), cell_number(a[f"{m}_mean"])) for a in s.agg
                              if tuple(a[k] for k in others) == combo)
-                xs = [p[0] if numeric else values.index(p[0]) for p in pts]
+                shift = 0.0 if numeric else 0.08 * (i - (len(sweeps) - 1) / 2)  # categories: side by side
+                xs = [p[0] if numeric else values.index(p[0]) + shift for p in pts]
                 ys = np.array([p[1] for p in pts], float)
                 label = letter + (f" ({', '.join(f'{k}={v}' for k, v in zip(others, combo, strict=True))})"
                                   if others else "")
-                ax.plot(xs, ys, LINE_STYLES[j % len(LINE_STYLES)], marker="o", ms=4, color=colour(i), label=label)
+                style = LINE_STYLES[j % len(LINE_STYLES)] if numeric else "none"  # no line between categories
+                ax.plot(xs, ys, ls=style, marker="o", ms=5, color=colour(i), label=label)
                 drawn.append(ys)
         _y_scale(ax, m, np.concatenate(drawn))
         c = catalogue_metric(m)
