@@ -211,6 +211,7 @@ def test_sweeps_refused_in_one_line_exit_2(sweeps, runs, tmp_path, capsys):
     refused([pa, sweeps["inst"]], "compare either run folders or sweep folders")
     refused([sweeps["inst"], sweeps["k4"]], "share no varied key")
     refused([sweeps["inst"]], "two or more sweep folders")
+    refused([sweeps["inst"], tmp_path / "nope"], "does not exist")
 
 
 def test_the_sweep_page_renders_at_1400_px_with_nothing_cut_off(sweep_page, tmp_path):

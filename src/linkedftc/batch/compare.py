@@ -76,6 +76,9 @@ def read_sweeps(paths: list[Path]) -> list[SweepRecord]:
     if len(paths) < 2:
         raise UsageError("compare needs two or more sweep folders (linkedftc compare SWEEP_A SWEEP_B ...); "
                          f"got {len(paths)}")
+    missing = [p for p in paths if not Path(p).exists()]
+    if missing:
+        raise UsageError(f"{missing[0]} does not exist; give folders that `linkedftc sweep` wrote")
     runs = [p for p in paths if not is_sweep_folder(p)]
     if runs:
         sweep = next(p for p in paths if is_sweep_folder(p))
