@@ -28,7 +28,7 @@ import numpy as np
 
 from linkedftc.export.controller_c import write_controller
 from linkedftc.export.plant import plant_files
-from linkedftc.loop.inputs import InputStream
+from linkedftc.scenarios.loop_inputs import input_stream
 from linkedftc.scenarios.scenario import load_scenario
 
 BENCH_C = r"""
@@ -117,7 +117,7 @@ def bench(name: str, cc: str, repeats: int) -> dict:
         (folder / "bench.c").write_text(BENCH_C)
         subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-O2", "bench.c", "linkedftc_plant.c", "lfp_casadi.c",
                         "liblinkedftc_controller.a", "-lm", "-o", "bench"], cwd=folder, check=True)
-        U = InputStream(sc).next(0, n)
+        U = input_stream(sc).next(0, n)
         np.concatenate([np.asarray(sc.initial.values, dtype=float), U.ravel()]).tofile(folder / "in.bin")
         stuck = int(U.shape[1] > len(sc.initial.values) + len(sc.failures[0].pattern.sigma))
         runs = []

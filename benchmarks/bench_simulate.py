@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from linkedftc.loop.compiled import get_loop
-from linkedftc.loop.inputs import InputStream, loop_structure
 from linkedftc.loop.simulation import CHUNK_STEPS, simulate
+from linkedftc.scenarios.loop_inputs import input_stream, loop_structure
 from linkedftc.scenarios.scenario import load_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -70,7 +70,7 @@ def input_fill_seconds(name: str) -> float:
     n = round(sc.duration / sc.dt)
     best = float("inf")
     for _ in range(REPEATS):
-        stream = InputStream(sc)
+        stream = input_stream(sc)
         buffer = np.empty((CHUNK_STEPS, stream.n_u))
         t0 = time.perf_counter()
         for i0 in range(0, n, CHUNK_STEPS):

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from linkedftc.loop.inputs import InputStream, initial_state, loop_structure, pack_parameters
 from linkedftc.loop.monitors import MONITORS
 from linkedftc.loop.reference import reference_function
 from linkedftc.model.generated import load_model
+from linkedftc.scenarios.loop_inputs import initial_state, input_stream, loop_structure, pack_parameters
 
 
 class NumpyLoop:
@@ -47,7 +47,7 @@ class NumpyLoop:
         gamma, T_min, dt = P[L["gamma"]][0], P[L["T_min"]][0], P[L["dt"]][0]
         Pmon, (hf, hm) = P[L["monitor"]], P[L["hysteresis"]]
         sig = [np.array(s, dtype=float) for s in st.bank]
-        U = InputStream(sc).next(0, n)
+        U = input_stream(sc).next(0, n)
         X = initial_state(sc, st, U[0, :6])
         rows = np.empty((n, 7))
         for i in range(n):

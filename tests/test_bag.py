@@ -12,9 +12,9 @@ import pytest
 import linkedftc
 from linkedftc.logs import topics as T
 from linkedftc.logs.bag_writer import export_bag
-from linkedftc.loop.inputs import InputStream
 from linkedftc.outputs.drawing import points_at
 from linkedftc.outputs.run_reader import read_run
+from linkedftc.scenarios.loop_inputs import input_stream
 
 rosbag2 = pytest.importorskip("rosbags.rosbag2")
 typesys = pytest.importorskip("rosbags.typesys")
@@ -67,7 +67,7 @@ def test_every_topic_matches_the_trajectory(run_and_bag, parsed):
     # Odometry is what the sensors gave: the logged state plus the run's noise, drawn again.
     sc = run.load_scenario()
     steps = np.rint(c["t"] / sc.dt).astype(np.int64)
-    noise = InputStream(sc).next(0, int(steps[-1]) + 1)[steps, :6]
+    noise = input_stream(sc).next(0, int(steps[-1]) + 1)[steps, :6]
     assert np.abs(noise).max() > 0.05
     for j, k in enumerate(("x", "y", "theta2", "theta1", "v2", "omega1")):
         c[k] = c[k] + noise[:, j]

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from linkedftc.loop.inputs import loop_structure
 from linkedftc.model.generated import model_chain
 from linkedftc.outputs.result import csv_columns
+from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
 
 FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8")

@@ -19,7 +19,7 @@ from linkedftc.errors import UsageError
 from linkedftc.logs.diagnosis import diagnose
 from linkedftc.logs.reading import read_recording
 from linkedftc.logs.recording import Recording, truth_changes
-from linkedftc.loop.inputs import InputStream
+from linkedftc.scenarios.loop_inputs import input_stream
 
 #: The paper's five windows, 8 s each instead of 100 s (the memory monitor needs about 1 s).
 FAST = {"duration": 40.0, "monitor.name": "memory", "logging.commanded": True, "logging.interval": 0.001,
@@ -49,7 +49,7 @@ def _scenario():
 
 def measured(sc, res) -> dict[str, np.ndarray]:
     """The run's measured signals at its rows (logged at every step), drawn here from its seed."""
-    noise = InputStream(sc).next(0, len(res.t))[:, :6]
+    noise = input_stream(sc).next(0, len(res.t))[:, :6]
     out = {n: res.column(n) + noise[:, j] for j, n in enumerate(Q + ETA)}
     return {**out, **{n: res.column(n) for n in U}}
 

@@ -16,9 +16,9 @@ from scipy.integrate import quad
 
 import linkedftc.loop.simulation as simulation
 from linkedftc.loop.closed_loop import build_step
-from linkedftc.loop.inputs import initial_state, loop_structure, pack_parameters
 from linkedftc.loop.monitors import _memory_step
 from linkedftc.loop.simulation import simulate
+from linkedftc.scenarios.loop_inputs import initial_state, loop_structure, pack_parameters
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict
 
 

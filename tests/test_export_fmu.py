@@ -28,8 +28,8 @@ from fmpy.fmi2 import (
 from fmpy.validation import validate_fmu
 
 from linkedftc.export.fmu import write_fmu
-from linkedftc.loop.inputs import InputStream, loop_structure
 from linkedftc.loop.simulation import simulate
+from linkedftc.scenarios.loop_inputs import input_stream, loop_structure
 from linkedftc.scenarios.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,7 +81,7 @@ def cosimulate(sc, plant_path, controller_path):
     extra_vr, law_vr = ctl.refs(extra), ctl.refs(["active_law"])
     n, dt = int(round(sc.duration / sc.dt)), sc.dt
     log_every = int(round(sc.logging.interval / dt))
-    noise = InputStream(sc).next(0, n)[:, :st.n_noise]
+    noise = input_stream(sc).next(0, n)[:, :st.n_noise]
     rows = []
     for k in range(n):
         z = np.array(plant.fmu.getReal(z_vr))

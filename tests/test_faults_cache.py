@@ -28,8 +28,8 @@ import linkedftc.loop.compiled as compiled
 from linkedftc.batch.runner import _loop_for
 from linkedftc.loop.cache import verify_entry
 from linkedftc.loop.compiled import CompiledLoop, VirtualMachineLoop, find_compiler, get_loop, worker_loop
-from linkedftc.loop.inputs import loop_structure
 from linkedftc.loop.simulation import simulate
+from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import load_scenario
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
@@ -290,7 +290,7 @@ BUILDER = textwrap.dedent("""
     from pathlib import Path
     import linkedftc.loop.compiled as compiled
     from linkedftc.scenarios.scenario import load_scenario
-    from linkedftc.loop.inputs import loop_structure
+    from linkedftc.scenarios.loop_inputs import loop_structure
     from linkedftc.loop.simulation import simulate
 
     go, log = Path(sys.argv[1]), Path(sys.argv[2])

@@ -24,11 +24,11 @@ import pytest
 
 from linkedftc.errors import LinkedFTCError, UsageError
 from linkedftc.loop.compiled import CompiledLoop, VirtualMachineLoop, get_loop
-from linkedftc.loop.inputs import loop_structure
 from linkedftc.loop.simulation import Progress, check_run_size, run_bytes, simulate
 from linkedftc.loop.structure import STATUS_HEADING, STATUS_JACKKNIFE, STATUS_NON_FINITE
 from linkedftc.outputs.result import SimulationResult, csv_columns
 from linkedftc.outputs.run_folder import MARKER, RunFolder
+from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
 
 BASE_FILES = {MARKER, "trajectory.csv", "trajectory.npz", "summary.json", "report.html"}

@@ -35,8 +35,8 @@ from linkedftc.batch.spec import load_sweep, sweep_from_dict
 from linkedftc.cli import main as cli_main
 from linkedftc.errors import UsageError
 from linkedftc.loop.compiled import get_loop
-from linkedftc.loop.inputs import loop_structure
 from linkedftc.loop.lane_loop import get_lane_loop
+from linkedftc.scenarios.loop_inputs import loop_structure
 
 #: The tests that find worker processes read /proc.
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")

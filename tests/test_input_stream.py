@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 import linkedftc.loop.simulation as simulate_module
-from linkedftc.loop.inputs import InputStream, loop_structure
+from linkedftc.loop.input_stream import InputStream
 from linkedftc.loop.simulation import simulate
 from linkedftc.outputs.metrics import HOLD_MIN, SETTLE_TIME, _time_on, law_segments, window_metrics
+from linkedftc.scenarios.loop_inputs import input_stream, loop_structure
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict, true_pattern_at
 
 
@@ -44,7 +45,7 @@ def test_chunks_of_any_size_equal_one_draw(make):
     sc = make()
     n = round(sc.duration / sc.dt)
     ref = _reference_inputs(sc, n)
-    stream, parts, i0 = InputStream(sc), [], 0
+    stream, parts, i0 = input_stream(sc), [], 0
     buffer = np.full((20000, loop_structure(sc).n_u), np.nan)  # reused, as simulate does
     for size in (1, 7, 20000, 3, 20000, 20000, 20000, 20000, 20000):
         size = min(size, n - i0)
@@ -69,14 +70,14 @@ def test_first_steps_of_the_windows_agree_with_true_pattern_at(dt):
         sc = load_scenario_dict(data, "grid")
         n = round(sc.duration / sc.dt)
         want = true_pattern_at(sc, np.arange(n) * sc.dt)
-        starts = InputStream.first_steps(sc)
+        starts = InputStream.first_steps([f.time for f in sc.failures], sc.dt)
         got = np.searchsorted(starts, np.arange(n), side="right") - 1
         assert np.array_equal(np.clip(got, 0, None), want), times[k]
 
 
 def test_noise_free_stream_draws_nothing():
     sc = load_scenario("paper-noise-free").with_overrides({"duration": 3.0})
-    stream = InputStream(sc)
+    stream = input_stream(sc)
     state = stream.rng.bit_generator.state
     U = stream.next(0, 3000)
     assert stream.rng.bit_generator.state == state

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from linkedftc.errors import UsageError
-from linkedftc.loop.inputs import loop_structure
 from linkedftc.loop.lane_loop import get_lane_loop, lane_key, lane_target
 from linkedftc.loop.lane_simulation import simulate_lanes
 from linkedftc.loop.lanes import LaneUnsupported, emit_lane_step
 from linkedftc.loop.simulation import simulate
+from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import load_scenario
 
 #: 25 000 steps: the lanes cross a chunk boundary (CHUNK_STEPS = 20 000).

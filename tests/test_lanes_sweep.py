@@ -18,8 +18,8 @@ from linkedftc.batch.engine import run_sweep
 from linkedftc.batch.lanes import Batcher
 from linkedftc.batch.spec import load_sweep
 from linkedftc.errors import UsageError
-from linkedftc.loop.inputs import loop_structure
 from linkedftc.loop.lane_loop import get_lane_loop
+from linkedftc.scenarios.loop_inputs import loop_structure
 
 #: 3 gains (one diverges at once) x 4 seeds, 2 s each, a failure at 0.5 s: 12 runs.
 SPEC = """

@@ -104,7 +104,7 @@ def test_this_graph_sees_the_imports():
     assert "linkedftc.scenarios.tables" in GRAPH["linkedftc.batch.spec"]
     assert "linkedftc.model.generated" in GRAPH["linkedftc.commands.models"]  # from ..model import generated
     assert "linkedftc" in GRAPH["linkedftc.loop.simulation"]  # from .. import __version__
-    assert "linkedftc.loop.inputs" in GRAPH["linkedftc.outputs.result"]
+    assert "linkedftc.scenarios.loop_inputs" in GRAPH["linkedftc.outputs.result"]
 
 
 @pytest.mark.slow

@@ -19,10 +19,10 @@ import pytest
 import linkedftc.loop.compiled as compiled
 import linkedftc.loop.simulation as simulate_module
 from linkedftc.loop.compiled import CompiledLoop, VirtualMachineLoop, get_loop
-from linkedftc.loop.inputs import loop_structure
 from linkedftc.loop.monitors import MONITORS
 from linkedftc.loop.simulation import simulate
 from linkedftc.outputs.result import csv_columns
+from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict, shipped_scenarios, true_pattern_at
 
 ROOT = Path(__file__).resolve().parents[1]

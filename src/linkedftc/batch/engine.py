@@ -36,7 +36,7 @@ from .. import __version__
 from ..errors import LinkedFTCError, UsageError
 from ..interrupts import FirstInterrupt, stop_line
 from ..loop.compiled import get_loop
-from ..loop.inputs import loop_structure
+from ..scenarios.loop_inputs import loop_structure
 from .cluster import ClusterLost, DaskPool
 from .files import FolderInUse, RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
 from .lanes import LANE_MODES, Batcher, check_lanes, lane_libraries, lane_summary

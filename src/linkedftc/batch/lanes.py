@@ -20,10 +20,10 @@ import math
 from collections import deque
 
 from ..errors import UsageError
-from ..loop.inputs import loop_structure
 from ..loop.lane_loop import get_lane_loop
 from ..loop.lane_simulation import lane_group_key
 from ..loop.simulation import max_run_bytes, run_bytes
+from ..scenarios.loop_inputs import loop_structure
 
 LANE_MODES = ("vector", "exact", "off")
 

@@ -34,7 +34,7 @@ METRIC_UNITS = {name: m.unit for name, m in CATALOGUE.items()}
 
 def metric_unit(base, metric: str) -> str:
     """A run metric's unit, a logged column's read from the ``base`` scenario's model."""
-    from ..loop.inputs import loop_structure
+    from ..scenarios.loop_inputs import loop_structure
 
     unit = METRIC_UNITS.get(metric, "")
     if unit in ("x", "heading", "torque"):

@@ -7,7 +7,7 @@ allocation's report, the delay buffers), the active law and the time since the l
 :func:`sample_function` calls that very function with the measurement in place of the plant's
 state (the noise inputs zero: the measurement is the caller's), so that the exported controller
 computes, operation for operation, what ``linkedftc simulate`` computes; :func:`start_function`
-is :func:`linkedftc.loop.inputs.initial_state` for the controller's part, evaluated at the first
+is :func:`linkedftc.scenarios.loop_inputs.initial_state` for the controller's part, evaluated at the first
 sample from its measurement.
 
 A continuous scenario (no [sampling] table) is exported as the digital controller with
@@ -25,10 +25,10 @@ import casadi as ca
 from ..errors import UsageError
 from ..loop.closed_loop import check_law
 from ..loop.digital import controller_function
-from ..loop.inputs import loop_structure
 from ..loop.reference import reference_signals
 from ..loop.structure import LoopStructure
 from ..model.generated import load_model
+from ..scenarios.loop_inputs import loop_structure
 from .parameters import reference_problem
 
 
@@ -94,7 +94,7 @@ def sample_function(st: LoopStructure) -> ca.Function:
 
 def start_function(st: LoopStructure) -> ca.Function:
     """lfc_start(y, t, P, mu0) -> (block, active, since) before the first sample, as
-    :func:`linkedftc.loop.inputs.initial_state` sets them: the filters at the first measured eta
+    :func:`linkedftc.scenarios.loop_inputs.initial_state` sets them: the filters at the first measured eta
     (eta_tilde_k(0) = 0), the memory at mu0, the flat law's integrators on the reference at t,
     the delay buffers full of the first measurement, law 1 active, a first switch allowed."""
     XL, L, d = st.x_layout, st.p_layout, st.sampling_delay or 0

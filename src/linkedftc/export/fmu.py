@@ -37,9 +37,9 @@ from xml.sax.saxutils import quoteattr
 from .. import __version__
 from ..errors import UsageError
 from ..interrupts import run_child
-from ..loop.inputs import loop_structure
 from ..model.generated import model_chain
 from ..scenarios.faults import stuck_torques, true_gains
+from ..scenarios.loop_inputs import loop_structure
 from .controller import exported_structure
 from .controller_c import controller_files
 from .ctext import c_number, template

@@ -13,10 +13,10 @@ from __future__ import annotations
 import casadi as ca
 
 from .. import __version__
-from ..loop.inputs import loop_structure
 from ..loop.plant import applied_torques, plant_rate, rk4
 from ..loop.structure import LoopStructure
 from ..model.generated import load_model, model_manifest
+from ..scenarios.loop_inputs import loop_structure
 from .codegen import c_source, work_sizes
 from .ctext import c_number, checks, param_struct, signal_lines, template
 from .parameters import BOUNDS, Parameter, Signal

@@ -1,6 +1,6 @@
 """Software in the loop: the exported controller, built with its own Makefile as a static library,
 linked into a program (``templates/sil.c``) with the exported plant, run on a scenario's inputs
-(sensor noise and the true failure pattern of every step, :class:`linkedftc.loop.inputs.InputStream`)
+(sensor noise and the true failure pattern of every step, :class:`linkedftc.loop.input_stream.InputStream`)
 and compared with ``linkedftc simulate`` of the same scenario.
 
 Nothing here imports the compiled loop's code: the program is C from the export alone.
@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import LinkedFTCError
 from ..interrupts import run_child
-from ..loop.inputs import InputStream
+from ..scenarios.loop_inputs import input_stream
 from .controller import exported_structure
 from .controller_c import write_controller
 from .ctext import template
@@ -72,7 +72,7 @@ def run(sc, program: Path, steps: int | None = None) -> dict[str, np.ndarray]:
     st = exported_structure(sc)
     n = steps or int(round(sc.duration / sc.dt))
     log_every = max(1, int(round(sc.logging.interval / sc.dt)))
-    U = InputStream(sc).next(0, n)
+    U = input_stream(sc).next(0, n)
     work = program.parent
     inputs, output = work / "sil-inputs.bin", work / "sil-log.bin"
     np.concatenate([np.asarray(sc.initial.values, dtype=float), U.ravel()]).tofile(inputs)

@@ -1,5 +1,5 @@
 """What a simulated run's sensors gave: the logged (true) state plus the run's sensor noise,
-drawn again from the scenario's seed exactly as the loop drew it (loop/inputs.py,
+drawn again from the scenario's seed exactly as the loop drew it (loop/input_stream.py,
 ``InputStream``: one draw per step and measured signal, in step order).
 
 A diagnosis wants the measurement the controller saw, not a fresh noise: the commanded torques
@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..loop.inputs import InputStream
 from ..model.generated import model_chain
+from ..scenarios.loop_inputs import input_stream
 
 
 def measured_columns(run) -> dict[str, np.ndarray]:
@@ -23,7 +23,7 @@ def measured_columns(run) -> dict[str, np.ndarray]:
     sc = run.load_scenario()
     signals = model_chain(sc.model).measured_signals
     cols = {s: np.asarray(run.columns[s], dtype=float) for s in signals}
-    stream = InputStream(sc)
+    stream = input_stream(sc)
     if not stream.noisy or not len(run.t):
         return cols
     steps = np.rint(np.asarray(run.t) / sc.dt).astype(np.int64)

@@ -6,7 +6,7 @@ this function); each result is the one :func:`~.simulation.simulate` gives for t
 alone, with the scalar loop's rows, events, status and final state (bit-identical with
 ``math="exact"``, see :mod:`.lanes`).  As in :func:`~.simulation.simulate`, the time loop
 runs in chunks of ``CHUNK_STEPS`` steps while a thread fills the next chunk's inputs, each
-lane from its own :class:`~.inputs.InputStream`; the C loop writes each lane's rows in place
+lane from its own :class:`~linkedftc.loop.input_stream.InputStream`; the C loop writes each lane's rows in place
 into that lane's table, chunk after chunk, so the memory is that of the lanes' results (each
 checked against :func:`~.simulation.check_run_size`) plus one chunk of inputs.  A lane that stops early (divergence,
 jackknife) or has fewer steps leaves the others undisturbed; the call ends when every lane
@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import __version__
 from ..outputs.result import SimulationResult
-from .inputs import InputStream, initial_state, loop_structure, pack_parameters
+from ..scenarios.loop_inputs import initial_state, input_stream, loop_structure, pack_parameters
 from .simulation import CHUNK_STEPS, check_run_size, slip_check
 
 
@@ -51,7 +51,7 @@ def simulate_lanes(scenarios: list, loop) -> list[SimulationResult]:
     n_log, n_u = len(st.log_names), st.n_u
     dt = np.array([scenarios[i].dt for i in lanes])
     P = np.ascontiguousarray(np.stack([pack_parameters(scenarios[i], st) for i in lanes], axis=1))
-    streams = [InputStream(sc) for sc in scenarios]
+    streams = [input_stream(sc) for sc in scenarios]
     size = int(min(CHUNK_STEPS, n_steps.max()))
     buffers, which = (np.zeros((size, n_u, W)), np.zeros((size, n_u, W))), 0
 

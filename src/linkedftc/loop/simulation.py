@@ -24,8 +24,8 @@ from .. import __version__
 from ..errors import UsageError
 from ..interrupts import raise_if_interrupted
 from ..outputs.result import SimulationResult
+from ..scenarios.loop_inputs import initial_state, input_stream, loop_structure, pack_parameters
 from .compiled import get_loop
-from .inputs import InputStream, initial_state, loop_structure, pack_parameters
 
 #: Steps per call into the C loop (about 15 ms of work each on this machine).
 CHUNK_STEPS = 20_000
@@ -197,7 +197,7 @@ def simulate(sc, progress: bool | str | None = None, loop=None) -> SimulationRes
     loop = loop or get_loop(st)
     n_steps = int(round(sc.duration / sc.dt))
     log_every = max(1, int(round(sc.logging.interval / sc.dt)))
-    P, stream = pack_parameters(sc, st), InputStream(sc)
+    P, stream = pack_parameters(sc, st), input_stream(sc)
     # Two input buffers: the C loop (which releases the GIL) runs a chunk from one while a
     # thread fills the other with the next chunk's inputs, in step order (docs/choices.md).
     size = min(CHUNK_STEPS, n_steps)

@@ -177,9 +177,9 @@ REQUIRED = ("t", "x_d", "y_d", "active_law")
 
 def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
     """Everything the frames show, for the frame ``times``, from the run's columns."""
-    from ..loop.inputs import loop_structure
     from ..model.generated import model_chain
     from ..scenarios.faults import describe
+    from ..scenarios.loop_inputs import loop_structure
     from ..scenarios.scenario import true_pattern_at
 
     chain = model_chain(sc.model)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LinkedFTCError, UsageError
-from ..loop.inputs import loop_structure
+from ..scenarios.loop_inputs import loop_structure
 from ..scenarios.provenance import parameter_record
 from ..scenarios.scenario import bank_index_of_failures, load_scenario_dict, true_pattern_at
 from .matlab import cell, mat_name, mat_struct

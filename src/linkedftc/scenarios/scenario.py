@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
+from ..loop.input_stream import window_at
 from ..model.generated import available_models, model_chain, model_manifest
 from ..model.patterns import Pattern
 from ..user_files import read_user_text
@@ -304,15 +305,9 @@ def parameter_defaults(model: str = "nominal") -> dict[str, float]:
 
 
 def true_pattern_at(scenario: Scenario, times: np.ndarray) -> np.ndarray:
-    """For each time, the 0-based index into ``scenario.failures`` of the pattern in force.
-
-    A failure at T holds for t >= T (Section 4.1: "100 s <= t < 200 s"); T is matched with a
-    tolerance of 1e-9 max(1, T) so that the round-off of k*dt never delays it by one step.
-    """
-    starts = np.array([f.time for f in scenario.failures])
-    starts = starts - 1e-9 * np.maximum(1.0, np.abs(starts))
-    idx = np.searchsorted(starts, np.asarray(times, dtype=float), side="right") - 1
-    return np.clip(idx, 0, None).astype(int)
+    """For each time, the 0-based index into ``scenario.failures`` of the pattern in force
+    (:func:`linkedftc.loop.input_stream.window_at`: a failure at T holds for t >= T, Section 4.1)."""
+    return window_at([f.time for f in scenario.failures], times)
 
 
 def bank_index_of_failures(scenario: Scenario) -> tuple[int, ...]:
