@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from linkedftc.loop.compiled import get_loop
-from linkedftc.loop.simulation import CHUNK_STEPS, simulate
+from linkedftc.runs.simulation import CHUNK_STEPS, simulate
 from linkedftc.scenarios.loop_inputs import input_stream, loop_structure
 from linkedftc.scenarios.scenario import load_scenario
 

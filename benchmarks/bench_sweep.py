@@ -38,8 +38,8 @@ from pathlib import Path
 
 from linkedftc.loop.compiled import get_loop
 from linkedftc.loop.lane_loop import get_lane_loop
-from linkedftc.loop.lane_simulation import simulate_lanes
-from linkedftc.loop.simulation import simulate
+from linkedftc.runs.lane_simulation import simulate_lanes
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import load_scenario
 

@@ -13,7 +13,7 @@ import argparse
 
 import numpy as np
 
-from linkedftc.loop.simulation import simulate
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario
 
 GAMMAS = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0)

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 
 from linkedftc.errors import UsageError
-from linkedftc.loop.simulation import simulate
 from linkedftc.model.generated import model_chain
 from linkedftc.outputs import animate as animate_module
 from linkedftc.outputs.animate import animate_run
 from linkedftc.outputs.drawing import FAILED, HEALTHY, PARTIAL, STUCK, chain_shapes, driven_wheels, wheel_states
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict
 
 imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")

@@ -15,10 +15,10 @@ import pytest
 from browser import Chromium, available
 
 from linkedftc.cli import main
-from linkedftc.loop.simulation import simulate
 from linkedftc.outputs.compare import _windows_section, letters_of, read_runs, scenario_differences
 from linkedftc.outputs.run_reader import read_run
 from linkedftc.outputs.verdict import judge_saved
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario
 
 

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-import linkedftc.loop.simulation as simulation
+import linkedftc.runs.simulation as simulation
 from linkedftc.loop.closed_loop import build_step
 from linkedftc.loop.monitors import _memory_step
-from linkedftc.loop.simulation import simulate
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.loop_inputs import initial_state, loop_structure, pack_parameters
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict
 

@@ -22,7 +22,7 @@ import pytest
 from linkedftc.export import sil
 from linkedftc.export.codegen import rule_problems
 from linkedftc.export.controller_c import FILES, controller_files
-from linkedftc.loop.simulation import simulate
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario
 
 #: paper-hardware's five windows, each 1.6 s, so that a short run switches through all of them.

@@ -28,7 +28,7 @@ from fmpy.fmi2 import (
 from fmpy.validation import validate_fmu
 
 from linkedftc.export.fmu import write_fmu
-from linkedftc.loop.simulation import simulate
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.loop_inputs import input_stream, loop_structure
 from linkedftc.scenarios.scenario import load_scenario
 

@@ -11,7 +11,7 @@ import pytest
 from fmpy.validation import validate_fmu
 from wheel_env import installed_wheel
 
-from linkedftc.loop.simulation import simulate
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario
 
 pytestmark = pytest.mark.slow

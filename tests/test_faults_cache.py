@@ -28,7 +28,7 @@ import linkedftc.loop.compiled as compiled
 from linkedftc.batch.runner import _loop_for
 from linkedftc.loop.cache import verify_entry
 from linkedftc.loop.compiled import CompiledLoop, VirtualMachineLoop, find_compiler, get_loop, worker_loop
-from linkedftc.loop.simulation import simulate
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import load_scenario
 
@@ -291,7 +291,7 @@ BUILDER = textwrap.dedent("""
     import linkedftc.loop.compiled as compiled
     from linkedftc.scenarios.scenario import load_scenario
     from linkedftc.scenarios.loop_inputs import loop_structure
-    from linkedftc.loop.simulation import simulate
+    from linkedftc.runs.simulation import simulate
 
     go, log = Path(sys.argv[1]), Path(sys.argv[2])
     real = compiled._codegen_and_compile

@@ -24,10 +24,11 @@ import pytest
 
 from linkedftc.errors import LinkedFTCError, UsageError
 from linkedftc.loop.compiled import CompiledLoop, VirtualMachineLoop, get_loop
-from linkedftc.loop.simulation import Progress, check_run_size, run_bytes, simulate
 from linkedftc.loop.structure import STATUS_HEADING, STATUS_JACKKNIFE, STATUS_NON_FINITE
+from linkedftc.outputs.progress import Progress
 from linkedftc.outputs.result import SimulationResult, csv_columns
 from linkedftc.outputs.run_folder import MARKER, RunFolder
+from linkedftc.runs.simulation import check_run_size, run_bytes, simulate
 from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
 
@@ -113,7 +114,7 @@ def test_each_stop_trips_on_both_backends(stop):
 
 def test_a_stop_in_a_later_chunk_is_found(monkeypatch):
     """The stop falls in the 3rd chunk: the rows of the earlier chunks are kept, none after."""
-    import linkedftc.loop.simulation as simulation
+    import linkedftc.runs.simulation as simulation
 
     whole = simulate(stop_scenario("non-finite"), progress=False)
     monkeypatch.setattr(simulation, "CHUNK_STEPS", 500)

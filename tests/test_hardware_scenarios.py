@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from linkedftc.loop.feasibility import pattern_needs
-from linkedftc.loop.simulation import simulate
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict
 
 

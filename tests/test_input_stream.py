@@ -12,10 +12,10 @@ import json
 import numpy as np
 import pytest
 
-import linkedftc.loop.simulation as simulate_module
+import linkedftc.runs.simulation as simulate_module
 from linkedftc.loop.input_stream import InputStream
-from linkedftc.loop.simulation import simulate
 from linkedftc.outputs.metrics import HOLD_MIN, SETTLE_TIME, _time_on, law_segments, window_metrics
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.loop_inputs import input_stream, loop_structure
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict, true_pattern_at
 

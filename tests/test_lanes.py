@@ -13,9 +13,9 @@ import pytest
 
 from linkedftc.errors import UsageError
 from linkedftc.loop.lane_loop import get_lane_loop, lane_key, lane_target
-from linkedftc.loop.lane_simulation import simulate_lanes
 from linkedftc.loop.lanes import LaneUnsupported, emit_lane_step
-from linkedftc.loop.simulation import simulate
+from linkedftc.runs.lane_simulation import simulate_lanes
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import load_scenario
 

@@ -1,11 +1,28 @@
-"""The runtime's layout: one subpackage per part, no import cycle, and what the wheel and the
-compiled-loop cache must know about it.
+"""The runtime's layout: one subpackage per part, the parts in a declared order of layers, no
+import cycle, and what the wheel and the compiled-loop cache must know about it.
 
-The parts (``src/linkedftc/``): ``model`` (access to generated/), ``loop`` (the closed loop),
-``scenarios``, ``batch`` (sweeps), ``outputs``, ``export`` (C and FMUs) and ``logs`` (bags, offline
-diagnosis); ``cli``, ``commands``, ``errors``, ``interrupts``, ``locks`` and ``user_files`` stay at the top.
-Imports are read from the source (every
-``import`` statement, those inside functions included), so a cycle hidden behind an import
+The layers, bottom first (:data:`LAYERS`; docs/choices.md, "The runtime's layers"):
+
+* the foundation: ``linkedftc`` (``__version__``), ``errors``, then ``interrupts``, ``locks`` and
+  ``user_files``: no physics, no NumPy;
+* ``model``: access to generated/ (the manifest, the chain, the CasADi functions);
+* ``loop``: the closed loop of Fig. 2 (structure, step, compiled C, input stream, physics checks
+  such as the feasibility of a reference and the torque that holds robots at rest), on plain data;
+* ``scenarios``: the TOML files read into a ``Scenario``, and a scenario's numbers for the loop
+  (``scenarios/loop_inputs.py``); its physics checks call the loop after reading;
+* ``outputs``: what one run leaves (the result, its writers, the run folder, figures, reports);
+* ``runs``: one run, a scenario through the loop into a result (``simulate``, the lane batch);
+* ``batch``: sweeps, which run many;
+* ``export`` (C and FMUs) and ``logs`` (bags, offline diagnosis), side by side: neither imports the other;
+* ``commands``, then ``cli`` and ``__main__``: the command line.
+
+A module may import modules of its own part, of the parts of the layers below and of the
+foundation, never a part above it nor a part beside it in its layer.  The data flows one
+way: the loop takes plain data (noise, a failure schedule, parameter vectors) and knows no
+scenario, result or run.  Two imports by name are not read as imports (they load nothing
+until used): ``linkedftc.__getattr__`` (the public names, ``_LAZY``) and ``cli``'s table of
+commands.  Imports are read from the source (every ``import`` statement, those inside
+functions and under ``if TYPE_CHECKING`` included), so a cycle hidden behind an import
 inside a function counts as one.
 """
 
@@ -22,8 +39,17 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "linkedftc"
-PARTS = ("model", "loop", "scenarios", "batch", "outputs", "export", "logs")
+PARTS = ("model", "loop", "scenarios", "outputs", "runs", "batch", "export", "logs")
 TOP = {"__init__", "__main__", "cli", "errors", "interrupts", "locks", "user_files", "commands", *PARTS}
+#: The runtime's layers, bottom first: each a tuple of parts (subpackages or top modules, by
+#: their name under linkedftc/; "__init__" is linkedftc itself) side by side.  A module imports
+#: only its own part and parts of lower layers (see the module's docstring).
+LAYERS = (
+    ("__init__",), ("errors",), ("interrupts", "locks", "user_files"),
+    ("model",), ("loop",), ("scenarios",), ("outputs",), ("runs",), ("batch",), ("export", "logs"),
+    ("commands",), ("cli",), ("__main__",),
+)
+RANK = {part: i for i, layer in enumerate(LAYERS) for part in layer}
 
 
 def _name(path: Path) -> str:
@@ -59,6 +85,12 @@ def _imports(name: str) -> set[str]:
 GRAPH = {name: _imports(name) for name in MODULES}
 
 
+def _part(module: str) -> str:
+    """The part that holds ``module``: its first name under linkedftc ("__init__" for linkedftc)."""
+    names = module.split(".")
+    return names[1] if len(names) > 1 else "__init__"
+
+
 def _closure(start: str) -> set[str]:
     seen, todo = set(), [start]
     while todo:
@@ -75,6 +107,34 @@ def test_the_runtime_is_grouped_into_its_parts():
         assert (SRC / part / "__init__.py").is_file(), part
         # The parts' __init__ files import nothing: importing one module loads only what it needs.
         assert GRAPH[f"linkedftc.{part}"] == set(), part
+
+
+def test_every_part_has_one_layer():
+    placed = [part for layer in LAYERS for part in layer]
+    assert len(placed) == len(set(placed)), "a part in two layers"
+    assert set(placed) == TOP, f"a part without a layer (decide where it goes): {TOP ^ set(placed)}"
+
+
+def _upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Each import of ``graph`` that reaches a part above its module's, or beside it in its layer."""
+    return [f"{m} -> {d} ({_part(m)} imports {_part(d)}, layer {RANK[_part(d)]} >= {RANK[_part(m)]})"
+            for m, deps in sorted(graph.items()) for d in sorted(deps)
+            if _part(d) != _part(m) and RANK[_part(d)] >= RANK[_part(m)]]
+
+
+def test_no_module_imports_a_part_above_its_own():
+    bad = _upward_imports(GRAPH)
+    assert not bad, "imports that run up the layers:\n  " + "\n  ".join(bad)
+
+
+def test_the_layer_check_sees_an_upward_import():
+    """The check above, on a graph with the imports this layout removed: each one is named."""
+    old = {"linkedftc.loop.inputs": {"linkedftc.scenarios.faults"},
+           "linkedftc.loop.simulation": {"linkedftc.outputs.result"},
+           "linkedftc.export.fmu": {"linkedftc.logs.cdr"},  # beside it, in the same layer
+           "linkedftc.scenarios.limits": {"linkedftc.loop.allocation"}}  # downward: allowed
+    assert [line.split(" ")[0] for line in _upward_imports(old)] == [
+        "linkedftc.export.fmu", "linkedftc.loop.inputs", "linkedftc.loop.simulation"]
 
 
 def test_no_module_imports_one_that_imports_it_back():
@@ -103,7 +163,7 @@ def test_this_graph_sees_the_imports():
     """The reader above is what the other tests rely on: check it against known edges."""
     assert "linkedftc.scenarios.tables" in GRAPH["linkedftc.batch.spec"]
     assert "linkedftc.model.generated" in GRAPH["linkedftc.commands.models"]  # from ..model import generated
-    assert "linkedftc" in GRAPH["linkedftc.loop.simulation"]  # from .. import __version__
+    assert "linkedftc" in GRAPH["linkedftc.runs.simulation"]  # from .. import __version__
     assert "linkedftc.scenarios.loop_inputs" in GRAPH["linkedftc.outputs.result"]
 
 

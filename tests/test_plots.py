@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from linkedftc.batch.plots import field_label, metric_label
-from linkedftc.loop.simulation import simulate
 from linkedftc.outputs import figure_kit, plot_torques, plots
 from linkedftc.outputs.law_errors import error_coordinates, reconvergence
 from linkedftc.outputs.metrics import law_segments
 from linkedftc.outputs.timeline import bin_edges, shares
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario, true_pattern_at
 
 

@@ -21,11 +21,11 @@ from linkedftc.batch.metrics import sweep_verdict
 from linkedftc.batch.report import write_sweep_report
 from linkedftc.cli import main as cli_main
 from linkedftc.errors import UsageError
-from linkedftc.loop.simulation import simulate
 from linkedftc.outputs import html_page
 from linkedftc.outputs.report import write_run_report
 from linkedftc.outputs.run_reader import read_run
 from linkedftc.outputs.timeline import MAX_BINS, bin_edges, shares
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario
 
 ARTIFACTS = Path(os.environ.get("LINKEDFTC_TEST_ARTIFACTS", Path(__file__).parent / "artifacts"))

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from linkedftc.errors import UsageError
-from linkedftc.loop.simulation import simulate
 from linkedftc.outputs.metrics import law_segments
 from linkedftc.outputs.run_folder import MARKER
 from linkedftc.outputs.run_reader import RUN_FORMAT, RunRecord, read_run
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario
 
 

@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 import linkedftc.loop.compiled as compiled
-import linkedftc.loop.simulation as simulate_module
+import linkedftc.runs.simulation as simulate_module
 from linkedftc.loop.compiled import CompiledLoop, VirtualMachineLoop, get_loop
 from linkedftc.loop.monitors import MONITORS
-from linkedftc.loop.simulation import simulate
 from linkedftc.outputs.result import csv_columns
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.loop_inputs import loop_structure
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict, shipped_scenarios, true_pattern_at
 

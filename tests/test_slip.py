@@ -11,10 +11,10 @@ import sys
 import numpy as np
 import pytest
 
-from linkedftc.loop.simulation import simulate
 from linkedftc.loop.slip import GRAVITY
 from linkedftc.model.generated import load_model, model_manifest
 from linkedftc.outputs.result import SimulationResult
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.scenario import load_scenario
 
 

@@ -280,7 +280,7 @@ def small_local(small_spec, tmp_path_factory) -> SweepResult:
 
 def test_package_level_sweep_is_the_function():
     import linkedftc.batch.engine  # noqa: F401
-    import linkedftc.loop.simulation  # noqa: F401 - what any use of the runtime does
+    import linkedftc.runs.simulation  # noqa: F401 - what any use of the runtime does
 
     assert callable(linkedftc.sweep) and callable(linkedftc.simulate)
 

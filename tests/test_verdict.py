@@ -14,11 +14,11 @@ import pytest
 from linkedftc.batch.metrics import sweep_verdict
 from linkedftc.cli import main
 from linkedftc.errors import UsageError
-from linkedftc.loop.simulation import simulate
 from linkedftc.outputs.metrics import window_metrics
 from linkedftc.outputs.report import write_run_report
 from linkedftc.outputs.run_reader import read_run
 from linkedftc.outputs.verdict import admissible_laws, judge, judge_saved, window_list
+from linkedftc.runs.simulation import simulate
 from linkedftc.scenarios.criteria import DEFAULTS
 from linkedftc.scenarios.scenario import load_scenario, shipped_scenarios
 

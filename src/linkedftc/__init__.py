@@ -23,7 +23,7 @@ _LAZY = {
     "Scenario": "scenarios.scenario",
     "load_scenario": "scenarios.scenario",
     "shipped_scenarios": "scenarios.scenario",
-    "simulate": "loop.simulation",
+    "simulate": "runs.simulation",
     "SweepResult": "batch.engine",
     "sweep": "batch.engine",
     "load_sweep": "batch.spec",

@@ -1,5 +1,5 @@
 """Lane batches of a sweep: runs that share a compiled structure go to a worker together and
-run in the lane loop (:mod:`linkedftc.loop.lane_simulation`), one run per lane.
+run in the lane loop (:mod:`linkedftc.runs.lane_simulation`), one run per lane.
 
 ``lanes``: "vector" (the default: glibc's vector sin and cos, within the bound stated in
 docs/choices.md of the scalar loop), "exact" (each run's numbers equal the scalar loop's bit
@@ -21,8 +21,8 @@ from collections import deque
 
 from ..errors import UsageError
 from ..loop.lane_loop import get_lane_loop
-from ..loop.lane_simulation import lane_group_key
-from ..loop.simulation import max_run_bytes, run_bytes
+from ..runs.lane_simulation import lane_group_key
+from ..runs.simulation import max_run_bytes, run_bytes
 from ..scenarios.loop_inputs import loop_structure
 
 LANE_MODES = ("vector", "exact", "off")

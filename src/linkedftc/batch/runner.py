@@ -35,8 +35,8 @@ from pathlib import Path
 from ..interrupts import deferred_interrupts, unblock_stop_signals
 from ..loop.compiled import VirtualMachineLoop, worker_loop
 from ..loop.lane_loop import worker_lane_loop
-from ..loop.lane_simulation import simulate_lanes
-from ..loop.simulation import simulate
+from ..runs.lane_simulation import simulate_lanes
+from ..runs.simulation import simulate
 from ..scenarios.loop_inputs import loop_structure
 from .metrics import run_row
 

@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
-from ..loop.simulation import check_run_size
+from ..runs.simulation import check_run_size
 from ..scenarios.overrides import STRUCTURAL_KEYS, apply_override, valid_keys
 from ..scenarios.provenance import parameter_record
 from ..scenarios.scenario import Scenario, load_scenario

@@ -150,7 +150,7 @@ def run_controller(args) -> int:
     _note_continuous(sc, "controller")
     if not args.check:
         return 0
-    from ..loop.simulation import simulate
+    from ..runs.simulation import simulate
 
     # A continuous scenario's export is its digital twin at T_s = dt (see _note_continuous).
     twin = sc if sc.sampling else sc.with_overrides({"sampling.period": sc.dt})

@@ -23,9 +23,9 @@ import sys
 import time
 from pathlib import Path
 
-from ..loop.simulation import check_run_size, simulate
 from ..outputs.run_folder import RunFolder, new_run_folder
 from ..outputs.verdict import FAILED, PASSED
+from ..runs.simulation import check_run_size, simulate
 from ..scenarios.overrides import parse_override
 from ..scenarios.scenario import load_scenario
 

@@ -265,9 +265,9 @@ def animate_run(run_dir, *, speed: float = 20.0, fps: float | None = None, size:
     ``speed``: simulated seconds per second of video; ``fps``, ``size`` (width, height in
     pixels): defaults :data:`DEFAULTS`; ``start``, ``end``: the time window [s]; ``out``: the
     file (default ``run_dir/animation.mp4``, or ``.gif``); ``force``: replace it; ``progress``:
-    "bar", "lines" or None (see :class:`linkedftc.loop.simulation.Progress`); ``notice``: a
+    "bar", "lines" or None (see :class:`linkedftc.outputs.progress.Progress`); ``notice``: a
     function that prints one line (default: to stderr)."""
-    from ..loop.simulation import Progress
+    from .progress import Progress
 
     notice = notice or (lambda line: print(f"linkedftc animate: {line}", file=sys.stderr))
     run = read_run(run_dir, notice=notice)
