@@ -249,6 +249,12 @@ BAD = {
                             ("the chain cannot follow it", "link 2", "choose a wider or faster reference")),
     "single-robot-failure": (None, ("single", "--set", 'failures[0].pattern="01"'),
                              ("not compensable", "allow_noncompensable")),
+    # a physics check after reading (scenarios/physics.py, the linear programme of loop/holding.py)
+    "stuck-motor-not-holdable": (lambda: _edited(_base(), ('pattern = "0111"',
+                                                           'pattern = "0111"\nstuck = { "1r" = 8.0 }')),
+                                 ("--set", "limits.tau_max=5"),
+                                 ("[limits] tau_max = 5: in [[failures]][1] the stuck motors (1r at 8 N m)",
+                                  "raise tau_max")),
 }
 
 

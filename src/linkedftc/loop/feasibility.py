@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -90,4 +91,36 @@ def pattern_needs(sc, n_points: int = 2001) -> list[PatternNeed]:
     return out
 
 
-__all__ = ["PatternNeed", "ideal_motion", "ideal_torques", "pattern_needs"]
+#: The largest link angle |theta_i - theta_{i+1}| (rad) the ideal configuration along a reference
+#: may need.  It always stays below pi/2 (phi_i = atan(d_i omega_{i+1} / v_{i+1}), flat_reference.py),
+#: but as it nears pi/2 the robot ahead must move 1 / cos(phi_i) times faster and the flat law's
+#: decoupling term D22 ~ cos^k(phi) vanishes: 80 deg (robot ahead at most 5.8 times faster per
+#: link) is the limit (docs/choices.md).
+LINK_ANGLE_LIMIT = math.radians(80.0)
+
+
+@lru_cache(maxsize=64)
+def link_angle_problem(law: str, model: str, kind: str, params: tuple, parameters: tuple,
+                         duration: float, dt: float) -> tuple[float, int, float] | None:
+    """Can the chain follow the reference with bounded link angles?  (time, link, |angle|) of the
+    first grid time (10 dt apart, at most 10001 points) where a link angle of ``law``'s ideal
+    configuration along the reference reaches :data:`LINK_ANGLE_LIMIT` or is not finite; None
+    when the whole reference is feasible.  For a law with an ``ideal`` function (the flat law's:
+    its configuration along the reference is algebraic)."""
+    n = max(min(math.ceil(duration / (10 * dt)) + 1, 10001), 2)
+    times = np.linspace(0.0, duration, n)
+    _, q, _ = ideal_motion(model, model_chain(model).law(law), kind, params, parameters, times)
+    rows = q.T  # [x, y, theta_N .. theta_1]
+    N = rows.shape[1] - 2
+    theta = rows[:, 2:2 + N][:, ::-1]  # theta_1 .. theta_N
+    angles = np.abs(theta[:, :-1] - theta[:, 1:])  # link i: theta_i - theta_{i+1}
+    bad = ~(angles < LINK_ANGLE_LIMIT)
+    if bad.any():
+        k = int(bad.any(axis=1).argmax())
+        link = int(bad[k].argmax())
+        return float(times[k]), link + 1, float(angles[k, link])
+    return None
+
+
+__all__ = ["PatternNeed", "ideal_motion", "ideal_torques", "pattern_needs", "LINK_ANGLE_LIMIT",
+           "link_angle_problem"]

@@ -10,23 +10,16 @@ k4 of the dynamic laws (52):
   puts all N + 1 roots at -lambda;
 * ``lookahead``: kappa0 > 0 (the error's rate) and ell > 0 (m, the look-ahead distance).
 
-The feasibility of the reference for the chain is checked before a run where the law's
-configuration along the reference is algebraic (the flat law's ``ideal`` function): every link
-angle |theta_i - theta_{i+1}| must stay below LINK_ANGLE_LIMIT (< pi/2) along the whole reference.
+The feasibility of the reference for the chain is checked after reading, with the scenario's
+other physics checks (scenarios/physics.py, on loop/feasibility.py).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from functools import lru_cache
-
-import numpy as np
 
 from ..errors import UsageError
-from ..loop.feasibility import ideal_motion
 from ..model.chain import Chain
-from ..model.generated import model_chain
 from ..model.laws import Law, hurwitz_problem, pole_gains
 from .tables import Table, suggest
 
@@ -37,12 +30,6 @@ LAW_GAIN_DEFAULTS: dict[str, dict[str, float]] = {
     "lookahead": {"kappa0": 1.0, "ell": 0.5},
 }
 K4_EXAMPLE = 3.0
-#: The largest link angle |theta_i - theta_{i+1}| (rad) the ideal configuration along a reference
-#: may need.  It always stays below pi/2 (phi_i = atan(d_i omega_{i+1} / v_{i+1}), flat_reference.py),
-#: but as it nears pi/2 the robot ahead must move 1 / cos(phi_i) times faster and the flat law's
-#: decoupling term D22 ~ cos^k(phi) vanishes: 80 deg (robot ahead at most 5.8 times faster per
-#: link) is the limit (docs/choices.md).
-LINK_ANGLE_LIMIT = math.radians(80.0)
 
 
 @dataclass(frozen=True)
@@ -105,43 +92,4 @@ def read_gains(t: Table, law: Law) -> Gains:
     return Gains(law.gains, values, k4)
 
 
-def check_feasible(origin: str, law: Law, model: str, kind: str, params: tuple, parameters: tuple,
-                   duration: float, dt: float, chain: Chain) -> None:
-    """Refuse a reference the chain cannot follow with bounded link angles: where the law's
-    configuration along the reference is algebraic (flat law), |theta_i - theta_{i+1}| <
-    LINK_ANGLE_LIMIT at every grid time (the grid of the reference check: 10 dt, at most 10001 points)."""
-    if "ideal" not in law.functions:
-        return
-    problem = _feasibility_problem(law.name, model, kind, params, parameters, duration, dt)
-    if problem is None:
-        return
-    t, link, angle = problem
-    _, front, rear = chain.link_headings[link - 1]
-    raise UsageError(f"{origin}: [reference] kind = {kind!r}: the chain cannot follow it: at t = {t:g} s link "
-                     f"{link} would need |{front} - {rear}| = {angle:.4g} rad, beyond the limit "
-                     f"{LINK_ANGLE_LIMIT:.4g} rad "
-                     "(80 deg; a turn too tight for the chain at that speed); choose a wider or faster reference, "
-                     "or shorter links")
-
-
-@lru_cache(maxsize=64)
-def _feasibility_problem(law: str, model: str, kind: str, params: tuple, parameters: tuple,
-                         duration: float, dt: float) -> tuple[float, int, float] | None:
-    """(time, link, |angle|) of the first grid time where a link angle of the ideal
-    configuration reaches LINK_ANGLE_LIMIT or is not finite; None when the whole reference is feasible."""
-    n = max(min(math.ceil(duration / (10 * dt)) + 1, 10001), 2)
-    times = np.linspace(0.0, duration, n)
-    _, q, _ = ideal_motion(model, model_chain(model).law(law), kind, params, parameters, times)
-    rows = q.T  # [x, y, theta_N .. theta_1]
-    N = rows.shape[1] - 2
-    theta = rows[:, 2:2 + N][:, ::-1]  # theta_1 .. theta_N
-    angles = np.abs(theta[:, :-1] - theta[:, 1:])  # link i: theta_i - theta_{i+1}
-    bad = ~(angles < LINK_ANGLE_LIMIT)
-    if bad.any():
-        k = int(bad.any(axis=1).argmax())
-        link = int(bad[k].argmax())
-        return float(times[k]), link + 1, float(angles[k, link])
-    return None
-
-
-__all__ = ["Gains", "read_controller", "read_gains", "gain_keys", "check_feasible", "LAW_GAIN_DEFAULTS"]
+__all__ = ["Gains", "read_controller", "read_gains", "gain_keys", "LAW_GAIN_DEFAULTS"]

@@ -22,12 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from ..errors import UsageError
 from ..model.chain import Chain
-from ..model.generated import load_model
-from .faults import stuck_torques, true_gains
 from .tables import Table, is_number
 
 ALLOCATIONS = {"exact": "redistributed pseudo-inverse, least squares on the box beyond the limits",
@@ -66,44 +61,4 @@ def read_limits(t: Table, chain: Chain) -> Limits | None:
     return Limits(tau_max, allocation)
 
 
-def holding_torque(Bbar: np.ndarray, sigma_true: np.ndarray, tau_stuck: np.ndarray) -> float:
-    """The smallest limit max_j |tau_j| with which the working wheels cancel the stuck torques at
-    rest: Bbar (sigma_true tau + tau_stuck) = 0 (at rest the reduced dynamics (17) ask nothing
-    else); inf when no torque of the working wheels can (a linear programme)."""
-    from scipy.optimize import linprog
-
-    working = np.flatnonzero(sigma_true > 0)
-    A = Bbar[:, working] * sigma_true[working]
-    b = -Bbar @ tau_stuck
-    n = len(working)
-    if n == 0:
-        return 0.0 if np.allclose(b, 0) else float("inf")
-    # minimise t subject to A tau = b, -t <= tau_j <= t; the variables are (tau, t)
-    c = np.r_[np.zeros(n), 1.0]
-    A_ub = np.block([[np.eye(n), -np.ones((n, 1))], [-np.eye(n), -np.ones((n, 1))]])
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(2 * n), A_eq=np.c_[A, np.zeros(len(b))], b_eq=b,
-                  bounds=[(None, None)] * n + [(0, None)], method="highs")
-    return float(res.x[-1]) if res.status == 0 else float("inf")
-
-
-def check_holdable(origin: str, limits: Limits | None, failures, model: str, parameters, q0) -> None:
-    """Refuse limits with which the working wheels of a window cannot hold the robots at rest
-    against its stuck motors (at the initial configuration q0)."""
-    if limits is None or not any(f.stuck for f in failures):
-        return
-    chain = load_model(model).chain
-    Bbar = np.array(load_model(model)["Bbar"](q0, parameters))
-    for i, f in enumerate(failures):
-        if not f.stuck:
-            continue
-        sigma = np.array(true_gains(f.pattern, f.effectiveness, chain.wheels))
-        need = holding_torque(Bbar, sigma, np.array(stuck_torques(f.stuck, chain.wheels)))
-        if need > min(limits.tau_max) * (1 + 1e-9):
-            fix = ("no torque of its working wheels can" if need == float("inf")
-                   else f"they need tau_max >= {need:.3g} N m to")
-            raise UsageError(f"{origin}: [limits] tau_max = {min(limits.tau_max):g}: in [[failures]][{i}] the stuck "
-                             f"motors ({', '.join(f'{w} at {v:g} N m' for w, v in f.stuck)}) push the robots and {fix} "
-                             "hold them at rest; raise tau_max or lower the stuck torque")
-
-
-__all__ = ["Limits", "read_limits", "check_holdable", "holding_torque", "ALLOCATIONS"]
+__all__ = ["Limits", "read_limits", "ALLOCATIONS"]

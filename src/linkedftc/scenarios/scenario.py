@@ -29,11 +29,12 @@ from ..loop.input_stream import window_at
 from ..model.generated import available_models, model_chain, model_manifest
 from ..model.patterns import Pattern
 from ..user_files import read_user_text
-from .controller import Gains, check_feasible, gain_keys, read_controller, read_gains
+from .controller import Gains, gain_keys, read_controller, read_gains
 from .criteria import KEYS as VERDICT_KEYS
 from .criteria import Criteria, read_criteria
 from .hardware import Sampling, Slip, read_sampling, read_slip
-from .limits import Limits, check_holdable, read_limits
+from .limits import Limits, read_limits
+from .physics import check_physics
 from .provenance import apply_tracked, file_sources, scenario_notices
 from .sections import (
     Failure,
@@ -262,18 +263,18 @@ def load_scenario_dict(data: dict, source: str, *, sources: Mapping[str, str] | 
     verdict = read_criteria(top.table("verdict", VERDICT_KEYS))
 
     theta_d0 = check_reference(top, reference, duration, dt)
-    check_feasible(top.origin, law, model, reference.kind, reference.params, parameters, duration, dt, chain)
     check_initial(i, initial, theta_d0, chain, law.tracked_heading)
     bank = read_bank(top, manifest, chain)
     failures = read_failures(top, manifest, chain, allow)
-    check_holdable(top.origin, limits, failures, model, parameters, initial.values[:len(chain.coordinates)])
-    return Scenario(name=name, description=description, model=model, duration=duration, dt=dt,
-                    parameters=parameters, plant=tuple(plant.items()), limits=limits, sampling=sampling,
-                    slip=slip, reference=reference,
-                    law=law.name, gains=gains, switching=switching,
-                    monitor=monitor, initial=initial, bank=bank, failures=failures,
-                    allow_noncompensable=allow, noise=noise, logging=logging, verdict=verdict,
-                    sources=tuple(sources.items()), change_notices=tuple(change_notices))
+    sc = Scenario(name=name, description=description, model=model, duration=duration, dt=dt,
+                  parameters=parameters, plant=tuple(plant.items()), limits=limits, sampling=sampling,
+                  slip=slip, reference=reference,
+                  law=law.name, gains=gains, switching=switching,
+                  monitor=monitor, initial=initial, bank=bank, failures=failures,
+                  allow_noncompensable=allow, noise=noise, logging=logging, verdict=verdict,
+                  sources=tuple(sources.items()), change_notices=tuple(change_notices))
+    check_physics(sc, top.origin)  # read: now the physics (loop/feasibility.py, loop/holding.py)
+    return sc
 
 
 def _check_name(top: Table, name: str) -> None:

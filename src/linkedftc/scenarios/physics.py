@@ -1,0 +1,66 @@
+"""The physics checks of a scenario, run after reading it (:func:`check_physics`, called by
+:func:`~.scenario.load_scenario_dict` once every table is read and the ``Scenario`` built).
+
+The physics is the loop layer's: whether the chain can follow the reference with bounded link
+angles (:func:`linkedftc.loop.feasibility.link_angle_problem`) and whether, under torque limits,
+the working wheels can hold the robots at rest against stuck motors
+(:func:`linkedftc.loop.holding.unholdable_window`).  This module asks it and words a refusal in
+the scenario's keys (a :class:`~linkedftc.errors.UsageError`: one line, exit 2).
+"""
+
+from __future__ import annotations
+
+from ..errors import UsageError
+from ..loop.feasibility import LINK_ANGLE_LIMIT, link_angle_problem
+from ..loop.holding import unholdable_window
+from ..model.generated import model_chain
+from .loop_inputs import failure_schedule
+
+
+def check_physics(sc, origin: str) -> None:
+    """Refuse a scenario that reads well but that no run could honour: a reference the chain
+    cannot follow (:func:`check_feasible`), or stuck motors the limited wheels cannot hold
+    (:func:`check_holdable`).  ``origin`` names the scenario in the message ("scenario paper.toml")."""
+    check_feasible(sc, origin)
+    check_holdable(sc, origin)
+
+
+def check_feasible(sc, origin: str) -> None:
+    """Refuse a reference the chain cannot follow with bounded link angles: where the law's
+    configuration along the reference is algebraic (its ``ideal`` function: the flat law),
+    |theta_i - theta_{i+1}| < LINK_ANGLE_LIMIT at every grid time (10 dt, at most 10001 points)."""
+    chain = model_chain(sc.model)
+    law, kind = chain.law(sc.law), sc.reference.kind
+    if "ideal" not in law.functions:
+        return
+    problem = link_angle_problem(law.name, sc.model, kind, sc.reference.params, sc.parameters, sc.duration, sc.dt)
+    if problem is None:
+        return
+    t, link, angle = problem
+    _, front, rear = chain.link_headings[link - 1]
+    raise UsageError(f"{origin}: [reference] kind = {kind!r}: the chain cannot follow it: at t = {t:g} s link "
+                     f"{link} would need |{front} - {rear}| = {angle:.4g} rad, beyond the limit "
+                     f"{LINK_ANGLE_LIMIT:.4g} rad "
+                     "(80 deg; a turn too tight for the chain at that speed); choose a wider or faster reference, "
+                     "or shorter links")
+
+
+def check_holdable(sc, origin: str) -> None:
+    """Refuse [limits] with which the working wheels of a window cannot hold the robots at rest
+    against its stuck motors (at the initial configuration)."""
+    limits = sc.limits
+    if limits is None or not any(f.stuck for f in sc.failures):
+        return
+    q0 = sc.initial.values[:len(model_chain(sc.model).coordinates)]
+    found = unholdable_window(sc.model, sc.parameters, q0, failure_schedule(sc), min(limits.tau_max))
+    if found is None:
+        return
+    i, need = found
+    f = sc.failures[i]
+    fix = "no torque of its working wheels can" if need == float("inf") else f"they need tau_max >= {need:.3g} N m to"
+    raise UsageError(f"{origin}: [limits] tau_max = {min(limits.tau_max):g}: in [[failures]][{i}] the stuck "
+                     f"motors ({', '.join(f'{w} at {v:g} N m' for w, v in f.stuck)}) push the robots and {fix} "
+                     "hold them at rest; raise tau_max or lower the stuck torque")
+
+
+__all__ = ["check_physics", "check_feasible", "check_holdable"]
