@@ -1,4 +1,4 @@
-"""The lane loop (loop/lanes.py, lane_loop.py, lane_simulation.py) against the scalar loop.
+"""The lane loop (loop/lanes.py, lane_loop.py, runs/lane_simulation.py) against the scalar loop.
 
 Each run of a lane batch must give the scalar loop's results: bit for bit with exact math
 (the same IEEE operations, libm per lane), within the stated bound with vector libm; runs that

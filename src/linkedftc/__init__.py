@@ -16,7 +16,7 @@ first use, so the command line starts fast and a Ctrl-C while it loads them is c
 __version__ = "0.1.0"
 
 #: public name -> the module that defines it.  The functions live in modules of other names
-#: (loop.simulation, batch.engine), so that no submodule import can ever rebind linkedftc.simulate
+#: (runs.simulation, batch.engine), so that no submodule import can ever rebind linkedftc.simulate
 #: or linkedftc.sweep.
 _LAZY = {
     "SimulationResult": "outputs.result",
