@@ -22,8 +22,9 @@ way: the loop takes plain data (noise, a failure schedule, parameter vectors) an
 scenario, result or run.  Two imports by name are not read as imports (they load nothing
 until used): ``linkedftc.__getattr__`` (the public names, ``_LAZY``) and ``cli``'s table of
 commands.  Imports are read from the source (every ``import`` statement, those inside
-functions and under ``if TYPE_CHECKING`` included), so a cycle hidden behind an import
-inside a function counts as one.
+functions and under ``if TYPE_CHECKING`` included, for the layers), so a cycle hidden behind an
+import inside a function counts as one; only an import under ``if TYPE_CHECKING`` (never run)
+may close a circle within one part, for an annotation of that part's own type.
 """
 
 from __future__ import annotations
@@ -60,13 +61,27 @@ def _name(path: Path) -> str:
 MODULES = {_name(p): p for p in sorted(SRC.rglob("*.py")) if "__pycache__" not in p.parts}
 
 
-def _imports(name: str) -> set[str]:
+def _type_only(tree: ast.Module) -> set[int]:
+    """The ids of the import statements under ``if TYPE_CHECKING:`` (never run: for annotations)."""
+    out: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            out |= {id(n) for stmt in node.body for n in ast.walk(stmt) if isinstance(n, ast.Import | ast.ImportFrom)}
+    return out
+
+
+def _imports(name: str, type_only: bool = True) -> set[str]:
     """The linkedftc modules that module ``name`` imports (``from .x import y`` names the module
-    ``x.y`` when that is one, else ``x``)."""
+    ``x.y`` when that is one, else ``x``); without ``type_only``, less those imported only under
+    ``if TYPE_CHECKING:``."""
     path = MODULES[name]
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    skip = set() if type_only else _type_only(tree)
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names if a.name.split(".")[0] == "linkedftc"}
         elif isinstance(node, ast.ImportFrom):
@@ -82,7 +97,12 @@ def _imports(name: str) -> set[str]:
     return {m for m in out if m in MODULES and m != name}
 
 
+#: Every import (the layers count them all, annotations' included).
 GRAPH = {name: _imports(name) for name in MODULES}
+#: The imports that run: a cycle through imports under ``if TYPE_CHECKING:`` never runs (an
+#: annotation of a part's own type, e.g. ``Scenario`` in scenarios/physics.py), so only these
+#: are searched for cycles; across parts the layers already rule a cycle out.
+RUNTIME = {name: _imports(name, type_only=False) for name in MODULES}
 
 
 def _part(module: str) -> str:
@@ -145,7 +165,7 @@ def test_no_module_imports_one_that_imports_it_back():
     def visit(m: str) -> None:
         state[m] = 1
         path.append(m)
-        for n in sorted(GRAPH[m]):
+        for n in sorted(RUNTIME[m]):
             if state.get(n) == 1:
                 cycles.append(path[path.index(n):] + [n])
             elif n not in state:
@@ -153,7 +173,7 @@ def test_no_module_imports_one_that_imports_it_back():
         path.pop()
         state[m] = 2
 
-    for m in sorted(GRAPH):
+    for m in sorted(RUNTIME):
         if m not in state:
             visit(m)
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
@@ -165,6 +185,9 @@ def test_this_graph_sees_the_imports():
     assert "linkedftc.model.generated" in GRAPH["linkedftc.commands.models"]  # from ..model import generated
     assert "linkedftc" in GRAPH["linkedftc.runs.simulation"]  # from .. import __version__
     assert "linkedftc.scenarios.loop_inputs" in GRAPH["linkedftc.outputs.result"]
+    # an import for annotations only: a layer's import, not a runtime one
+    assert "linkedftc.scenarios.scenario" in GRAPH["linkedftc.scenarios.physics"]
+    assert "linkedftc.scenarios.scenario" not in RUNTIME["linkedftc.scenarios.physics"]
 
 
 @pytest.mark.slow

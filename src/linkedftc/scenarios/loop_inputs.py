@@ -8,6 +8,8 @@ Every layout (P, X, U) is the one :class:`~linkedftc.loop.structure.LoopStructur
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..loop.input_stream import FailureSchedule, InputStream
@@ -16,6 +18,9 @@ from ..loop.slip import friction_inputs
 from ..loop.structure import LoopStructure
 from ..model.generated import model_chain
 from .faults import stuck_torques, true_gains
+
+if TYPE_CHECKING:  # for annotations: scenario.py reaches this module through physics.py
+    from .scenario import Scenario
 
 
 def loop_structure(sc) -> LoopStructure:
@@ -49,7 +54,7 @@ def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
     return P
 
 
-def failure_schedule(sc) -> FailureSchedule:
+def failure_schedule(sc: Scenario) -> FailureSchedule:
     """The scenario's true failure schedule as the loop takes it: per window sigma_true (the
     pattern's digits times each wheel's effectiveness) and, with a stuck motor, its constant
     torques after them (scenarios/faults.py)."""
@@ -60,7 +65,7 @@ def failure_schedule(sc) -> FailureSchedule:
     return FailureSchedule(tuple(f.time for f in sc.failures), inputs)
 
 
-def input_stream(sc) -> InputStream:
+def input_stream(sc: Scenario) -> InputStream:
     """The per-step inputs of a run of ``sc`` (loop/input_stream.py): its noise, its seed, its
     failure schedule."""
     return InputStream(sc.noise.std, sc.noise.seed, sc.dt, failure_schedule(sc))

@@ -10,14 +10,19 @@ the scenario's keys (a :class:`~linkedftc.errors.UsageError`: one line, exit 2).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ..errors import UsageError
 from ..loop.feasibility import LINK_ANGLE_LIMIT, link_angle_problem
 from ..loop.holding import unholdable_window
 from ..model.generated import model_chain
 from .loop_inputs import failure_schedule
 
+if TYPE_CHECKING:  # for annotations: scenario.py calls this module (tests/test_layout.py)
+    from .scenario import Scenario
 
-def check_physics(sc, origin: str) -> None:
+
+def check_physics(sc: Scenario, origin: str) -> None:
     """Refuse a scenario that reads well but that no run could honour: a reference the chain
     cannot follow (:func:`check_feasible`), or stuck motors the limited wheels cannot hold
     (:func:`check_holdable`).  ``origin`` names the scenario in the message ("scenario paper.toml")."""
@@ -25,7 +30,7 @@ def check_physics(sc, origin: str) -> None:
     check_holdable(sc, origin)
 
 
-def check_feasible(sc, origin: str) -> None:
+def check_feasible(sc: Scenario, origin: str) -> None:
     """Refuse a reference the chain cannot follow with bounded link angles: where the law's
     configuration along the reference is algebraic (its ``ideal`` function: the flat law),
     |theta_i - theta_{i+1}| < LINK_ANGLE_LIMIT at every grid time (10 dt, at most 10001 points)."""
@@ -45,7 +50,7 @@ def check_feasible(sc, origin: str) -> None:
                      "or shorter links")
 
 
-def check_holdable(sc, origin: str) -> None:
+def check_holdable(sc: Scenario, origin: str) -> None:
     """Refuse [limits] with which the working wheels of a window cannot hold the robots at rest
     against its stuck motors (at the initial configuration)."""
     limits = sc.limits
