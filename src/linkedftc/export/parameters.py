@@ -13,7 +13,7 @@ the controller uses gets a name, a unit, a bound and the scenario's value:
 * ``limits.tau_max_<wheel>`` with torque limits;
 * ``sampling.dt`` and ``sampling.n_s``: T_s = n_s dt, the product the loop itself forms, so
   that the exported controller's period is the simulation's to the last bit;
-* ``initial.mu0`` for a monitor with memory: its states' start (the noise floor, inputs.py).
+* ``initial.mu0`` for a monitor with memory: its states' start (the noise floor, scenarios/loop_inputs.py).
 
 The measured signals (q then eta), the torques and the active law are the manifest's names and
 units, in its order (:func:`signals`): the same in the C header, modelDescription.xml and a run's

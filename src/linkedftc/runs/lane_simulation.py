@@ -1,10 +1,10 @@
 """Run several scenarios of one loop structure together in the lane loop:
 ``simulate_lanes(scenarios, loop) -> [SimulationResult, ...]``.
 
-Each scenario is a lane of :class:`~.lane_loop.LaneLoop` (at most ``loop.width`` per call of
+Each scenario is a lane of :class:`~linkedftc.loop.lane_loop.LaneLoop` (at most ``loop.width`` per call of
 this function); each result is the one :func:`~.simulation.simulate` gives for that scenario
 alone, with the scalar loop's rows, events, status and final state (bit-identical with
-``math="exact"``, see :mod:`.lanes`).  As in :func:`~.simulation.simulate`, the time loop
+``math="exact"``, see :mod:`linkedftc.loop.lanes`).  As in :func:`~.simulation.simulate`, the time loop
 runs in chunks of ``CHUNK_STEPS`` steps while a thread fills the next chunk's inputs, each
 lane from its own :class:`~linkedftc.loop.input_stream.InputStream`; the C loop writes each lane's rows in place
 into that lane's table, chunk after chunk, so the memory is that of the lanes' results (each
