@@ -15,7 +15,8 @@ within them (issue 10, item 1).  Off when the table is absent: the paper's u = G
 
 The residual |G u - v| and the number of wheels at their limit are logged.
 
-Failed wheels always get exactly zero.
+Failed wheels always get exactly zero.  Limits that cannot hold the robots at rest against a
+stuck motor are refused once the scenario is read (scenarios/physics.py, on loop/holding.py).
 """
 
 from __future__ import annotations
