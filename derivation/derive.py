@@ -8,22 +8,22 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from .chain import ChainModel, DescriptionError
-from .constraint_forces import constraint_forces
-from .constraints import (
+from .constraints.nonholonomic import (
     check_annihilation,
     check_degrees_of_freedom,
     constraint_matrix,
     kinematic_matrix,
     numerically_zero,
 )
-from .kinematic import kinematic_controller
-from .lagrange import dynamics
-from .model import MODELS
-from .reduced import along_kinematics, reduced_dynamics
-from .redundancy import redundancy_table
+from .description.chain import ChainModel, DescriptionError
+from .description.model import MODELS
+from .laws.kinematic import kinematic_controller
+from .laws.tracking_laws import tracking_laws
+from .mechanics.lagrange import dynamics
+from .reduction.constraint_forces import constraint_forces
+from .reduction.reduced import along_kinematics, reduced_dynamics
+from .reduction.redundancy import redundancy_table
 from .symbolic import simplify_relative
-from .tracking_laws import tracking_laws
 
 
 class DerivationError(RuntimeError):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .model import NOMINAL, theta1, theta2
+from .description.model import NOMINAL, theta1, theta2
 
 #: The relative angle theta1 - theta2 of the paper's chain.
 phi = sp.Symbol("phi", real=True)

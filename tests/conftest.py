@@ -17,7 +17,7 @@ SLOW_MODELS = frozenset({"offset-hitch", "chain-3", "chain-4", "massive-link", "
 
 def shipped_models(*, fast_only: bool = False) -> list:
     """Every shipped model as a pytest parameter, the slow-to-derive ones marked slow."""
-    from linkedftc.derivation.model import MODELS
+    from linkedftc.derivation.description.model import MODELS
 
     return [pytest.param(m, marks=pytest.mark.slow) if m in SLOW_MODELS else m
             for m in MODELS if not (fast_only and m in SLOW_MODELS)]
@@ -53,7 +53,7 @@ def friction(derived):
 def paper_sections(nominal):
     """The paper check of the nominal derivation, by section (verify.run_sections), computed once
     for test_verify.py and test_verify_render.py (about 15 s)."""
-    from linkedftc.derivation import verify
+    from linkedftc.derivation.checks.paper import verify
 
     return verify.run_sections(nominal)
 
@@ -76,7 +76,7 @@ _RANGES = {"a": (0.05, 0.6), "b": (0.2, 1.0), "r": (0.05, 0.3), "m": (5.0, 60.0)
 def random_parameters(rng: np.random.Generator, model: str = "nominal") -> np.ndarray:
     """Random admissible parameters of ``model`` in the order of its p (its declarations): the
     paper's in the ranges above, any other in (0.05, 2) (or (-2, 2) when its bound is ``real``)."""
-    from linkedftc.derivation.model import MODELS
+    from linkedftc.derivation.description.model import MODELS
 
     def sample(p) -> float:
         lo, hi = _RANGES.get(p.name.rstrip("0123456789"), (-2.0, 2.0) if p.bound == "real" else (0.05, 2.0))

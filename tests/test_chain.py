@@ -1,4 +1,4 @@
-"""The chain description (derivation/chain.py): what it refuses, its geometry, and a single robot
+"""The chain description (derivation/description/chain.py): what it refuses, its geometry, and a single robot
 derived end to end against the textbook unicycle with an offset centre of mass."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ import pytest
 import sympy as sp
 
 from linkedftc.cli import main
-from linkedftc.derivation import model as mdl
-from linkedftc.derivation.chain import ChainModel, DescriptionError, Link, heading
 from linkedftc.derivation.derive import derive
-from linkedftc.derivation.parameters import Parameter
+from linkedftc.derivation.description import model as mdl
+from linkedftc.derivation.description.chain import ChainModel, DescriptionError, Link, heading
+from linkedftc.derivation.description.parameters import Parameter
 
 
 def length(name: str, default: float = 1.0, bound: str = "positive") -> Parameter:
@@ -123,7 +123,7 @@ def test_a_description_refused_while_deriving_writes_nothing(tmp_path, monkeypat
 def test_numeric_redundancy_agrees_with_the_closed_form(nominal):
     """The numeric characterisation (used for every chain but the paper's) finds, on the paper's
     chain, the classes and the singular sets tan(theta1 - theta2) = +-d/b2 of the closed form."""
-    from linkedftc.derivation.redundancy import _numeric_table, all_patterns
+    from linkedftc.derivation.reduction.redundancy import _numeric_table, all_patterns
 
     model = mdl.MODELS["nominal"]
     numeric = _numeric_table(nominal["Bbar"], model, all_patterns(4))

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from linkedftc.derivation.model import MODELS
+from linkedftc.derivation.description.model import MODELS
 
 ROOT = Path(__file__).resolve().parents[1]
 

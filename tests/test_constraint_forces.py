@@ -1,4 +1,4 @@
-"""The emitted constraint forces lambda(q, eta, tau, p) (derivation/constraint_forces.py) against physics.
+"""The emitted constraint forces lambda(q, eta, tau, p) (derivation/reduction/constraint_forces.py) against physics.
 
 * (15) holds with the emitted lambda: M qddot + E - B tau - A^T lambda = 0 along qdot = S eta,
   qddot = S eta_dot + Sdot eta (Sdot by CasADi's differentiation of the emitted S), every model;
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from conftest import random_parameters
 
-from linkedftc.derivation.model import MODELS
+from linkedftc.derivation.description.model import MODELS
 from linkedftc.model.generated import load_model
 
 N_POINTS = 50

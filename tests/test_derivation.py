@@ -15,7 +15,7 @@ import pytest
 import sympy as sp
 from conftest import random_parameters
 
-from linkedftc.derivation.model import (
+from linkedftc.derivation.description.model import (
     PARAMETERS,
     Im1,
     Im2,

@@ -1,5 +1,5 @@
 """``linkedftc derive --out DIR`` removes or replaces only files linkedftc wrote, only inside DIR,
-and never leaves DIR half-written (``linkedftc.derivation.output``).
+and never leaves DIR half-written (``linkedftc.derivation.emission.output``).
 
 The guards are file logic, so most tests drive them with a small stand-in for the emission
 (two functions per model, the same file layout, headers and manifest as the real one) and
@@ -18,7 +18,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from linkedftc.derivation import output as out_mod
+from linkedftc.derivation.emission import output as out_mod
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
@@ -239,7 +239,7 @@ def test_unwritable_parent_is_one_line(tmp_path, monkeypatch):
 
 # --- the real emission ---------------------------------------------------------------------
 def test_real_models_over_a_copy_are_byte_identical(nominal, friction, tmp_path, monkeypatch):
-    from linkedftc.derivation import emit
+    from linkedftc.derivation.emission import emit
 
     have = {"nominal": nominal, "friction": friction}
     monkeypatch.setattr(emit, "derive", lambda name, check=True, log=None: have[name])

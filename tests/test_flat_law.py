@@ -1,4 +1,4 @@
-"""The flat kinematic law of any on-axle chain (derivation/flat_law.py, flat_reference.py):
+"""The flat kinematic law of any on-axle chain (derivation/laws/flat_law.py, flat_reference.py):
 its structure, its exactness on the ideal configuration, and closed-loop tracking of the pure
 kinematics qdot = S(q) eta_c (S from constraints.py) along the figure eight and a circle."""
 
@@ -12,19 +12,19 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from linkedftc.derivation import model as mdl
-from linkedftc.derivation.chain import ChainModel, DescriptionError, Link
-from linkedftc.derivation.constraints import kinematic_matrix
-from linkedftc.derivation.flat_law import check_rates, derive_flat_law, pole_gains
-from linkedftc.derivation.flat_reference import (
+from linkedftc.derivation.constraints.nonholonomic import kinematic_matrix
+from linkedftc.derivation.description import model as mdl
+from linkedftc.derivation.description.chain import ChainModel, DescriptionError, Link
+from linkedftc.derivation.description.parameters import Parameter
+from linkedftc.derivation.laws.flat_law import check_rates, derive_flat_law, pole_gains
+from linkedftc.derivation.laws.flat_reference import (
     ideal_configuration,
     ref_derivative,
     ref_symbol,
     reference_symbols,
     unicycle_signals,
 )
-from linkedftc.derivation.kinematic import kinematic_controller
-from linkedftc.derivation.parameters import Parameter
+from linkedftc.derivation.laws.kinematic import kinematic_controller
 
 LAMBDA = 1.0  # every pole of the error dynamics at -1 /s
 FAST_N = [1, 2, 3, pytest.param(4, marks=pytest.mark.slow)]

@@ -3,7 +3,7 @@ its freshness and determinism, its C code, and the loader's error messages.
 
 Regeneration is costly (deriving both models takes ~12 s), so the derivation is reused from
 the session fixtures ``nominal`` and ``friction`` of conftest.py: ``write_generated`` and
-``stale_files`` run unchanged, with ``linkedftc.derivation.emit.derive`` answering from those fixtures
+``stale_files`` run unchanged, with ``linkedftc.derivation.emission.emit.derive`` answering from those fixtures
 (``derive(name)`` with the default ``check=True`` is exactly what they hold).
 """
 
@@ -25,9 +25,9 @@ import sympy as sp
 from conftest import random_parameters, shipped_models
 from scipy.integrate import solve_ivp
 
-from linkedftc.derivation import emit, output
-from linkedftc.derivation.model import MODELS as VARIANTS
-from linkedftc.derivation.verify_points import law_inputs
+from linkedftc.derivation.checks.chain.points import law_inputs
+from linkedftc.derivation.description.model import MODELS as VARIANTS
+from linkedftc.derivation.emission import emit, output
 from linkedftc.errors import GeneratedFilesError
 from linkedftc.model.generated import available_models, generated_root, is_installed_copy, load_model, regenerate_hint
 
@@ -598,7 +598,7 @@ def test_loader_checks_each_parameter_entry(gen_copy, case):
 @pytest.mark.parametrize("model", MODELS)
 def test_manifest_declares_every_parameter(model, loaded):
     """parameter_info: each name of p with the unit, default, bound and description declared
-    once in derivation/model.py; the default keeps its bound."""
+    once in derivation/description/model.py; the default keeps its bound."""
     gm = loaded[model]
     info = gm.parameter_info
     assert [e["name"] for e in info] == list(gm.parameters)
@@ -621,8 +621,8 @@ def test_symbols_carry_their_declared_bound():
 
 
 def test_a_declaration_that_breaks_its_bound_is_refused():
-    from linkedftc.derivation.chain import ChainModel, Link
-    from linkedftc.derivation.model import PAPER_LINK, Parameter, robot
+    from linkedftc.derivation.description.chain import ChainModel, Link
+    from linkedftc.derivation.description.model import PAPER_LINK, Parameter, robot
 
     with pytest.raises(ValueError, match="default -5.0 is not positive"):
         Parameter("m_L", "kg", -5.0, "positive", "link mass")
@@ -677,9 +677,9 @@ def test_runtime_reads_the_checkout_from_a_checkout():
 
 def test_derivation_is_imported_under_one_name_only():
     """Only linkedftc.derivation: a top-level `derivation` would duplicate every module."""
-    import linkedftc.derivation.emit as installed
+    import linkedftc.derivation.emission.emit as installed
 
-    assert Path(installed.__file__).parent == ROOT / "derivation"
+    assert Path(installed.__file__).parent == ROOT / "derivation" / "emission"
     assert not [m for m in sys.modules if m == "derivation" or m.startswith("derivation.")]
 
 

@@ -27,9 +27,9 @@ import sympy as sp
 import sympy.physics.mechanics as me
 from conftest import random_parameters
 
-from linkedftc.derivation.model import eta as ETA
-from linkedftc.derivation.model import q as Q
-from linkedftc.derivation.model import tau as TAU
+from linkedftc.derivation.description.model import eta as ETA
+from linkedftc.derivation.description.model import q as Q
+from linkedftc.derivation.description.model import tau as TAU
 from linkedftc.model.generated import load_model
 
 N_STATES = 25

@@ -1,4 +1,4 @@
-"""Model descriptions as TOML files (derivation/description.py): the shipped models are such files,
+"""Model descriptions as TOML files (derivation/description/reader.py): the shipped models are such files,
 a mistake in one is one line naming the file, the field and the fix (issue 17 item 5), it breaks only
 its own model, and a user's file derives with ``linkedftc derive --description FILE --out DIR``.
 
@@ -18,9 +18,9 @@ from pathlib import Path
 import pytest
 
 from linkedftc.cli import main
-from linkedftc.derivation import description as desc
-from linkedftc.derivation import model as mdl
-from linkedftc.derivation.chain import ChainModel, Link
+from linkedftc.derivation.description import model as mdl
+from linkedftc.derivation.description import reader as desc
+from linkedftc.derivation.description.chain import ChainModel, Link
 
 ROOT = Path(__file__).resolve().parents[1]
 

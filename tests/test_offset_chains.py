@@ -2,7 +2,7 @@
 
 Their heading-rate determinant D vanishes inside |theta_i - theta_{i+1}| < pi/2 (tan phi1 tan phi2
 = -d1/e2), where S and Bbar are infinite; the redundancy analysis keeps to the region around the
-straight chain (derivation/redundancy.py; docs/choices.md "Model descriptions as files").  The
+straight chain (derivation/reduction/redundancy.py; docs/choices.md "Model descriptions as files").  The
 region is checked fast; deriving and verifying such a chain takes minutes here, so those are slow.
 """
 
@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from linkedftc.derivation import model as mdl
-from linkedftc.derivation.constraints import constraint_matrix, heading_rate_determinant
-from linkedftc.derivation.description import read_description
-from linkedftc.derivation.redundancy import ADMISSIBLE, _Sampled
+from linkedftc.derivation.constraints.nonholonomic import constraint_matrix, heading_rate_determinant
+from linkedftc.derivation.description import model as mdl
+from linkedftc.derivation.description.reader import read_description
+from linkedftc.derivation.reduction.redundancy import ADMISSIBLE, _Sampled
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,5 +1,5 @@
 """The offset hitch (issue 9, item 4): the zero dynamics of tracking P_2 exactly
-(derivation/zero_dynamics.py) and the look-ahead law of the front robot (derivation/lookahead_law.py):
+(derivation/laws/zero_dynamics.py) and the look-ahead law of the front robot (derivation/laws/lookahead_law.py):
 its decoupling matrix, exact error dynamics, exact eta_c_dot, its own zero dynamics and a
 kinematic closed loop qdot = S(q) eta_c (S from constraints.py) along the paper's figure eight."""
 
@@ -12,11 +12,11 @@ import random
 import numpy as np
 import sympy as sp
 
-from linkedftc.derivation import model as mdl
-from linkedftc.derivation.constraints import kinematic_matrix
-from linkedftc.derivation.flat_reference import reference_rates, unicycle_signals
-from linkedftc.derivation.lookahead_law import derive_lookahead_law, ell, kappa0, lookahead_zero_dynamics
-from linkedftc.derivation.zero_dynamics import tracking_zero_dynamics
+from linkedftc.derivation.constraints.nonholonomic import kinematic_matrix
+from linkedftc.derivation.description import model as mdl
+from linkedftc.derivation.laws.flat_reference import reference_rates, unicycle_signals
+from linkedftc.derivation.laws.lookahead_law import derive_lookahead_law, ell, kappa0, lookahead_zero_dynamics
+from linkedftc.derivation.laws.zero_dynamics import tracking_zero_dynamics
 
 HITCH = mdl.MODELS["offset-hitch"]
 E, D = (lk.symbol for lk in (HITCH.links[0].e, HITCH.links[0].d))

@@ -214,10 +214,10 @@ def test_an_option_the_model_or_law_lacks_is_refused(capsys, tmp_path, args, lin
 def test_derived_hetero_model_runs(tmp_path, capsys, monkeypatch):
     """Derive hetero-2 from its description: the same functions as the copy above, and the run
     uses its defaults."""
-    from linkedftc.derivation.chain import ChainModel
     from linkedftc.derivation.derive import derive
-    from linkedftc.derivation.emit import emit_model
-    from linkedftc.derivation.model import PAPER_LINK, robot
+    from linkedftc.derivation.description.chain import ChainModel
+    from linkedftc.derivation.description.model import PAPER_LINK, robot
+    from linkedftc.derivation.emission.emit import emit_model
 
     model = ChainModel("hetero-2", "robot 2 twice as heavy", robots=(robot(1), robot(2, **{
         "m": HETERO["m2"], "Im": HETERO["Im2"]})), links=(PAPER_LINK,))

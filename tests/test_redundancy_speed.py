@@ -12,8 +12,8 @@ import itertools
 import numpy as np
 import pytest
 
-from linkedftc.derivation import model as mdl
-from linkedftc.derivation.redundancy import _numeric_table, _rho_of, _Sampled, all_patterns
+from linkedftc.derivation.description import model as mdl
+from linkedftc.derivation.reduction.redundancy import _numeric_table, _rho_of, _Sampled, all_patterns
 
 
 def _svd_rho(m: np.ndarray) -> np.ndarray:

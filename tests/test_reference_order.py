@@ -1,6 +1,6 @@
 """The runtime reference at any derivative order (src/linkedftc/loop/reference.py, issue 9):
 ref(K) against an independent route (the curves' closed forms in SymPy through the unicycle's
-flatness, derivation/flat_reference.py), against ref(2), and against central differences."""
+flatness, derivation/laws/flat_reference.py), against ref(2), and against central differences."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from linkedftc.derivation.flat_reference import reference_symbols, unicycle_signals
+from linkedftc.derivation.laws.flat_reference import reference_symbols, unicycle_signals
 from linkedftc.loop import reference as ref
 
 TS = sp.Symbol("t", real=True)

@@ -364,7 +364,7 @@ def test_the_log_layout_names_the_step_log_row():
 
 @pytest.mark.parametrize("model", ["chain-3", "offset-hitch", "nominal"])
 def test_figures_draw_the_true_points_of_the_chain(model, rng):
-    """The points of Fig. 4 are the chain's (derivation/chain.py): H_i = P_{i+1} + d_i h(theta_{i+1}),
+    """The points of Fig. 4 are the chain's (derivation/description/chain.py): H_i = P_{i+1} + d_i h(theta_{i+1}),
     P_i = H_i + e_i h(theta_i), the wheels at P_i -+ b_i n(theta_i); every row in one call."""
     from types import SimpleNamespace
 

@@ -1,4 +1,4 @@
-"""The paper-vs-derivation verification (derivation.verify, `linkedftc verify`)."""
+"""The paper-vs-derivation verification (derivation.checks.paper.verify, `linkedftc verify`)."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ EXPECTED_ERRATA = {
 
 @pytest.fixture(scope="module")
 def verify_module():
-    from linkedftc.derivation import verify
+    from linkedftc.derivation.checks.paper import verify
 
     return verify
 
@@ -87,7 +87,7 @@ def test_errata_name_the_consistent_form(by_id):
 def test_status_comes_from_the_comparison(nominal, verify_module):
     import sympy as sp
 
-    from linkedftc.derivation.model import theta1, theta2, v2
+    from linkedftc.derivation.description.model import theta1, theta2, v2
 
     c = verify_module._Checker(nominal)
     assert c.agree(v2 * sp.cos(theta1 - theta2) ** 2 + v2 * sp.sin(theta1 - theta2) ** 2, v2)[0]

@@ -10,7 +10,7 @@ import pytest
 import sympy as sp
 from conftest import shipped_models
 
-from linkedftc.derivation.model import MODELS
+from linkedftc.derivation.description.model import MODELS
 
 #: Models checked in the default run: those conftest's session `derived` gives in under ~25 s
 #: (test_generated derives them too); offset-hitch and chain-3 are `slow`.
@@ -22,7 +22,7 @@ _records: dict = {}
 
 @pytest.fixture(scope="module")
 def generic():
-    from linkedftc.derivation import verify_generic
+    from linkedftc.derivation.checks.chain import verify as verify_generic
     return verify_generic
 
 
@@ -135,9 +135,9 @@ def test_cli_unknown_model_is_one_line(capsys):
 
 def test_a_chain_of_one_robot(generic):
     """The checks hold for a chain that is not shipped (N = 1, derived in about 2 s)."""
-    from linkedftc.derivation.chain import ChainModel
     from linkedftc.derivation.derive import derive
-    from linkedftc.derivation.model import robot
+    from linkedftc.derivation.description.chain import ChainModel
+    from linkedftc.derivation.description.model import robot
 
     dv = derive(ChainModel("one-robot", "a single robot", robots=(robot(1),)), check=False)
     recs = generic.run_model_checks(dv, checks=[n for n in generic.CHECKS if n != "CasADi = SymPy"])

@@ -1,4 +1,4 @@
-"""The verification, rendered: `linkedftc verify --html FILE` / `--markdown FILE` (derivation.verify_render)."""
+"""The verification, rendered: `linkedftc verify --html FILE` / `--markdown FILE`."""
 
 from __future__ import annotations
 
@@ -33,14 +33,14 @@ def records(sections):
 
 @pytest.fixture(scope="module")
 def render():
-    from linkedftc.derivation import verify_render
+    from linkedftc.derivation.rendering import verification as verify_render
 
     return verify_render
 
 
 @pytest.fixture(scope="module")
 def paper_html(sections, render):
-    from linkedftc.derivation import render_doc
+    from linkedftc.derivation.rendering import document as render_doc
 
     return render_doc.to_html(render.paper_report(sections))
 
@@ -67,8 +67,8 @@ class _Balanced(HTMLParser):
 
 
 def _plain(text: str) -> str:
-    """The visible text of ``text`` as the pages typeset it (derivation.render_text)."""
-    from linkedftc.derivation import render_text as rt
+    """The visible text of ``text`` as the pages typeset it (derivation.rendering.prose)."""
+    from linkedftc.derivation.rendering import prose as rt
 
     return "".join(ET.fromstring(f"<div>{rt.to_html(text)}</div>").itertext())
 
@@ -110,7 +110,7 @@ def test_one_entry_per_record_with_both_forms_typeset(paper_html, records):
 
 def test_printed_form_is_the_transcription(records):
     """The printed form is in the paper's symbols (e_x, z_i, alpha_i), not the substituted one."""
-    from linkedftc.derivation import paper as P
+    from linkedftc.derivation.checks.paper import equations as P
 
     by = {r.id: r for r in records}
     assert by["eq28"].printed == P.EQ28
@@ -136,8 +136,8 @@ def test_errata_carry_what_is_consistent_and_why(paper_html, records, render):
 
 
 def test_markdown_has_latex_blocks(sections, render, records):
-    from linkedftc.derivation import render_doc
-    from linkedftc.derivation import render_math as rm
+    from linkedftc.derivation.rendering import document as render_doc
+    from linkedftc.derivation.rendering import formulas as rm
 
     md = render_doc.to_markdown(render.paper_report(sections))
     forms = [e for r in records for e in (r.printed, r.derived, r.consistent if r.consistent is not r.derived
@@ -160,7 +160,7 @@ def test_record_json_and_equality_unchanged(records):
 
 
 def test_symbols_in_the_papers_notation():
-    from linkedftc.derivation import render_math as rm
+    from linkedftc.derivation.rendering import formulas as rm
 
     th2dot, e_th_dot, Im1 = sp.symbols("theta2dot e_theta_dot Im1")
     assert rm.latex(th2dot) == r"\dot{\theta}_{2}"
@@ -172,8 +172,8 @@ def test_symbols_in_the_papers_notation():
 
 
 def test_large_matrices_listed_and_huge_expressions_named():
-    from linkedftc.derivation import render_doc
-    from linkedftc.derivation import render_math as rm
+    from linkedftc.derivation.rendering import document as render_doc
+    from linkedftc.derivation.rendering import formulas as rm
 
     a = sp.symbols("a0:25")
     M = sp.Matrix(5, 5, lambda i, j: a[min(i, j) * 5 + max(i, j)] if abs(i - j) < 2 else 0)
@@ -187,7 +187,7 @@ def test_large_matrices_listed_and_huge_expressions_named():
     assert len(root.findall(f".//td/div/{MATHML}")) == 9 and "not typeset" in html
 
 
-# --- the prose typeset (derivation.render_text) ---------------------------------------------------
+# --- the prose typeset (derivation.rendering.prose) ---------------------------------------------------
 ASCII_MATH = ("theta", "sigma", "Bbar", "M1bar", "e_theta", "tau_", "eta_", "alpha", "_dot", "kg m^2", "^2")
 
 
@@ -225,7 +225,7 @@ def test_titles_notes_and_conditions_typeset(paper_html):
 
 
 def test_spans_and_their_parse():
-    from linkedftc.derivation import render_text as rt
+    from linkedftc.derivation.rendering import prose as rt
 
     assert rt.spans("(1) v2 = v1 cos(theta1 - theta2)") == [("text", "(1) "),
                                                            ("math", "v2 = v1 cos(theta1 - theta2)")]
@@ -245,15 +245,15 @@ def test_spans_and_their_parse():
 def test_no_machine_path_in_any_page(tmp_path):
     """A check's text may name a folder of this machine (verify_casadi: the generated files);
     the pages write it relative to the project."""
-    from linkedftc.derivation import render_doc as rd
-    from linkedftc.derivation import render_text as rt
-    from linkedftc.derivation.verify_checks import Record
+    from linkedftc.derivation.checks.records import Record
+    from linkedftc.derivation.rendering import document as rd
+    from linkedftc.derivation.rendering import prose as rt
 
     home = str(Path.home())
     for folder in (ROOT / "generated" / "friction", Path("/opt/elsewhere/cache/friction")):
         r = Record("casadi-functions", "the manifest lists every function", "verified",
                    f"25 functions in {folder}; emit writes 25")
-        from linkedftc.derivation import verify_render
+        from linkedftc.derivation.rendering import verification as verify_render
 
         doc = rd.Doc("t", [f"made in {ROOT}"], [rd.Section("s", "s", verify_render.check_blocks([r]))])
         for page in (rd.to_html(doc), rd.to_markdown(doc)):
@@ -262,9 +262,9 @@ def test_no_machine_path_in_any_page(tmp_path):
 
 
 def test_repetitive_checks_are_one_table():
-    from linkedftc.derivation import render_doc as rd
-    from linkedftc.derivation import verify_render
-    from linkedftc.derivation.verify_checks import Record
+    from linkedftc.derivation.checks.records import Record
+    from linkedftc.derivation.rendering import document as rd
+    from linkedftc.derivation.rendering import verification as verify_render
 
     recs = [Record("kane", "Kane's method", "verified", "max rel. error 2.6e-15")]
     recs += [Record(f"casadi-{f}", f"{f}(q, p): generated CasADi = derived SymPy", st,
@@ -285,7 +285,7 @@ def test_repetitive_checks_are_one_table():
 def test_long_expressions_broken_into_rows(records):
     """No typeset row wider than render_math.WIDTH (estimated) where the expression can be broken;
     the LaTeX of a broken one is an aligned block whose rows each balance their brackets."""
-    from linkedftc.derivation import render_math as rm
+    from linkedftc.derivation.rendering import formulas as rm
 
     by = {r.id: r for r in records}
     long_one = by["eq48-model"].printed  # a sum of about 1400 em on one line
@@ -307,7 +307,8 @@ def test_long_expressions_broken_into_rows(records):
 # --- the model reports --------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["nominal", "friction"])
 def test_model_report(name, derived, render):
-    from linkedftc.derivation import render_doc, verify_generic
+    from linkedftc.derivation.checks.chain import verify as verify_generic
+    from linkedftc.derivation.rendering import document as render_doc
 
     dv = derived(name)
     records = verify_generic.run_model_checks(dv, checks=["constraints", "redundancy"])
@@ -332,7 +333,8 @@ def test_model_report(name, derived, render):
 
 @pytest.mark.slow
 def test_model_report_chain4(derived, render):
-    from linkedftc.derivation import render_doc, verify_generic
+    from linkedftc.derivation.checks.chain import verify as verify_generic
+    from linkedftc.derivation.rendering import document as render_doc
 
     dv = derived("chain-4")
     records = verify_generic.run_model_checks(dv, checks=["constraints"])
@@ -346,13 +348,13 @@ def test_model_report_chain4(derived, render):
 @pytest.fixture
 def fast_paper(monkeypatch, sections):
     """`linkedftc verify` on the sections computed once (no new derivation)."""
-    from linkedftc.derivation import verify
+    from linkedftc.derivation.checks.paper import verify
 
     monkeypatch.setattr(verify, "run_sections", lambda dv=None: sections)
 
 
 def _no_work(monkeypatch):
-    from linkedftc.derivation import verify
+    from linkedftc.derivation.checks.paper import verify
 
     def refuse(*a, **k):
         raise AssertionError("a usage error must be found before any work")
@@ -403,7 +405,8 @@ def test_cli_json_stays_pure(fast_paper, tmp_path, capsys, records):
 
 
 def test_cli_model_report(monkeypatch, derived, tmp_path, capsys):
-    from linkedftc.derivation import derive, verify_generic
+    from linkedftc.derivation import derive
+    from linkedftc.derivation.checks.chain import verify as verify_generic
 
     real = verify_generic.run_model_checks
     monkeypatch.setattr(derive, "derive", lambda name, check=True, log=None: derived(name))
@@ -448,7 +451,7 @@ def _ink_rows(html: str, path: Path) -> int:
 def test_mathml_is_laid_out_in_chromium(tmp_path):
     """A fraction typeset as MathML stands taller than the product of the same letters: the
     browser lays the MathML out (as plain text both would be one line)."""
-    from linkedftc.derivation import render_doc
+    from linkedftc.derivation.rendering import document as render_doc
 
     a, b = sp.symbols("alpha_e1 theta2dot")
 
@@ -502,7 +505,8 @@ def _fits(info: dict) -> None:
 def test_pages_fit_1400px_in_chromium(monkeypatch, tmp_path, paper_html, derived, render):
     """The paper page and the friction model's page at 1400 px: nothing wider than the page and
     nothing that has to scroll (long expressions broken into rows); screenshots in tests/artifacts/."""
-    from linkedftc.derivation import render_doc, verify_generic
+    from linkedftc.derivation.checks.chain import verify as verify_generic
+    from linkedftc.derivation.rendering import document as render_doc
 
     dv = derived("friction")  # the model's matrices; its slow checks in the slow test below
     friction = render_doc.to_html(render.model_report(dv, verify_generic.run_model_checks(
@@ -519,7 +523,8 @@ def test_pages_fit_1400px_in_chromium(monkeypatch, tmp_path, paper_html, derived
 def test_model_page_with_every_check_fits_1400px(name, monkeypatch, tmp_path, derived, render):
     """`verify --model friction` and `--model chain-3` pages (every check) at 1400 px, no machine
     path in them, the CasADi checks one table; screenshots in tests/artifacts/."""
-    from linkedftc.derivation import render_doc, verify_generic
+    from linkedftc.derivation.checks.chain import verify as verify_generic
+    from linkedftc.derivation.rendering import document as render_doc
 
     dv = derived(name)
     doc = render.model_report(dv, verify_generic.run_model_checks(dv))
@@ -531,7 +536,7 @@ def test_model_page_with_every_check_fits_1400px(name, monkeypatch, tmp_path, de
 
 def test_committed_page_is_current(sections, render):
     """docs/verification.md is what `linkedftc verify --markdown` writes for this derivation."""
-    from linkedftc.derivation import render_doc
+    from linkedftc.derivation.rendering import document as render_doc
 
     page = ROOT / "docs" / "verification.md"
     assert page.read_text(encoding="utf-8") == render_doc.to_markdown(render.paper_report(sections)), (

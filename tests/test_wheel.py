@@ -62,7 +62,8 @@ def test_wheel_holds_runtime_derivation_and_generated(we):
     assert tops == {"linkedftc", f"{we.wheel.name.split('-py3')[0]}.dist-info"}, "no top-level derivation/"
     generated = {f"linkedftc/_generated/{rel}" for rel in tree(GENERATED)}
     assert generated <= names, sorted(generated - names)[:5]
-    derivation = {f"linkedftc/derivation/{p.name}" for p in (ROOT / "derivation").glob("*.py")}
+    derivation = {f"linkedftc/derivation/{p.relative_to(ROOT / 'derivation').as_posix()}"
+                  for p in (ROOT / "derivation").rglob("*.py") if "__pycache__" not in p.parts}
     assert derivation <= names, sorted(derivation - names)
     tracked = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "src/linkedftc"],
                              cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
@@ -115,8 +116,8 @@ def test_scenarios_and_models(we):
     res = we.run("models", "--json", cwd=here)
     assert res.returncode == 0, res.stderr
     items = {it["model"]: it for it in json.loads(res.stdout)}
-    from linkedftc.derivation import emit
-    from linkedftc.derivation.model import MODELS
+    from linkedftc.derivation.description.model import MODELS
+    from linkedftc.derivation.emission import emit
 
     assert sorted(items) == sorted(MODELS), "the wheel ships every model of the checkout"
     assert Path(items["nominal"]["folder"]).is_relative_to(we.venv)

@@ -16,10 +16,10 @@ INSTALL_HINT = "pip install 'linkedftc[derive]' (in a checkout: make venv)"
 def import_derivation(module: str):
     try:
         return importlib.import_module(f"linkedftc.derivation.{module}")
-    except ValueError as exc:  # a model description refused while derivation/model.py is read
+    except ValueError as exc:  # a model description refused while derivation/description/model.py is read
         if type(exc).__name__ != "DescriptionError":
             raise
-        raise UsageError(f"derivation/model.py: {exc}") from None
+        raise UsageError(f"derivation/description/model.py: {exc}") from None
     except ModuleNotFoundError as exc:
         if exc.name in ("sympy", "mpmath") or (exc.name or "").startswith("linkedftc.derivation"):
             raise UsageError(

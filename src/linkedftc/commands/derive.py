@@ -63,7 +63,7 @@ def selected_models(args: argparse.Namespace, mdl) -> list[str]:
     """The names to derive: --model names, then the models of --description files and --chain N
     (registered with the derivation); all shipped models when none is given.  A shipped model whose
     file is refused fails with its one line when named, and is left out (with a line) of "all"."""
-    desc = import_derivation("description")
+    desc = import_derivation("description.reader")
     known = list(mdl.MODELS) + sorted(mdl.BROKEN)
     models = []
     for name in args.model or []:
@@ -85,7 +85,7 @@ def selected_models(args: argparse.Namespace, mdl) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    emit = import_derivation("emit")
+    emit = import_derivation("emission.emit")
     models = selected_models(args, emit.mdl)
     out = (args.out or generated_root()).resolve()
     if out.exists() and not out.is_dir():
@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
             return 1
         print(f"{out} is up to date ({', '.join(models)}; {time.perf_counter() - t0:.1f} s)")
         return 0
-    output = import_derivation("output")
+    output = import_derivation("emission.output")
     derive = import_derivation("derive")
     try:
         emit.write_generated(out, tuple(models), log=print, force=args.force, timings=args.timings)

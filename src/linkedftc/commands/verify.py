@@ -71,7 +71,7 @@ _EXT = {"html": "html", "markdown": "md"}
 
 
 def _write(outputs: dict[str, Path], doc, force: bool) -> None:
-    render = import_derivation("verify_render")
+    render = import_derivation("rendering.verification")
     for fmt, path in outputs.items():
         try:
             render.write(doc, path, fmt, force=force)
@@ -85,13 +85,13 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("give --model NAME or --description FILE, not both")
     outputs = _outputs(args)
     if args.description is not None:
-        mdl = import_derivation("model")
-        model = mdl.register(import_derivation("description").load_description(args.description),
+        mdl = import_derivation("description.model")
+        model = mdl.register(import_derivation("description.reader").load_description(args.description),
                              str(args.description))
         return _run_model(model.name, args.json, outputs, args.force)
     if args.model is not None:
         return _run_model(args.model, args.json, outputs, args.force)
-    verify = import_derivation("verify")
+    verify = import_derivation("checks.paper.verify")
     if outputs:
         sections = verify.run_sections()
         records = [r for _, recs in sections for r in recs]
@@ -102,12 +102,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(verify.format_table(records))
     if outputs:
-        _write(outputs, import_derivation("verify_render").paper_report(sections), args.force)
+        _write(outputs, import_derivation("rendering.verification").paper_report(sections), args.force)
     return 1 if any(r.status == "failed" for r in records) else 0
 
 
 def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None, force: bool = False) -> int:
-    model = import_derivation("model")
+    model = import_derivation("description.model")
     if name in model.BROKEN:
         raise UsageError(model.BROKEN[name])
     if name not in model.MODELS:
@@ -115,7 +115,7 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
         raise UsageError(f"unknown model '{name}'{suggest(name, known)}; available models: {', '.join(known)}; "
                          "or check your own with --description FILE")
     derive = import_derivation("derive")
-    generic = import_derivation("verify_generic")
+    generic = import_derivation("checks.chain.verify")
     log = None if as_json else (lambda line: print(line, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
     try:
@@ -131,5 +131,5 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
         print(generic.format_table(records, title=f"model '{name}': derived in {t1 - t0:.1f} s, "
                                                   f"checked in {t2 - t1:.1f} s"))
     if outputs:
-        _write(outputs, import_derivation("verify_render").model_report(dv, records), force)
+        _write(outputs, import_derivation("rendering.verification").model_report(dv, records), force)
     return 1 if any(r.status == "failed" for r in records) else 0

@@ -66,7 +66,7 @@ def kinematic_law(f, law: Law, q_m, eta_m, xi, ref, k, p, dt):
 
     The paper's law (46) has no states and its cross term; every other law has none of that
     term.  The flat law's states are N integrators, xi_dot = [xi_2, ..., xi_N, u]
-    (derivation/flat_law.py): with u held over the step, as the torques are, the chain of
+    (derivation/laws/flat_law.py): with u held over the step, as the torques are, the chain of
     integrators is advanced exactly, xi_k(t + dt) = sum_j xi_{k+j} dt^j / j! + u dt^(N-k+1) / (N-k+1)!.
     """
     fn = law.functions

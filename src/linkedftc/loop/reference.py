@@ -26,7 +26,7 @@ import numpy as np
 
 
 def ref_names(order: int = 2) -> tuple[str, ...]:
-    """Names of the 5 + 2 order signals of ref(order), as ``derivation.flat_reference.ref_symbol``."""
+    """Names of the 5 + 2 order signals of ref(order), as ``derivation.laws.flat_reference.ref_symbol``."""
     _check_order(order)
     pairs = (f"{b}_{'d' * (k - 1)}dot" for k in range(1, order + 1) for b in ("v_d", "omega_d"))
     return ("x_d", "y_d", "theta_d", "v_d", "omega_d", *pairs)

@@ -2,7 +2,7 @@
 
 The model's wheels cannot slip sideways: the constraints (12) hold whatever the torques, and the
 ground supplies whatever lateral force lambda_i they demand (M q'' + E = B tau + A^T lambda,
-(15); the derivation emits ``constraint_forces(q, eta, tau, p)``: derivation/constraint_forces.py).
+(15); the derivation emits ``constraint_forces(q, eta, tau, p)``: derivation/reduction/constraint_forces.py).
 A real tyre gives at most mu N_i, mu the tyre-ground friction coefficient and N_i the normal load
 on robot i's driven axle.  The check logs, for each robot,
 

@@ -44,7 +44,7 @@ PARAMETER_BOUNDS: dict[str, dict[str, float]] = {"positive": {"gt": 0.0}, "nonne
 def running_from_checkout() -> bool:
     """True when this runtime is the checkout's src/linkedftc (editable install or PYTHONPATH)."""
     return HERE.parent.name == "src" and (CHECKOUT / "pyproject.toml").is_file() and (
-        CHECKOUT / "derivation" / "emit.py").is_file()
+        CHECKOUT / "derivation" / "derive.py").is_file()
 
 
 #: Where the generated functions are read from when $LINKEDFTC_GENERATED is not set.

@@ -1,7 +1,7 @@
 """The kinematic tracking laws a model has, as its manifest lists them (``kinematic_laws``).
 
 Each law supplies the dynamic laws (52) with eta_c and its exact derivative eta_c_dot
-(derivation/tracking_laws.py).  The runtime reads from here which functions compute them,
+(derivation/laws/tracking_laws.py).  The runtime reads from here which functions compute them,
 the names of the law's gains and states, how many reference derivatives it needs and which
 point it tracks; the first law is the model's default.
 """

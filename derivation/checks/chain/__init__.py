@@ -1,0 +1,1 @@
+"""Model-independent checks of any chain (``linkedftc verify --model``): emitted functions, energy, Kane."""

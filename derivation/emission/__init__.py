@@ -1,0 +1,1 @@
+"""What generated/ holds and how it is written: CasADi functions, C code, the manifest, the output folder."""

@@ -1,0 +1,98 @@
+"""The kinematic tracking laws a chain has, as the expressions :mod:`..emission.emit` writes (issue 9).
+
+Every law supplies the dynamic layer (52) with eta_c and its exact derivative; the laws differ
+in what they track, in their own states xi and in how many reference derivatives they need:
+
+==========  =================================  =========  ===========  ======================
+law         for                                states xi  ref order K  tracked point
+==========  =================================  =========  ===========  ======================
+paper       N = 2, hinge on robot 1's axle     none       2            P2 (25)-(46)
+flat        every on-axle chain, N = 1..4      N          N + 1        P_N (flat_law.py)
+lookahead   N = 2 with a hinge offset e != 0   none       2            P1 + ell h(theta_1)
+==========  =================================  =========  ===========  ======================
+
+The paper's law is emitted as before (``eta_c``, ``eta_c_dot``, ``T_alpha``, ``f_eta``, ...:
+the regression anchors stay bit-identical); every other law ``L`` as ``L_eta_c(q, xi, ref, k, p)``,
+``L_xi_dot(q, xi, ref, k, p)`` (when it has states), ``L_eta_c_dot(q, eta, xi, ref, k, p)``,
+``L_output(q, k, p)`` (the tracked point) and, where the configuration along the reference
+is algebraic, ``L_ideal(ref, p)`` = [q; xi] on the reference (flat_reference.py).  Only the
+paper's law has the cross term -T_alpha^T f_eta of (52): the others are exact input-output
+linearisations, whose error dynamics need no Lyapunov coupling to the dynamic layer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+from ..description.chain import ChainModel
+from .flat_law import derive_flat_law
+from .flat_reference import ideal_configuration, reference_symbols
+from .lookahead_law import derive_lookahead_law
+
+
+@dataclass(frozen=True)
+class TrackingLaw:
+    """One law's expressions and what the manifest says of it."""
+
+    name: str
+    doc: str
+    xi: sp.Matrix  # the law's states (0 rows: none)
+    gains: sp.Matrix  # its gain inputs k
+    ref: sp.Matrix  # its reference signals (5 + 2 K)
+    ref_order: int
+    exprs: dict[str, sp.Matrix] = field(repr=False)  # eta_c, eta_c_dot, xi_dot, output, ideal
+    tracked_point: str = ""
+    tracked_heading: sp.Symbol | None = None  # the heading of the robot whose point is tracked
+    gain_doc: str = ""
+    equations: str = ""
+
+
+def _flat(model: ChainModel) -> TrackingLaw:
+    law = derive_flat_law(model)
+    N = model.n_robots
+    exprs = {"eta_c": law["eta_c"], "xi_dot": law["xi_dot"], "eta_c_dot": law["eta_c_dot"],
+             "output": model.q[:2, 0]}
+    ideal = ideal_configuration(model, N + 1)
+    exprs["ideal"] = ideal["q"].col_join(sp.Matrix(ideal["xi"]))
+    return TrackingLaw(
+        "flat", f"dynamic feedback linearisation of the flat output P{N}: {N} integrators on v_{N}, "
+        f"error dynamics e^({N + 1}) + kappa_{N} e^({N}) + ... + kappa_0 e = 0", law["xi"], law["gains"],
+        law["ref"], N + 1, exprs, tracked_point=f"P{N}", tracked_heading=model.theta[-1],
+        gain_doc=f"kappa_0..kappa_{N}: s^{N + 1} + kappa_{N} s^{N} + ... + kappa_0 must be Hurwitz",
+        equations="flat_law.py (*)")
+
+
+def _lookahead(model: ChainModel) -> TrackingLaw:
+    law = derive_lookahead_law(model)
+    exprs = {"eta_c": law["eta_c"], "eta_c_dot": law["eta_c_dot"], "output": law["output"]}
+    return TrackingLaw(
+        "lookahead", "static feedback linearisation of the look-ahead point P1 + ell h(theta_1) of the front "
+        "robot: e_dot = -kappa0 e; robot 2 trails (zero_dynamics.py)", law["xi"], law["gains"], law["ref"],
+        2, exprs, tracked_point="P1 + ell h(theta1)", tracked_heading=model.theta[0],
+        gain_doc="kappa0 > 0: the error's rate; ell > 0 (m): the look-ahead distance ahead of P1",
+        equations="lookahead_law.py")
+
+
+def tracking_laws(model: ChainModel) -> dict[str, TrackingLaw]:
+    """The laws other than the paper's that ``model`` has, by name."""
+    if model.on_axle:
+        return {"flat": _flat(model)}
+    if model.n_robots == 2:
+        return {"lookahead": _lookahead(model)}
+    return {}
+
+
+def law_names(model: ChainModel) -> tuple[str, ...]:
+    """Every law of ``model``, its default first: the paper's where it holds."""
+    others = ("flat",) if model.on_axle else ("lookahead",) if model.n_robots == 2 else ()
+    return (("paper",) if model.kinematic_law == "paper" else ()) + others
+
+
+def no_law_reason(model: ChainModel) -> str:
+    return (f"no tracking law is derived for a chain of {model.n_robots} robots with a hinge offset: the flat law "
+            "needs every hinge on an axle, the look-ahead law is derived for two robots")
+
+
+__all__ = ["TrackingLaw", "tracking_laws", "law_names", "no_law_reason", "reference_symbols"]
