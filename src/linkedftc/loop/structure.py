@@ -3,7 +3,7 @@ input U, the state X, the log row and the status codes — each sized and named 
 model's manifest (:class:`~linkedftc.model.chain.Chain`), for any chain.
 
 :func:`linkedftc.loop.closed_loop.build_step` composes the step on these layouts;
-:mod:`.inputs` packs P, U and X(0) along them; :mod:`linkedftc.outputs.result` names the
+:mod:`linkedftc.scenarios.loop_inputs` packs P, U and X(0) along them; :mod:`linkedftc.outputs.result` names the
 columns of a run's table with them.
 """
 
