@@ -29,6 +29,7 @@ from linkedftc.loop.simulation import Progress, check_run_size, run_bytes, simul
 from linkedftc.loop.structure import STATUS_HEADING, STATUS_JACKKNIFE, STATUS_NON_FINITE
 from linkedftc.outputs.result import SimulationResult, csv_columns
 from linkedftc.outputs.run_folder import MARKER, RunFolder
+from linkedftc.outputs.writers import FORMATS, Format
 from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario
 
 BASE_FILES = {MARKER, "trajectory.csv", "trajectory.npz", "summary.json", "report.html"}
@@ -246,7 +247,7 @@ def test_a_failed_write_keeps_the_folder_it_was_to_replace(short_result, tmp_pat
     def disk_full(path):
         raise OSError(28, "No space left on device", str(path))
 
-    monkeypatch.setattr(SimulationResult, "to_npz", lambda self, path: disk_full(path))
+    monkeypatch.setitem(FORMATS, "npz", Format("trajectory.npz", lambda res, folder: disk_full(folder / "x.npz")))
     with pytest.raises(LinkedFTCError, match="No space left on device.*left as it was"):
         res.save(tmp_path / "run", plots=False, force=True)
     assert snapshot(tmp_path / "run") == before and hidden(tmp_path) == []
@@ -318,7 +319,7 @@ def test_bad_out_is_refused_before_any_work(case, tmp_path):
 def test_missing_parents_are_created_and_removed_again_on_failure(short_result, tmp_path, monkeypatch):
     res = short_result
     with monkeypatch.context() as m:
-        m.setattr(SimulationResult, "write_summary", lambda self, path: 1 / 0)
+        m.setitem(FORMATS, "summary", Format("summary.json", lambda res, folder: 1 / 0))
         with pytest.raises(ZeroDivisionError):
             res.save(tmp_path / "a" / "b" / "run", plots=False)
     assert list(tmp_path.iterdir()) == []

@@ -6,7 +6,8 @@ The parts (``src/linkedftc/``): ``model`` (access to generated/), ``loop`` (the 
 diagnosis); ``cli``, ``commands``, ``errors``, ``interrupts``, ``locks`` and ``user_files`` stay at the top.
 Imports are read from the source (every
 ``import`` statement, those inside functions included), so a cycle hidden behind an import
-inside a function counts as one.
+inside a function counts as one; only imports under ``if TYPE_CHECKING:`` (for annotations,
+never run) are not edges.
 """
 
 from __future__ import annotations
@@ -40,7 +41,10 @@ def _imports(name: str) -> set[str]:
     path = MODULES[name]
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for guard in [n for n in ast.walk(tree) if isinstance(n, ast.If) and ast.unparse(n.test) == "TYPE_CHECKING"]:
+        guard.body = []  # imports only for the type checker: never run, so no edge of the import graph
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names if a.name.split(".")[0] == "linkedftc"}
         elif isinstance(node, ast.ImportFrom):

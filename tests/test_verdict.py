@@ -5,6 +5,7 @@ carries the verdict, a report of a folder written before the verdict existed com
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 
@@ -159,10 +160,10 @@ def test_time_to_hold_is_never_for_a_law_back_only_at_the_end():
                    progress=False)
     dt = res.scenario.dt
     # law 1 (wrong) from 10 s, the true law 2 only from 19.99 s: never held
-    res.events = np.array([[round(10.0 / dt), 0], [round(19.99 / dt), 1]])
-    assert window_metrics(res)[1]["time_to_hold_true_law"] is None
-    res.events = np.array([[round(10.0 / dt), 0], [round(12.0 / dt), 1]])
-    assert window_metrics(res)[1]["time_to_hold_true_law"] == pytest.approx(2.0)
+    late = dataclasses.replace(res, events=np.array([[round(10.0 / dt), 0], [round(19.99 / dt), 1]]))
+    assert window_metrics(late)[1]["time_to_hold_true_law"] is None
+    held = dataclasses.replace(res, events=np.array([[round(10.0 / dt), 0], [round(12.0 / dt), 1]]))
+    assert window_metrics(held)[1]["time_to_hold_true_law"] == pytest.approx(2.0)
 
 
 @pytest.fixture(scope="module")

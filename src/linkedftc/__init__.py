@@ -20,11 +20,12 @@ __version__ = "0.1.0"
 #: or linkedftc.sweep.
 _LAZY = {
     "SimulationResult": "outputs.result",
+    "save_run": "outputs.writers",
     "Scenario": "scenarios.scenario",
     "load_scenario": "scenarios.scenario",
     "shipped_scenarios": "scenarios.scenario",
     "simulate": "loop.simulation",
-    "SweepResult": "batch.engine",
+    "SweepResult": "batch.sweep_result",
     "sweep": "batch.engine",
     "load_sweep": "batch.spec",
 }

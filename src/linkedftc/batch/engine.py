@@ -22,12 +22,10 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import sys
 import time
 from collections import Counter, deque
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -40,36 +38,17 @@ from ..loop.inputs import loop_structure
 from .cluster import ClusterLost, DaskPool
 from .files import FolderInUse, RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
 from .lanes import LANE_MODES, Batcher, check_lanes, lane_libraries, lane_summary
-from .metrics import RUN_METRICS, aggregate, columns, failed_row, is_number_text
+from .metrics import RUN_METRICS, aggregate, columns, failed_row
 from .plots import plot_sweep
 from .report import write_sweep_report
 from .runner import LocalPool
 from .spec import MAX_RUNS, SweepSpec, load_sweep, sweep_from_dict
+from .sweep_result import SweepResult as SweepResult
 
 MAX_ATTEMPTS = 2  # a run whose worker died is retried once
 MAX_REQUEUES = 5  # a Dask run dropped unrun (its workers and the loop's bytes lost) is sent again
 MAX_WORKERS = 1024  # local worker processes; more is a typo (each is a process with its own memory)
 PROGRESS_EVERY_S = 10.0  # off a terminal: one progress line this often
-
-
-@dataclass
-class SweepResult:
-    folder: Path
-    spec: SweepSpec = field(repr=False)
-    rows: list[dict] = field(repr=False)
-    aggregate: list[dict] = field(repr=False)
-    wall_time: float = 0.0
-    counts: dict = field(default_factory=dict)
-
-    @property
-    def table(self) -> np.ndarray:
-        """runs.csv as a structured NumPy array (numbers as float, the rest as str)."""
-        return _structured(self.rows)
-
-    def to_pandas(self):
-        import pandas as pd
-
-        return pd.read_csv(self.folder / "runs.csv")
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -80,26 +59,6 @@ class SweepWriteError(LinkedFTCError):
     """The sweep folder stopped accepting writes (disk full, read-only): what was written stays."""
 
     exit_code = 1
-
-
-def _structured(rows: list[dict]) -> np.ndarray:
-    if not rows:
-        return np.zeros(0)
-    names = list(rows[0])
-    numeric = {n: all(_isnum(r.get(n)) for r in rows) for n in names}
-    dtype = [(n, float if numeric[n] else object) for n in names]
-    return np.array([tuple(_cell(r.get(n), numeric[n]) for n in names) for r in rows], dtype=dtype)
-
-
-def _cell(v, numeric: bool):
-    """A value of the structured table: an empty cell of a numeric column is NaN."""
-    if not numeric:
-        return v
-    return math.nan if v in (None, "") else float(v)
-
-
-def _isnum(v) -> bool:
-    return v in (None, "") or is_number_text(v)
 
 
 class RunProgress:

@@ -38,7 +38,7 @@ from .run_folder import MARKER
 #: Version of the layout of a run folder, written as summary.json's "format" (absent: written
 #: before the number existed, read when the keys below are there).
 RUN_FORMAT = 1
-#: Version of trajectory.npz's layout that this reader knows (result.NPZ_FORMAT writes it).
+#: Version of trajectory.npz's layout that this reader knows (writers/npz_table.NPZ_FORMAT writes it).
 NPZ_FORMAT_READ = 1
 #: What summary.json must hold for a report or an animation.
 SUMMARY_KEYS = ("scenario", "status", "steps", "windows")
