@@ -401,7 +401,7 @@ def _write_meta(out: Path, meta: dict) -> None:
 def _versions() -> dict:
     import casadi
 
-    return {"linkedftc": __version__, "casadi": casadi.__version__, "numpy": np.__version__}
+    return {"linkedftc": __version__, "casadi": casadi.__version__, "numpy": np.__version__}  # type: ignore[attr-defined]  # not in CasADi's stubs
 
 
 def sweep(spec, **kwargs) -> SweepResult:

@@ -45,7 +45,7 @@ def c_source(functions: list[ca.Function], name: str) -> str:
     text = _RELEASE.sub(r"\1\n  (void)mem;", text)
     problems = rule_problems(text)
     if problems:
-        raise RuntimeError(f"CasADi {ca.__version__} emitted C that breaks the export's rules: {'; '.join(problems)}")
+        raise RuntimeError(f"CasADi {ca.__version__} emitted C that breaks the export's rules: {'; '.join(problems)}")  # type: ignore[attr-defined]  # not in CasADi's stubs
     return text
 
 

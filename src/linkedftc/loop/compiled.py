@@ -62,7 +62,7 @@ def structure_key(st: LoopStructure, cc: str) -> str:
     h.update(json.dumps({k: manifest[k] for k in MANIFEST_KEYS}, sort_keys=True).encode())
     for name in SOURCES:
         h.update((PACKAGE / name).read_bytes())
-    h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())
+    h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())  # type: ignore[attr-defined]  # not in CasADi's stubs
     return h.hexdigest()[:24]
 
 
@@ -193,7 +193,7 @@ def get_step_loop(what: str, build, sources: tuple[str, ...] = (),
     h = hashlib.sha256(what.encode())
     for name in (*sources, "loop/loop.c", "loop/compiled.py"):
         h.update((PACKAGE / name).read_bytes())
-    h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())
+    h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())  # type: ignore[attr-defined]  # not in CasADi's stubs
     try:
         return cached_loop(h.hexdigest()[:24], lambda: compile_step(build(), cc), lambda so, sha: _load(None, so, sha),
                            log)

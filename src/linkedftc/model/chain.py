@@ -13,6 +13,7 @@ in one line by :func:`linkedftc.model.generated.read_manifest`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from .laws import Law, laws_problem
 
@@ -38,15 +39,15 @@ class Chain:
     kinematic_law: str | None
     kinematic_law_reason: str
     torque_unit: str
-    robot_parameters: tuple[dict, ...] = field(repr=False, compare=False)
-    links: tuple[dict, ...] = field(repr=False, compare=False)
+    robot_parameters: tuple[dict[str, Any], ...] = field(repr=False, compare=False)
+    links: tuple[dict[str, Any], ...] = field(repr=False, compare=False)
     #: The kinematic tracking laws (the manifest's kinematic_laws), the default first.
     laws: tuple[Law, ...] = field(default=(), repr=False, compare=False)
 
     @classmethod
-    def from_manifest(cls, manifest: dict) -> Chain:
+    def from_manifest(cls, manifest: dict[str, Any]) -> Chain:
         c = manifest["chain"]
-        return cls(str(manifest.get("model", "?")), c["robots"], *(tuple(c[k]) for k in _LISTS[:6]),
+        return cls(str(manifest.get("model", "?")), c["robots"], *(tuple(c[k]) for k in _LISTS[:6]),  # type: ignore[arg-type, call-arg]
                    tuple(manifest["measured_signals"]), tuple(c["points"]), c["tracked_point"], c["kinematic_law"],
                    c["kinematic_law_reason"], c["torque_unit"], tuple(c["robot_parameters"]), tuple(c["links"]),
                    tuple(Law.from_entry(e) for e in manifest["kinematic_laws"]))
@@ -70,13 +71,13 @@ class Chain:
         """The unit of each measured signal."""
         return dict(zip(self.measured_signals, self.coordinate_units + self.eta_units, strict=True))
 
-    def robot(self, robot: int) -> dict:
+    def robot(self, robot: int) -> dict[str, Any]:
         """Robot ``robot``'s entry of the manifest (heading, wheels, points, parameters)."""
         return self.robot_parameters[robot - 1]
 
     def heading(self, robot: int) -> str:
         """The name of robot ``robot``'s heading theta_i in q."""
-        return self.robot(robot)["heading"]
+        return str(self.robot(robot)["heading"])
 
     @property
     def tracked_heading(self) -> str:
@@ -89,7 +90,7 @@ class Chain:
 
     def hinge_point(self, link: int) -> str:
         """The name of link ``link``'s hinge H_i in the points."""
-        return self.links[link - 1]["hinge_point"]
+        return str(self.links[link - 1]["hinge_point"])
 
     @property
     def link_headings(self) -> tuple[tuple[int, str, str], ...]:
@@ -108,7 +109,7 @@ def _names(value: object, n: int | None = None) -> bool:
             and (n is None or len(value) == n))
 
 
-def chain_problem(m: dict) -> str | None:
+def chain_problem(m: dict[str, Any]) -> str | None:
     """What is wrong with ``chain`` and ``measured_signals`` of a manifest (None when usable)."""
     c = m.get("chain")
     if not isinstance(c, dict):

@@ -23,6 +23,7 @@ import os
 from dataclasses import dataclass, field
 from functools import cache, cached_property
 from pathlib import Path, PurePosixPath
+from typing import Any
 
 import casadi as ca
 
@@ -85,7 +86,7 @@ def model_folder(model: str, root: Path | None = None) -> Path:
 class GeneratedModel:
     model: str
     folder: Path
-    manifest: dict = field(repr=False)
+    manifest: dict[str, Any] = field(repr=False)
     functions: dict[str, ca.Function] = field(repr=False)
 
     @property
@@ -112,7 +113,7 @@ class GeneratedModel:
     link_parameters = property(lambda self: self.chain.links, doc="per link: its parameters' names")
 
     @property
-    def parameter_info(self) -> tuple[dict, ...]:
+    def parameter_info(self) -> tuple[dict[str, Any], ...]:
         """``{name, unit, default, bound, description}`` of each parameter of p, in order."""
         return tuple(self.manifest["parameter_info"])
 
@@ -173,7 +174,7 @@ def _shape_problem(m: object) -> str | None:
     return None
 
 
-def _parameter_info_problem(m: dict) -> str | None:
+def _parameter_info_problem(m: dict[str, Any]) -> str | None:
     """``parameter_info``: for each name of ``parameters``, in order, its unit, default and bound."""
     info = m.get("parameter_info")
     if info is None:
@@ -197,7 +198,7 @@ def _within(value: float, bound: str) -> bool:
     return value > limits.get("gt", -math.inf) and value >= limits.get("ge", -math.inf)
 
 
-def read_manifest(folder: Path) -> dict:
+def read_manifest(folder: Path) -> dict[str, Any]:
     """``folder/manifest.json``, checked for its structure (one GeneratedFilesError line if not)."""
     path = Path(folder) / "manifest.json"
     if not path.is_file():
@@ -208,15 +209,15 @@ def read_manifest(folder: Path) -> dict:
         raise _fail(path, f"corrupt manifest ({type(exc).__name__}: {' '.join(str(exc).split())})") from None
     if (why := _shape_problem(manifest)) is not None:
         raise _fail(path, f"corrupt manifest ({why})")
-    return manifest
+    return manifest  # type: ignore[no-any-return]
 
 
 @cache
-def _manifest_at(folder: Path) -> dict:
+def _manifest_at(folder: Path) -> dict[str, Any]:
     return read_manifest(folder)
 
 
-def model_manifest(model: str) -> dict:
+def model_manifest(model: str) -> dict[str, Any]:
     """The manifest of ``model`` in the generated root, read once per folder and process."""
     return _manifest_at(model_folder(model).resolve())
 
@@ -231,7 +232,7 @@ def model_chain(model: str) -> Chain:
     return _chain_at(model_folder(model).resolve())
 
 
-def load_function(path: Path, manifest: dict, rel: str) -> ca.Function:
+def load_function(path: Path, manifest: dict[str, Any], rel: str) -> ca.Function:
     if not path.is_file():
         raise _fail(path, "missing")
     expected = manifest["files"].get(rel)
@@ -251,8 +252,8 @@ def load_function(path: Path, manifest: dict, rel: str) -> ca.Function:
 @cache
 def _load(model: str, folder: Path) -> GeneratedModel:
     manifest = read_manifest(folder)
-    if manifest["casadi"] != ca.__version__:
-        why = (f"these files were written by CasADi {manifest['casadi']}, but CasADi {ca.__version__} is installed "
+    if manifest["casadi"] != ca.__version__:  # type: ignore[attr-defined]  # not in CasADi's stubs
+        why = (f"these files were written by CasADi {manifest['casadi']}, but CasADi {ca.__version__} is installed "  # type: ignore[attr-defined]  # not in CasADi's stubs
                f"(pip install 'casadi=={manifest['casadi']}', or regenerate them)")
         raise _fail(folder / "manifest.json", why)
     funcs = {}

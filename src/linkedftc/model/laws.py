@@ -8,7 +8,9 @@ point it tracks; the first law is the model's default.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +24,7 @@ class Law:
 
     name: str
     doc: str
-    functions: dict  # role -> generated function name
+    functions: dict[str, str]  # role -> generated function name
     gains: tuple[str, ...]  # its gain inputs k (the dynamic laws' k4 comes after them)
     states: tuple[str, ...]  # its own states xi (empty: none)
     ref_order: int  # the reference derivatives it needs: 5 + 2 ref_order signals
@@ -32,7 +34,7 @@ class Law:
     gain_doc: str
 
     @classmethod
-    def from_entry(cls, e: dict) -> Law:
+    def from_entry(cls, e: dict[str, Any]) -> Law:
         return cls(e["name"], e["doc"], dict(e["functions"]), tuple(e["gains"]), tuple(e["states"]),
                    int(e["ref_order"]), e["tracked_point"], e["tracked_heading"], bool(e["cross_term"]),
                    e.get("gain_doc", ""))
@@ -46,7 +48,7 @@ class Law:
         return self.name == "paper"
 
 
-def hurwitz_problem(coefficients) -> str | None:
+def hurwitz_problem(coefficients: Sequence[float]) -> str | None:
     """Why s^n + c_{n-1} s^{n-1} + ... + c_0 (``coefficients`` = c_0..c_{n-1}) is not Hurwitz
     (None when every root has a negative real part)."""
     roots = np.roots([1.0, *reversed([float(c) for c in coefficients])])
@@ -65,7 +67,7 @@ def pole_gains(n_gains: int, pole: float) -> tuple[float, ...]:
     return tuple(float(comb(n_gains, j) * pole ** (n_gains - j)) for j in range(n_gains))
 
 
-def laws_problem(m: dict) -> str | None:
+def laws_problem(m: dict[str, Any]) -> str | None:
     """What is wrong with a manifest's ``kinematic_laws`` (None when usable)."""
     laws = m.get("kinematic_laws")
     if not isinstance(laws, list) or not all(isinstance(e, dict) for e in laws):

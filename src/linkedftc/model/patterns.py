@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from typing import Any
 
 from ..errors import GeneratedFilesError, UsageError
 from .chain import Chain
@@ -125,7 +126,7 @@ def parse_pattern(value: object, where: str, wheels: tuple[str, ...]) -> Pattern
     raise UsageError(f"{where} = {value!r}: not a failure pattern ({type(value).__name__}); {_how(wheels)}")
 
 
-def compensability(pattern: Pattern, manifest: dict) -> tuple[int, str, str]:
+def compensability(pattern: Pattern, manifest: dict[str, Any]) -> tuple[int, str, str]:
     """``(rank, kind, singular_set)`` of ``pattern`` from the derivation's redundancy table (21).
 
     ``kind`` is ``"always"`` (rank(B_bar sigma) = 2 everywhere), ``"generic"`` (rank 2 except

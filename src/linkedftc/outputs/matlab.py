@@ -15,6 +15,7 @@ its position.  A missing value (None) is an empty matrix.
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -30,7 +31,7 @@ def mat_name(key: str) -> str:
     return name if name[:1].isalpha() else f"x{name}"
 
 
-def cell(items) -> np.ndarray:
+def cell(items: Iterable[object]) -> np.ndarray:
     """A MATLAB cell array for savemat (of strings, or of any values)."""
     items = list(items)
     out = np.empty(len(items), dtype=object)
@@ -42,7 +43,7 @@ def _empty() -> np.ndarray:
     return np.zeros((0, 0))
 
 
-def mat_struct(value):
+def mat_struct(value: object) -> object:
     """A TOML-shaped value for savemat: tables -> structs (keys made MATLAB names), arrays of
     strings -> cells, arrays of numbers -> double arrays, arrays of tables -> a struct of arrays
     (see the module's docstring), None -> an empty matrix."""
@@ -66,14 +67,14 @@ def mat_struct(value):
     return value
 
 
-def _numeric(value) -> bool:
+def _numeric(value: object) -> bool:
     """Numbers only, at any depth of nested lists."""
     if isinstance(value, list | tuple):
         return all(_numeric(v) for v in value)
     return isinstance(value, int | float)
 
 
-def _column(values: list, complete: bool):
+def _column(values: list[object], complete: bool) -> object:
     """One key of an array of tables: a double array or a cell of strings when every table has
     it with a number or a string, else a cell of the converted values (empty where absent)."""
     if complete and all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
@@ -83,7 +84,7 @@ def _column(values: list, complete: bool):
     return cell(mat_struct(v) for v in values)
 
 
-def _unique_fields(fields: dict, original: dict) -> dict:
+def _unique_fields(fields: dict[str, object], original: dict[str, object]) -> dict[str, object]:
     """Refuse two keys that become one MATLAB name (silently merging them would lose one)."""
     if len(fields) != len(original):
         seen: dict[str, str] = {}

@@ -153,7 +153,8 @@ class SimulationResult:
     @property
     def true_pattern(self) -> np.ndarray:
         """The true pattern at each logged time, as a 1-based bank index (0: not in the bank)."""
-        return np.asarray(self.bank_index)[true_pattern_at(self.scenario, self.t)]
+        pattern: np.ndarray = np.asarray(self.bank_index)[true_pattern_at(self.scenario, self.t)]
+        return pattern
 
     @property
     def steps_per_second(self) -> float:

@@ -21,6 +21,7 @@ import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -126,7 +127,7 @@ class Scenario:
         given = dict(self.plant)
         return tuple(given.get(k, v) for k, v in self.parameter_dict().items())
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """A TOML-shaped plain dict (every key written) that :func:`load_scenario_dict` reads back."""
         m, n = self.monitor, self.noise
         return {
@@ -189,13 +190,13 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, object] | No
     sources = file_sources(data, f"scenario {label}")
     if not overrides:
         return load_scenario_dict(data, label, sources=sources)
-    later: dict = {}  # keys of tables the file leaves out: applied to the validated scenario, which has them
+    later: dict[str, object] = {}  # keys of tables the file leaves out: applied to the validated scenario
     notices = apply_tracked(data, sources, overrides, source, deferred=later)
     sc = load_scenario_dict(data, f"{label} (with overrides)", sources=sources, change_notices=tuple(notices))
     return sc.with_overrides(later, source) if later else sc
 
 
-def _read_scenario(name_or_path: str | Path) -> tuple[dict, str]:
+def _read_scenario(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
     """The TOML dict of a scenario file (``name`` defaulting to the file's stem) and how to name it."""
     text = str(name_or_path)
     if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
@@ -219,7 +220,7 @@ def _read_scenario(name_or_path: str | Path) -> tuple[dict, str]:
     return data, source
 
 
-def load_scenario_dict(data: dict, source: str, *, sources: Mapping[str, str] | None = None,
+def load_scenario_dict(data: dict[str, Any], source: str, *, sources: Mapping[str, str] | None = None,
                        change_notices: tuple[str, ...] = ()) -> Scenario:
     """Validate a TOML-shaped dict (as :func:`tomllib.loads` returns) into a :class:`Scenario`;
     ``sources`` labels its values (default: every value it holds is from ``scenario <source>``)."""

@@ -88,4 +88,5 @@ def save_run(res: SimulationResult, folder: str | Path | RunFolder, *, plots: bo
     if isinstance(folder, RunFolder):
         return [folder.out / f.name for f in write_run(res, folder.path, plots=plots, mat=mat)]
     with RunFolder(folder, force=force) as staging:
-        return save_run(res, staging, plots=plots, mat=mat)
+        files = save_run(res, staging, plots=plots, mat=mat)
+    return files

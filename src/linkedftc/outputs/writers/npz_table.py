@@ -40,7 +40,7 @@ def write_npz(res: SimulationResult, path: str | Path) -> Path:
                   _run=np.array(json.dumps(res.run_record())))
     path = Path(path)
     with open(path, "wb") as fh:  # a file object: np.savez would append .npz to another name
-        np.savez(fh, **arrays)
+        np.savez(fh, **arrays)  # type: ignore[arg-type]
     return path
 
 

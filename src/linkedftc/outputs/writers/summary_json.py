@@ -47,7 +47,7 @@ def versions() -> dict[str, str]:
     import casadi
     import numpy
 
-    return {"casadi": casadi.__version__, "numpy": numpy.__version__}
+    return {"casadi": str(casadi.__version__), "numpy": numpy.__version__}  # type: ignore[attr-defined]  # not in CasADi's stubs
 
 
 def json_default(o: object) -> object:
