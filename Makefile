@@ -48,8 +48,9 @@ check-generated: $(STAMP)  ## fail if generated/ is stale with respect to deriva
 verify: $(STAMP)  ## the verification report of the paper's equations
 	$(PY) -m linkedftc verify
 
-lint: $(STAMP)  ## ruff over the whole tree
+lint: $(STAMP)  ## ruff over the whole tree, mypy over src/ (strict where pyproject.toml says)
 	$(PY) -m ruff check derivation src tests
+	$(PY) -m mypy src/linkedftc
 
 bench: $(STAMP)  ## speed: compiled loop vs the NumPy baseline, sweeps, animation, exported controller, diagnosis
 	$(PY) benchmarks/bench_simulate.py

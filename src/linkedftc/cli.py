@@ -66,6 +66,7 @@ OS_ERROR_FIXES = {
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line's parser: one subcommand per entry of COMMANDS (importing the commands)."""
     import argparse
     import importlib
 
@@ -155,7 +156,7 @@ def _interrupt_inside(exc: BaseException) -> bool:
         if isinstance(exc, KeyboardInterrupt):
             return True
         seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
+        exc = exc.__cause__ or exc.__context__  # type: ignore[assignment]  # the loop stops at None
     return False
 
 
@@ -193,6 +194,8 @@ def _say(line: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line ``argv`` (default sys.argv[1:]); the exit code. A user's mistake is one line and exit 2,
+    never a traceback."""
     argv = sys.argv[1:] if argv is None else list(argv)
     who, args = _command_of(argv), None
     with _command_guards():

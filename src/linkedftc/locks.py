@@ -19,7 +19,7 @@ from pathlib import Path
 try:
     import fcntl
 except ImportError:  # pragma: no cover - Windows
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]
 
 
 class FileLock:
@@ -33,6 +33,7 @@ class FileLock:
         self.path, self.remove, self.fd = Path(path), remove, -1
 
     def acquire(self, wait: bool = False) -> bool:
+        """Take the lock (``wait``: wait for it); False when another process holds it (``holder`` names it)."""
         while True:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             if fcntl is not None:

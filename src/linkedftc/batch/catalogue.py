@@ -16,6 +16,9 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Metric:
+    """One metric of a sweep: its column name, label, unit, kind (run or window), how it is defined, and which way
+    is better."""
+
     name: str
     #: A short label for a table head or an axis (typeset: |e|, θ, τ).
     label: str

@@ -67,7 +67,9 @@ class DaskPool:
             self._quiet.restore()
             raise UsageError(f"no Dask scheduler answers at {address} within {self.CONNECT_TIMEOUT} "
                              f"({type(exc).__name__}); check the address or start one with `dask scheduler`") from None
-        self.blobs, self.raw_blobs, self.rescatter = {}, {}, False
+        self.blobs: dict[str, object] = {}
+        self.raw_blobs: dict[str, bytes] = {}
+        self.rescatter = False
         self.futures: dict = {}
         self.lost: str | None = None
 
@@ -78,6 +80,7 @@ class DaskPool:
         self.close()
 
     def close(self) -> None:
+        """Cancel what is still queued and close the client (a lost cluster is left as it is)."""
         try:
             if self.lost is None and self.futures:
                 self.client.cancel(list(self.futures))
@@ -88,12 +91,15 @@ class DaskPool:
             self._quiet.restore()
 
     def capacity(self) -> int:
+        """How many more runs may be submitted now (the scheduler queues them: no bound)."""
         return 1 << 30  # the scheduler queues
 
     def busy(self) -> int:
+        """The number of runs submitted and not yet collected."""
         return len(self.futures)
 
     def submit(self, task: dict) -> None:
+        """Send one run's task to the cluster (the compiled loops scattered again first, after a loss)."""
         if self.rescatter:
             self.install(self.raw_blobs)
         key = f"linkedftc-run-{task['run_id']}-{os.urandom(4).hex()}"

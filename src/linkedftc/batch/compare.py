@@ -43,6 +43,7 @@ class SweepRecord:
 
     @property
     def spec(self) -> dict:
+        """The sweep's spec as sweep.json records it."""
         return self.meta["spec"]
 
     @property

@@ -70,6 +70,7 @@ class RunProgress:
         self.drawn = False
 
     def step(self) -> None:
+        """Count one finished run and redraw the bar (or print a line, at most every PROGRESS_EVERY_S)."""
         self.done += 1
         if self.mode is None:
             return
@@ -88,6 +89,7 @@ class RunProgress:
                   file=sys.stderr, flush=True)
 
     def close(self) -> None:
+        """End the bar's line on a terminal."""
         if self.drawn:
             print(file=sys.stderr)
             self.drawn = False
@@ -155,7 +157,7 @@ def _resume_lanes(out: Path, lanes: str | None) -> str:
     if lanes is not None and lanes != mode and {lanes, mode} != {"exact", "off"}:  # exact = off, bit for bit
         raise UsageError(f"--resume {out}: the sweep ran with --lanes {mode}; drop --lanes {lanes} "
                          f"(or start a new sweep with another --out)")
-    return lanes or mode
+    return str(lanes or mode)
 
 
 def _free_name(stem: Path, n: int = 1) -> tuple[Path, int]:

@@ -21,6 +21,7 @@ import math
 import numbers
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -61,6 +62,8 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 def csv_text(rows: list[dict]) -> str:
+    """``rows`` as CSV text (a header from the first row's keys, cells as :func:`fmt` writes them); empty for no
+    row."""
     if not rows:
         return ""
     buf = io.StringIO()
@@ -108,7 +111,8 @@ class RunsFile:
     """
 
     def __init__(self, path: Path, cols: list[str]):
-        self.path, self.cols, self.fh = path, cols, None
+        self.path, self.cols = path, cols
+        self.fh: Any = None
         self.done: dict[int, dict] = {}
         self._good = 0  # bytes of complete lines
         self._repeats = False
@@ -141,6 +145,7 @@ class RunsFile:
             self._good += len(line)
 
     def open(self) -> None:
+        """Open runs.csv for appending, first cutting a partial last line (or rewriting a file with repeated runs)."""
         if self._repeats:  # written by an older version without a lock: keep each run once
             write_atomic(self.path, ",".join(self.cols) + "\n" + "".join(
                 _line([row[c] for c in self.cols]) for row in self.done.values()))
@@ -157,11 +162,13 @@ class RunsFile:
         os.fsync(self.fh.fileno())
 
     def append(self, row: dict) -> None:
+        """Append one run's row (flushed and synced before it returns) and remember it as done."""
         cells = [fmt(row.get(c)) for c in self.cols]
         self._write(cells)
         self.done[int(row["run_id"])] = dict(zip(self.cols, cells, strict=True))
 
     def close(self) -> None:
+        """Close runs.csv (nothing is lost: every row was synced when appended)."""
         if self.fh is not None:
             self.fh.close()
             self.fh = None

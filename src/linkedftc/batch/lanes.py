@@ -29,6 +29,7 @@ LANE_MODES = ("vector", "exact", "off")
 
 
 def check_lanes(lanes: str) -> str:
+    """``lanes`` if it is one of LANE_MODES, else a usage error naming them."""
     if lanes not in LANE_MODES:
         raise UsageError(f"--lanes {lanes}: give one of {', '.join(LANE_MODES)}")
     return lanes
@@ -37,7 +38,9 @@ def check_lanes(lanes: str) -> str:
 def lane_libraries(spec, lanes: str, log) -> tuple[dict, dict, dict]:
     """Per distinct structure (its repr): the lane library's name and width (absent where the
     structure has no lane loop), and the libraries' bytes with their SHA-256 (for Dask)."""
-    names, widths, blobs = {}, {}, {}
+    names: dict[str, str] = {}
+    widths: dict[str, int] = {}
+    blobs: dict[str, tuple[bytes, str]] = {}
     if lanes == "off":
         return names, widths, blobs
     for sc in spec.point_scenarios:

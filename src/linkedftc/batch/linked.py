@@ -28,6 +28,8 @@ def is_linked(value: object) -> bool:
 
 @dataclass(frozen=True)
 class LinkedAxis:
+    """A [grid] axis that scales several fields together (e.g. plant.m1 and plant.m2) by one factor per point."""
+
     name: str
     base_values: dict  # field -> its value in the base scenario
     scales: tuple[float, ...]
@@ -52,6 +54,8 @@ def base_value(base_dict: dict, key: str) -> object:
 
 
 def read_linked(grid: Table, name: str, base_dict: dict) -> LinkedAxis:
+    """The linked axis ``name`` of the [grid] table (its ``fields`` and ``scale``), each field's base value read
+    from ``base_dict``."""
     t = grid.child(grid.data[name], f"[grid.{name}]", LINKED_KEYS)
     fields = t.array("fields", example='["plant.m1", "plant.m2"]')
     if not fields or not all(isinstance(f, str) for f in fields):
@@ -66,5 +70,5 @@ def read_linked(grid: Table, name: str, base_dict: dict) -> LinkedAxis:
         if not is_number(v):
             raise t.fail("fields", f"'{f}' has no numeric value in the base scenario to scale; give fields such "
                                    "as plant.m1 or gains.k1", fields)
-        values[f] = float(v)
+        values[f] = float(v)  # type: ignore[arg-type]
     return LinkedAxis(name, values, tuple(float(s) for s in scales))

@@ -74,11 +74,15 @@ def verdict_metrics(verdict: dict) -> dict:
 
 
 def columns(varied: list[str], n_windows: int) -> list[str]:
+    """The columns of runs.csv: ids, the varied fields, the run's fields and metrics, then the metrics of each
+    window."""
     per_window = [f"w{i}_{m}" for i in range(1, n_windows + 1) for m in (*WINDOW_METRICS, *WINDOW_VERDICT)]
     return ["run_id", "point_id", "key", *varied, *RUN_FIELDS, *RUN_METRICS, *per_window]
 
 
 def run_row(task: dict, res) -> dict:
+    """The runs.csv row of one finished run ``res`` of ``task``: status, timings, metrics and verdict per run and
+    per window."""
     row = {"run_id": task["run_id"], "point_id": task["point_id"], "key": task["key"], **task["varied"]}
     row.update(status=res.status, status_text=res.status_text, t_fail=res.t_fail, error="",
                dominant_sequence=res.dominant_sequence, steps_per_s=res.steps_per_second,
@@ -108,8 +112,8 @@ def sweep_verdict(rows: list[dict]) -> dict:
     n_failed_runs = len(rows) - len(done)
     word = ("NOT JUDGED" if n_unjudged == len(done) and not n_failed_runs else
             "PASSED" if done and n_passed == len(done) and not n_failed_runs else "FAILED")
-    shown = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("identified", "compensated") if rates[m] is not None)
-    flags = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("saturated", "slipped") if rates[m])
+    shown = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("identified", "compensated") if rates[m] is not None)  # type: ignore[operator]
+    flags = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("saturated", "slipped") if rates[m])  # type: ignore[operator]
     text = (f"verdict: {word} — {n_passed} of {len(done)} runs passed" + (f" ({shown})" if shown else "")
             + (f"; {n_unjudged} not judged (no window lasted its settling time)" if n_unjudged else "")
             + ("; compensation not judged (no window lasted its error_settle)"
@@ -121,6 +125,7 @@ def sweep_verdict(rows: list[dict]) -> dict:
 
 
 def failed_row(task: dict, reason: str) -> dict:
+    """The runs.csv row of a run that could not run (status -1, ``reason`` as its error)."""
     return {"run_id": task["run_id"], "point_id": task["point_id"], "key": task["key"], **task["varied"],
             "status": -1, "status_text": "failed", "error": reason}
 

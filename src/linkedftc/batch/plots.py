@@ -85,6 +85,8 @@ def _numeric(values) -> bool:
 
 
 def heatmap(spec, agg: list[dict], folder: Path, rows: list[dict] | None = None) -> Path | None:
+    """The [analysis] heatmap (the mean of a metric over two grid axes) as heatmap.png; None when the spec asks for
+    none."""
     hm = spec.heatmap
     if not hm:
         return None
@@ -298,6 +300,7 @@ def _save(fig, path: Path) -> None:
 
 
 def plot_sweep(spec, rows: list[dict], agg: list[dict], folder: Path) -> list[Path]:
+    """Every figure of a sweep (its curves and heatmap) into ``folder``; the paths written."""
     paths = curves(spec, rows, folder)
     hm = heatmap(spec, agg, folder, rows)
     return paths + ([hm] if hm else [])

@@ -67,6 +67,7 @@ def _read_csv(path: Path) -> tuple[list[str], list[dict]]:
 
 
 def read_meta(folder: Path) -> dict:
+    """sweep.json of the sweep ``folder``, or one usage error line when it is not a sweep folder."""
     if not folder.is_dir():
         raise UsageError(f"{folder} is not a folder; give a folder that `linkedftc sweep` wrote")
     try:
@@ -97,12 +98,14 @@ def _check_complete(folder: Path, meta: dict, rows: list[dict], agg: list[dict])
 
 
 def ranking_metric(spec: dict) -> str:
+    """The metric the report ranks points by: the heatmap's, else the first curve's, else max_abs_error."""
     analysis = spec.get("analysis") or {}
     heat = analysis.get("heatmap") or {}
     return heat.get("metric") or next(iter(analysis.get("curves") or []), None) or "max_abs_error"
 
 
 def sweep_report_html(folder: Path) -> str:
+    """The HTML text of report.html of the finished sweep in ``folder``."""
     meta = read_meta(folder)
     spec = meta["spec"]
     cols, rows = _read_csv(folder / "runs.csv")

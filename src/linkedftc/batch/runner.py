@@ -192,7 +192,7 @@ class LocalPool:
         parent, child = self.ctx.Pipe()
         forked = self.ctx.get_start_method() == "fork"
         inherited = [parent, *(c for _, c, _ in self.procs.values()), *self.inherited] if forked else []
-        p = self.ctx.Process(target=_worker_main, args=(child, os.getpid(), inherited), daemon=True)
+        p = self.ctx.Process(target=_worker_main, args=(child, os.getpid(), inherited), daemon=True)  # type: ignore[attr-defined]
         with deferred_interrupts():  # a Ctrl-C lands before or after the fork, never in the child's first lines
             p.start()
         child.close()
@@ -226,9 +226,11 @@ class LocalPool:
             conn.close()
 
     def capacity(self) -> int:
+        """How many workers are idle (runs that may be submitted now)."""
         return sum(1 for _, _, t in self.procs.values() if t is None)
 
     def submit(self, task: dict) -> None:
+        """Send one run's task to an idle worker (a worker found dead is replaced first)."""
         slot = next(s for s, (_, _, t) in self.procs.items() if t is None)
         p, conn, _ = self.procs[slot]
         try:
@@ -241,9 +243,12 @@ class LocalPool:
         self.procs[slot] = (p, conn, task)
 
     def busy(self) -> int:
+        """The number of workers running a task."""
         return self.n - self.capacity()
 
     def wait_any(self):
+        """Wait for at least one busy worker to answer or die; (task, kind, payload) per worker that answered (kind
+        ``died``: it was replaced, payload says how it died)."""
         busy = {s: v for s, v in self.procs.items() if v[2] is not None}
         handles = {}
         for s, (p, conn, _) in busy.items():

@@ -51,6 +51,7 @@ import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -78,6 +79,8 @@ TOP_KEYS = ("base", "description", "set", "grid", "random", "monte_carlo", "anal
 
 @dataclass(frozen=True)
 class RunSpec:
+    """One run of a sweep: its id, its parameter point, and the overrides applied to the base scenario."""
+
     run_id: int
     point_id: int
     overrides: dict = field(hash=False)
@@ -85,6 +88,7 @@ class RunSpec:
     values: dict | None = field(default=None, hash=False)
 
     def value(self, key: str):
+        """The value this run gives the varied field ``key`` (a linked axis by its name); None if not varied."""
         return (self.overrides if self.values is None else self.values).get(key)
 
     @property
@@ -95,6 +99,9 @@ class RunSpec:
 
 @dataclass(frozen=True)
 class SweepSpec:
+    """A validated sweep spec: the base scenario, its fixed overrides, the grid, random and Monte Carlo axes, and
+    the analysis."""
+
     source: str
     base_name: str
     base: Scenario = field(repr=False)
@@ -149,7 +156,7 @@ class SweepSpec:
 
     def expand(self, point: dict) -> dict:
         """A point's overrides: a linked axis's value becomes the values of its fields."""
-        out = {}
+        out: dict[Any, Any] = {}
         for k, v in point.items():
             out.update(self.linked[k].overrides(v) if k in self.linked else {k: v})
         return out
@@ -183,7 +190,8 @@ class SweepSpec:
         return draws
 
     def runs(self) -> list[RunSpec]:
-        out = []
+        """Every run of the sweep, in order: each point of the axes, times each noise seed."""
+        out: list[Any] = []
         for pid, point in enumerate(self.points()):
             for seed in self.seeds or (None,):
                 seeded = {**point, **({"noise.seed": seed} if seed is not None else {})}
@@ -225,15 +233,20 @@ class Range:
 
     @property
     def count(self) -> int:
+        """The number of values of the range (without building them)."""
         if self.num is not None:
             return self.num
+        assert self.step is not None  # a Range has num or step (spec reader)
         n = (self.stop - self.start) / self.step
         return int(math.floor(n + 1e-9)) + 1 if math.isfinite(n) else 1 << 62
 
     def values(self) -> list[float]:
+        """The values of the range, both ends included for ``num``, from ``start`` by ``step`` otherwise."""
         if self.num is not None:
             return [float(v) for v in np.linspace(self.start, self.stop, self.num)]
-        return [self.start + i * self.step for i in range(self.count)]
+        step = self.step
+        assert step is not None
+        return [self.start + i * step for i in range(self.count)]
 
 
 def _grid_entry(grid: Table, key: str) -> list | Range:
@@ -363,7 +376,8 @@ def shipped_sweeps() -> dict[str, str]:
 
 
 def load_sweep(path: str | Path, max_runs: int = MAX_RUNS, log=None) -> SweepSpec:
-    """A sweep spec from a .toml path, or a shipped one by name (``paper-gains``)."""
+    """A sweep spec from a .toml ``path``, or a shipped one by name (``paper-gains``), refused when it
+    holds more than ``max_runs`` runs; ``log(line)``, if given, hears how long checking many points takes."""
     path = Path(path)
     if not path.is_file() and (SWEEP_DIR / f"{path}.toml").is_file() and path.suffix != ".toml":
         path = SWEEP_DIR / f"{path}.toml"

@@ -14,6 +14,8 @@ INSTALL_HINT = "pip install 'linkedftc[derive]' (in a checkout: make venv)"
 
 
 def import_derivation(module: str):
+    """``linkedftc.derivation.<module>``, or one usage error line when the derivation (SymPy) is not installed or a
+    model description is refused."""
     try:
         return importlib.import_module(f"linkedftc.derivation.{module}")
     except ValueError as exc:  # a model description refused while derivation/model.py is read

@@ -31,6 +31,7 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc animate``."""
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a folder that `linkedftc simulate` wrote")
     p.add_argument("--speed", type=float, default=20.0, metavar="X",
                    help="simulated seconds per second of video (default 20; at most 100,000 frames, a GIF's in 2 GiB)")
@@ -47,6 +48,7 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc animate``: an MP4 (or GIF) of a run folder; the exit code."""
     from ..outputs.animate import animate_run
 
     progress = None if args.quiet else ("bar" if sys.stderr.isatty() else "lines")

@@ -24,6 +24,7 @@ HELP = "compare two or more saved runs of one model, or two or more sweeps, side
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc compare``."""
     p.add_argument("runs", type=Path, nargs="*", metavar="RUN_DIR",
                    help="two or more folders that `linkedftc simulate` (or all `linkedftc sweep`) wrote "
                         "(the first is the baseline A)")
@@ -33,6 +34,7 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc compare``: one page comparing run folders (or sweep folders); the exit code."""
     from ..batch.compare import is_sweep_folder, write_sweep_compare
     from ..outputs.compare import write_compare
 

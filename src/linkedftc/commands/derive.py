@@ -27,6 +27,7 @@ HELP = "derive the equations and (re)write generated/"
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc derive``."""
     p.add_argument("--model", action="append", metavar="NAME",
                    help="shipped model to derive (repeatable; default: all, unless --description or --chain "
                         "is given; `linkedftc models` lists them)")
@@ -85,6 +86,8 @@ def selected_models(args: argparse.Namespace, mdl) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc derive``: derive the models and write generated/ (``--check``: only say what is stale); the exit
+    code."""
     emit = import_derivation("emit")
     models = selected_models(args, emit.mdl)
     out = (args.out or generated_root()).resolve()

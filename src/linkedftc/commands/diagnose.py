@@ -25,6 +25,7 @@ EXIT_NOT_IDENTIFIED = 4
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc diagnose``."""
     from ..logs.recording import CSV_DOC
 
     p.add_argument("log", type=Path, metavar="LOG", help="a ROS 2 bag, a CSV or a run folder")
@@ -92,6 +93,7 @@ def _bag_options(args):
 
 
 def print_table(s: dict) -> None:
+    """Print the diagnosis summary ``s`` as a table: the log, the monitor, and one line per window."""
     sp = s["sampling"]
     print(f"{s['log']}: {s['samples']} samples over {s['t_end'] - s['t_start']:.3f} s"
           f" (period {sp['median_period']:.4g} s,"
@@ -113,6 +115,7 @@ def print_table(s: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc diagnose``: run the monitor offline over a recorded log and write the diagnosis; the exit code."""
     from ..logs.diagnosis import diagnose
     from ..logs.page import write_diagnosis
     from ..logs.reading import read_recording

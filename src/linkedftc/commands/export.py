@@ -35,6 +35,7 @@ HELP = "export the controller as C99, or the plant or controller as an FMI 2.0 F
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The subcommands and arguments of ``linkedftc export`` (controller, fmu, bag)."""
     sub = p.add_subparsers(dest="what", metavar="WHAT", required=True)
     c = sub.add_parser("controller", help="the sampled controller as a C99 library (a folder)",
                        description="the sampled controller as a C99 library: header, sources, Makefile, example")
@@ -136,6 +137,8 @@ def _note_continuous(sc, command: str) -> None:
 
 
 def run_controller(args) -> int:
+    """``linkedftc export controller``: the sampled controller as a C99 library (``--check``: built and run in the
+    loop); the exit code."""
     from ..export import sil
     from ..export.controller_c import write_controller
     from ..outputs.run_folder import RunFolder
@@ -169,6 +172,7 @@ def run_controller(args) -> int:
 
 
 def run_fmu(args) -> int:
+    """``linkedftc export fmu``: the plant or the controller as an FMI 2.0 co-simulation FMU; the exit code."""
     from ..export.fmu import write_fmu
 
     sc = _scenario(args, args.part)
@@ -185,6 +189,7 @@ def run_fmu(args) -> int:
 
 
 def run_bag(args) -> int:
+    """``linkedftc export bag``: a run folder as a ROS 2 bag (MCAP); the exit code."""
     from ..logs.bag_writer import export_bag, rosbags_modules
 
     rosbags_modules()
@@ -193,4 +198,5 @@ def run_bag(args) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc export WHAT``: the exporter of ``args.what``; the exit code."""
     return {"controller": run_controller, "fmu": run_fmu, "bag": run_bag}[args.what](args)

@@ -21,6 +21,7 @@ HELP = "the torques each pattern of a scenario's bank needs along its reference,
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc feasibility``."""
     p.add_argument("scenario", help="shipped scenario name or path to a .toml file")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any scenario key, e.g. --set limits.tau_max=10 (repeatable)")
@@ -28,6 +29,8 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc feasibility``: the torque each pattern of the bank needs along the reference, against the limits;
+    the exit code."""
     sc = load_scenario(args.scenario, dict(parse_override(item) for item in args.set), source="--set")
     wheels = model_chain(sc.model).wheels
     limits = sc.limits.tau_max if sc.limits else None
@@ -48,6 +51,6 @@ def run(args: argparse.Namespace) -> int:
           f"(peak |tau| per wheel [N m]; limits: {', '.join(f'{v:g}' for v in limits) if limits else 'none'})")
     print(f"{'pattern':>{max(7, len(wheels))}} " + " ".join(f"{w:>8}" for w in wheels) + "  verdict")
     for r in rows:
-        print(f"{r['pattern']:>{max(7, len(wheels))}} " + " ".join(f"{r['peak'][w]:8.3g}" for w in wheels)
+        print(f"{r['pattern']:>{max(7, len(wheels))}} " + " ".join(f"{r['peak'][w]:8.3g}" for w in wheels)  # type: ignore[index]
               + f"  {r['verdict']}")
     return 0

@@ -20,6 +20,7 @@ HELP = "list the generated models, their parameters and functions"
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc models``."""
     p.add_argument("--json", action="store_true",
                    help="print a JSON list of {model, folder, description, robots, wheels, kinematic_law, "
                         "kinematic_law_reason, tracking_laws (name, doc, gains, states, tracked_point), "
@@ -64,6 +65,8 @@ def _param_text(p: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc models``: the generated models with their laws and parameters (a broken one named, not fatal);
+    the exit code."""
     root = gen.generated_root()
     items, broken = [], []
     for model in gen.available_models(root):

@@ -19,10 +19,12 @@ HELP = "write the report.html of a run or sweep folder again, from its files"
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc report``."""
     p.add_argument("folder", type=Path, metavar="DIR", help="a folder that `linkedftc simulate` or `sweep` wrote")
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc report``: write report.html of a run or sweep folder again; the exit code."""
     folder = args.folder
     if (folder / "sweep.json").is_file() and not (folder / MARKER).exists():
         from ..batch.report import write_sweep_report

@@ -10,10 +10,12 @@ HELP = "list the shipped scenarios"
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """``linkedftc scenarios`` takes no argument."""
     pass
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc scenarios``: print the shipped scenarios with their descriptions; the exit code."""
     items = shipped_scenarios()
     width = max(map(len, items))
     for name, desc in items.items():

@@ -38,6 +38,7 @@ EXPECTED = {"pass": PASSED, "fail": FAILED}
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc simulate``."""
     p.add_argument("scenario", metavar="NAME|FILE.toml", help="shipped scenario (see `linkedftc scenarios`) or a file")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default runs/<scenario>-<timestamp>)")
     p.add_argument("--duration", type=float, metavar="T", help="override the duration [s]")
@@ -95,6 +96,8 @@ def _output_folder(args, name: str) -> RunFolder:
 
 
 def print_summary(res, out: Path, files: list[Path]) -> None:
+    """Print what a run did: how far it ran and how fast, its switches, and one line per failure window with its
+    verdict."""
     # "ran" is not "worked": the loop's status says only that the run reached its end (the
     # verdict, printed last, says whether the faults were identified and compensated).
     ran = (f"ran to t = {res.steps * res.scenario.dt:g} s" if not res.status
@@ -127,6 +130,8 @@ def slip_warning(slip: dict | None) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc simulate``: run a scenario and write its folder; the exit code (0, 3 diverged, 4 unexpected
+    verdict)."""
     ov, dropped = _overrides(args)
     if args.bag:  # the bag carries the commands a diagnosis needs; refused now if rosbags is missing
         from ..logs.bag_writer import rosbags_modules

@@ -29,6 +29,7 @@ EXIT_VERDICT = 4
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc sweep``."""
     p.add_argument("spec", nargs="?", metavar="SPEC.toml",
                    help=f"sweep spec file, or a shipped one: {', '.join(shipped_sweeps())}")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default sweeps/<spec>-<timestamp>)")
@@ -49,6 +50,7 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc sweep``: run a sweep spec (or resume one) and write its folder; the exit code."""
     try:
         res = run_sweep(args.spec, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                         progress=False if args.quiet else None, plots=not args.no_plots, max_runs=args.max_runs,

@@ -35,6 +35,7 @@ HELP = "verify the derivation: the paper's printed equations, or --model NAME's 
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc verify``."""
     p.add_argument("--model", metavar="NAME", default=None,
                    help="run the model-independent checks of this model (`linkedftc models` lists them) "
                         "instead of the paper check")
@@ -81,6 +82,8 @@ def _write(outputs: dict[str, Path], doc, force: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc verify``: check the paper's equations (or any model's) and print or write the report; the exit
+    code."""
     if args.model is not None and args.description is not None:
         raise UsageError("give --model NAME or --description FILE, not both")
     outputs = _outputs(args)

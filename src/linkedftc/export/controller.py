@@ -60,6 +60,8 @@ def export_problem(sc) -> str | None:
 
 
 def block_layout(st: LoopStructure) -> BlockLayout:
+    """Where the exported controller's state block sits in the loop's state X (held torques, filters, costs,
+    report)."""
     XL = st.x_layout
     first = XL["eta_hat"].start
     held = XL["held"].start - first

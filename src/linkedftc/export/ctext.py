@@ -21,12 +21,14 @@ def c_number(x: float) -> str:
 
 
 def signal_lines(prefix: str, signals: list[Signal], what: str) -> str:
+    """C ``#define`` lines naming each signal's index in the array ``what``, with its unit and description."""
     width = max(len(s.name) for s in signals)
     return "\n".join(f"#define {prefix}_{s.name:<{width}} {i:>2} /* {what}[{i}]: {s.name} [{s.unit or '-'}], "
                      f"{s.description} */" for i, s in enumerate(signals))
 
 
 def param_struct(params: list[Parameter]) -> str:
+    """The C struct of the parameters, one nested struct per group."""
     out, group = [], None
     for p in params:
         if p.group != group:

@@ -68,6 +68,7 @@ class Variable:
 
     @property
     def causality(self) -> str:
+        """The FMI causality of the variable (fixed and tunable variables are parameters)."""
         return {"fixed": "parameter", "tunable": "parameter"}.get(self.kind, self.kind)
 
 

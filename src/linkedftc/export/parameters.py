@@ -66,6 +66,8 @@ class Parameter:
 
 @dataclass(frozen=True)
 class Signal:
+    """One input or output signal of an export: its name, unit and description."""
+
     name: str
     unit: str
     description: str

@@ -40,6 +40,7 @@ class Comparison:
 
     @property
     def worst(self) -> tuple[str, float]:
+        """The column with the largest difference, and that difference."""
         name = max(self.max_abs, key=lambda k: self.max_abs[k])
         return name, self.max_abs[name]
 

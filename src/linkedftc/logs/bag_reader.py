@@ -44,6 +44,7 @@ class BagOptions:
 
     @classmethod
     def from_file(cls, path: Path) -> BagOptions:
+        """The topic mapping and offsets of a TOML mapping file, read strictly (one line per mistake)."""
         try:
             data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
         except FileNotFoundError:
@@ -174,12 +175,12 @@ def read_bag(path: Path, model: str, options: BagOptions | None = None) -> Recor
         u.append(s["values"][np.clip(idx, 0, None)])
     q = np.column_stack([cols[n] for n in chain.coordinates])
     eta = np.column_stack([cols[n] for n in chain.eta])
-    u = np.column_stack(u)
+    u = np.column_stack(u)  # type: ignore[assignment]
     check_finite(np.column_stack([q, eta, u]), [*chain.coordinates, *chain.eta, *chain.wheels], str(path))
     truth, law = _diagnostics(data.get(opt.diagnostics, []), opt.offsets.get(opt.diagnostics or "", 0.0))
     notes = [f"{len(base) - len(t)} sample(s) of {odom[-1]} outside the span every topic covers were dropped"] \
         if len(t) < len(base) else []
-    return Recording(model, str(path), t, q, eta, u, truth, law, tuple(notes))
+    return Recording(model, str(path), t, q, eta, u, truth, law, tuple(notes))  # type: ignore[arg-type]
 
 
 def _stamp(msg) -> float:

@@ -169,20 +169,20 @@ def write_bag(run: RunRecord, path: Path, *, force: bool = False) -> Path:
         mo = motion[:, i - 1]
         vals = {**stamp, "x": mo[:, 0], "y": mo[:, 1], **_yaw(mo[:, 2]), "v": mo[:, 3], "w": mo[:, 4]}
         kinds = {"sec": "i4", "nanosec": "u4", **dict.fromkeys(("x", "y", "qw", "qz", "v", "w"), "f8")}
-        streams.append((T.odom_topic(i), T.ODOM, serialize_many(serialize, lambda v, r=i: msgs.odometry(v, r), kinds,
+        streams.append((T.odom_topic(i), T.ODOM, serialize_many(serialize, lambda v, r=i: msgs.odometry(v, r), kinds,  # type: ignore[misc]
                                                                  vals)))
         names = [T.joint_name(w) for w in robot["wheels"]]
         tau = [cols[f"tau_{w}"] for w in robot["wheels"]]
         vals = {**stamp, "w0": mo[:, 5], "w1": mo[:, 6], "e0": tau[0], "e1": tau[1]}
         kinds = {"sec": "i4", "nanosec": "u4", **dict.fromkeys(("w0", "w1", "e0", "e1"), "f8")}
         streams.append((T.joint_states_topic(i), T.JOINT_STATES,
-                        serialize_many(serialize, lambda v, nm=names: msgs.joint_state(v, nm, True), kinds, vals)))
+                        serialize_many(serialize, lambda v, nm=names: msgs.joint_state(v, nm, True), kinds, vals)))  # type: ignore[misc]
         if all(f"u_{w}" in cols for w in robot["wheels"]):
             u = [cols[f"u_{w}"] for w in robot["wheels"]]
             vals = {**stamp, "e0": u[0], "e1": u[1]}
             kinds = {"sec": "i4", "nanosec": "u4", "e0": "f8", "e1": "f8"}
             streams.append((T.joint_commands_topic(i), T.JOINT_COMMANDS,
-                            serialize_many(serialize, lambda v, nm=names: msgs.joint_state(v, nm, False), kinds, vals)))
+                            serialize_many(serialize, lambda v, nm=names: msgs.joint_state(v, nm, False), kinds, vals)))  # type: ignore[misc]
     vals = {**stamp, "x": cols["x_d"], "y": cols["y_d"], **_yaw(cols["theta_d"])}
     kinds = {"sec": "i4", "nanosec": "u4", "x": "f8", "y": "f8", "qw": "f8", "qz": "f8"}
     streams.append((T.REFERENCE_TOPIC, T.POSE, serialize_many(serialize, msgs.reference, kinds, vals)))

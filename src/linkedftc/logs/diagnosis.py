@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,11 +21,16 @@ from .. import __version__
 from .monitor import MonitorRun, MonitorSettings, MonitorStructure, run_monitor
 from .recording import Recording
 
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
+
 
 @dataclass(frozen=True)
 class Diagnosis:
+    """What an offline diagnosis of a recorded log found: the identified law over time and per failure window."""
+
     recording: Recording
-    scenario: object
+    scenario: Scenario
     bank: list[str]
     run: MonitorRun
     segments: np.ndarray  # (t_start, t_end, law 1-based) of the identified law
@@ -33,6 +39,7 @@ class Diagnosis:
 
     @property
     def duration(self) -> float:
+        """The recorded time span [s]."""
         return float(self.recording.t[-1] - self.recording.t[0])
 
     def summary(self) -> dict:
@@ -101,7 +108,7 @@ def window_table(rec: Recording, bank: list[str], segs: np.ndarray) -> list[dict
         times = {int(k): float(np.sum((np.clip(inside[:, 1], a, b) - np.clip(inside[:, 0], a, b))[inside[:, 2] == k]))
                  for k in np.unique(inside[:, 2])}
         w = {"window": i + 1, "start": a, "end": b, "true_pattern": label, "true_law": law,
-             "identified_law": max(times, key=times.get) if times else None,
+             "identified_law": max(times, key=times.__getitem__) if times else None,
              "time_to_true_law": first, "time_to_hold_true_law": held, "share_on_true_law": on / (b - a),
              "switches": int(np.sum((segs[1:, 0] >= a) & (segs[1:, 0] < b)))}
         if recorded is not None:
@@ -112,7 +119,7 @@ def window_table(rec: Recording, bank: list[str], segs: np.ndarray) -> list[dict
     return out
 
 
-def diagnose(rec: Recording, sc, log=None) -> Diagnosis:
+def diagnose(rec: Recording, sc: Scenario, log=None) -> Diagnosis:
     """Run the monitor of scenario ``sc`` (its model, bank, [monitor], [switching], [parameters])
     offline on ``rec``."""
     bank = [b.label for b in sc.bank]

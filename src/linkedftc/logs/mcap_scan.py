@@ -12,6 +12,7 @@ from __future__ import annotations
 import mmap
 import struct
 from pathlib import Path
+from typing import Any
 
 MAGIC = b"\x89MCAP0\r\n"
 SCHEMA, CHANNEL, MESSAGE, CHUNK, FOOTER = 0x03, 0x04, 0x05, 0x06, 0x02
@@ -25,7 +26,9 @@ def _string(buf, at: int) -> tuple[str, int]:
 
 class _Scan:
     def __init__(self, topics: set[str]):
-        self.topics, self.schemas, self.channels = topics, {}, {}
+        self.topics = topics
+        self.schemas: dict[Any, Any] = {}
+        self.channels: dict[Any, Any] = {}
         self.types: dict[str, str] = {}
         self.out: dict[str, list[bytes]] = {}
 

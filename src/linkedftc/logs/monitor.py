@@ -58,26 +58,32 @@ class MonitorStructure:
 
     @cached_property
     def chain(self):
+        """The chain of the model (its coordinates, velocities and wheels)."""
         return model_chain(self.model)
 
     @property
     def n_laws(self) -> int:
+        """The number of laws of the bank."""
         return len(self.bank)
 
     @property
     def n_eta(self) -> int:
+        """The number of reduced velocities eta."""
         return len(self.chain.eta)
 
     @property
     def n_q(self) -> int:
+        """The number of coordinates q."""
         return len(self.chain.coordinates)
 
     @property
     def n_wheels(self) -> int:
+        """The number of wheels (motors)."""
         return len(self.chain.wheels)
 
     @property
     def n_mu(self) -> int:
+        """The number of states of the monitor (its memory of each cost)."""
         return MONITORS[self.monitor].n_states
 
     @property
@@ -99,9 +105,11 @@ class MonitorStructure:
         return _layout([("eta_hat", self.n_eta * N), ("mu", self.n_mu * N), ("active", 1), ("since", 1)])
 
     def size(self, layout: dict[str, slice]) -> int:
+        """The length of a vector laid out by ``layout`` (the end of its last slice)."""
         return list(layout.values())[-1].stop
 
     def key(self) -> str:
+        """Everything the offline monitor's compiled code is made from, as JSON text (its cache key)."""
         manifest = load_model(self.model).manifest
         return json.dumps({"offline_monitor": [self.model, self.bank, self.monitor],
                            "manifest": {k: manifest[k] for k in MANIFEST_KEYS}}, sort_keys=True)
@@ -120,7 +128,7 @@ def build_monitor_step(ms: MonitorStructure) -> ca.Function:
     J = monitor_costs(ms.monitor, L, P, eta_m, eta_hat, mu)
     new_active, switch = switching(L, P, J, active, since, T)
     _, F0, G = filter_terms(f, P[L["p"]], q_m, eta_m)
-    hats, mus = held_filters_step(mon, P[L["monitor"]], P[L["gamma"]], T, eta_m, F0, G, bank_sigmas(ms), u,
+    hats, mus = held_filters_step(mon, P[L["monitor"]], P[L["gamma"]], T, eta_m, F0, G, bank_sigmas(ms), u,  # type: ignore[arg-type]
                                   eta_hat, mu)
     X_next = ca.vertcat(*hats, *mus, new_active, ca.if_else(switch, T, since + T))
     return ca.Function("lf_step", [X, P, t, U], [X_next, ca.vertcat(new_active + 1, *J), ca.vertcat(0, switch)],
@@ -144,6 +152,8 @@ class MonitorSettings:
 
     @classmethod
     def from_scenario(cls, sc) -> MonitorSettings:
+        """The monitor's numbers (p, gamma, T_min, c1, c2, lambda, hysteresis, the velocity noise) from scenario
+        ``sc``."""
         m, n_eta = sc.monitor, len(model_chain(sc.model).eta)
         return cls(tuple(sc.parameters), sc.switching.gamma, sc.switching.T_min, m.c1, m.c2, m.lam,
                    m.hysteresis_factor, m.hysteresis_margin, tuple(sc.noise.std[-n_eta:]))

@@ -39,6 +39,8 @@ def _windows(s: dict) -> str:
 
 
 def report_html(s: dict) -> str:
+    """The HTML text of a diagnosis's report.html from its summary ``s``: verdict, timeline of the identified law,
+    windows."""
     line, ok = verdict(s)
     cls = {True: "ok", False: "bad", None: ""}[ok]
     segs = np.array([[x["t_start"], x["t_end"], x["law"]] for x in s["identified"]], dtype=float)

@@ -48,6 +48,7 @@ class Recording:
 
     @property
     def n(self) -> int:
+        """The number of samples."""
         return len(self.t)
 
 
@@ -68,6 +69,8 @@ def check_stamps(t: np.ndarray, what: str) -> None:
 
 
 def check_finite(values: np.ndarray, names, what: str) -> None:
+    """One usage error line naming the first signal of ``names`` and sample of ``values`` that is not a finite
+    number."""
     bad = ~np.isfinite(values)
     if bad.any():
         i, j = np.argwhere(bad)[0]
@@ -84,6 +87,8 @@ def _split_unit(header: str) -> tuple[str, str | None]:
 
 
 def expected_units(model: str) -> dict[str, str]:
+    """The unit of each column a recording of ``model`` holds: t, the measured signals, the commanded torques
+    u_<wheel>."""
     chain = model_chain(model)
     units = {"t": "s", **chain.signal_units}
     units.update({f"u_{w}": chain.torque_unit for w in chain.wheels})

@@ -29,18 +29,22 @@ TRUE_PATTERN, ACTIVE_LAW, VERDICT = "linkedftc/true_pattern", "linkedftc/active_
 
 
 def odom_topic(robot: int) -> str:
+    """The odometry topic of robot ``robot`` (1-based)."""
     return f"/robot{robot}/odom"
 
 
 def joint_states_topic(robot: int) -> str:
+    """The wheel joint states topic of robot ``robot`` (1-based)."""
     return f"/robot{robot}/joint_states"
 
 
 def joint_commands_topic(robot: int) -> str:
+    """The wheel torque commands topic of robot ``robot`` (1-based)."""
     return f"/robot{robot}/joint_commands"
 
 
 def base_frame(robot: int) -> str:
+    """The base frame of robot ``robot`` (1-based)."""
     return f"robot{robot}/base_link"
 
 

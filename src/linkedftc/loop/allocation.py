@@ -19,6 +19,8 @@ allocation is compiled with the rest of the step; :func:`allocation_report` give
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 
 SINGULAR = 1e-12  # det(G W G^T) below SINGULAR tr(G W G^T)^2: fewer than two independent free columns
@@ -66,7 +68,8 @@ def _edge_projection(G: ca.SX, v: ca.SX, working: ca.SX, tau_max: ca.SX) -> tupl
         g = G[:, i]
         for side in (1.0, -1.0):
             normal = side * ca.vertcat(-g[1], g[0])
-            at_limit, along = [], []
+            at_limit: Any = []  # SX entries, then their vertcat
+            along: Any = []
             for j in range(n):
                 a = ca.dot(normal, G[:, j])
                 parallel = ca.fabs(a) <= 1e-9 * ca.norm_2(normal) * ca.norm_2(G[:, j]) + 1e-300

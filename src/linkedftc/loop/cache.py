@@ -31,6 +31,7 @@ from ..locks import FileLock
 
 
 def cache_dir() -> Path:
+    """The compiled-loop cache: $LINKEDFTC_CACHE, else $XDG_CACHE_HOME/linkedftc or ~/.cache/linkedftc."""
     env = os.environ.get("LINKEDFTC_CACHE")
     base = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "linkedftc"
     return base
@@ -49,6 +50,7 @@ class CacheNotWritable(Exception):
 
 
 def sha256_hex(data: bytes) -> str:
+    """The SHA-256 of ``data`` as hex text."""
     return hashlib.sha256(data).hexdigest()
 
 
@@ -140,7 +142,7 @@ def _private_folder() -> Path:
         folder = Path(tempfile.mkdtemp(prefix="linkedftc-loops-"))
         _PRIVATE.update(folder=folder, pid=os.getpid(), inherited=inherited)
         pid = os.getpid()
-        atexit.register(lambda: os.getpid() == pid and shutil.rmtree(folder, ignore_errors=True))
+        atexit.register(lambda: shutil.rmtree(folder, ignore_errors=True) if os.getpid() == pid else None)
     return _PRIVATE["folder"]
 
 
@@ -171,7 +173,7 @@ def cached_loop(key: str, produce, load, log):
     try:
         with _entry_lock(so.parent, key):
             again, sha = verify_entry(so, key)
-            if again is None and not problem.startswith("the loader"):
+            if again is None and not str(problem).startswith("the loader"):
                 loop, refused = load(so, sha)  # another process built it while we waited
                 if loop is not None:
                     return loop
@@ -193,7 +195,7 @@ def cached_loop(key: str, produce, load, log):
             sha = install_entry(so, key, data)
         except CacheNotWritable as exc2:
             raise RuntimeError(f"no writable folder for the compiled loop ({exc2})") from None
-    if problem.startswith("the loader") and so == cache_dir() / name:
+    if str(problem).startswith("the loader") and so == cache_dir() / name:
         so = _private_folder() / name  # the refused file stays mapped under this name: load under another
         sha = install_entry(so, key, data)
     loop, refused = load(so, sha)

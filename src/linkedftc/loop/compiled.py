@@ -50,6 +50,7 @@ MANIFEST_KEYS = ("files", "chain", "measured_signals", "parameters", "kinematic_
 
 
 def find_compiler() -> str | None:
+    """The C compiler to use: $CC, else cc, gcc or clang on the PATH; None when there is none."""
     for cc in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cc and shutil.which(cc):
             return shutil.which(cc)
@@ -57,6 +58,8 @@ def find_compiler() -> str | None:
 
 
 def structure_key(st: LoopStructure, cc: str) -> str:
+    """The cache key of a closed loop: its structure, the model's manifest, the step's sources, the compiler and
+    CasADi."""
     h = hashlib.sha256(json.dumps(asdict(st), sort_keys=True).encode())
     manifest = load_model(st.model).manifest
     h.update(json.dumps({k: manifest[k] for k in MANIFEST_KEYS}, sort_keys=True).encode())
@@ -116,6 +119,8 @@ class VirtualMachineLoop:
         self._maps: dict[int, ca.Function] = {}
 
     def run(self, x, P, U, i0, dt, log_every, n_log):
+        """Run the steps of ``U`` (one row each) from state ``x``, as the compiled loop does: the state reached, the
+        steps done, the status, the logged rows and the switching events."""
         n = U.shape[0]
         F = self._maps.get(n) or self._maps.setdefault(n, self.step.mapaccum("chunk", n))
         t = (i0 + np.arange(n)) * dt
@@ -189,18 +194,18 @@ def get_step_loop(what: str, build, sources: tuple[str, ...] = (),
     cc = find_compiler()
     if cc is None:
         log("linkedftc: no C compiler found (set CC); running in CasADi's virtual machine (slower)")
-        return VirtualMachineLoop(None, build())
+        return VirtualMachineLoop(None, build())  # type: ignore[arg-type]
     h = hashlib.sha256(what.encode())
     for name in (*sources, "loop/loop.c", "loop/compiled.py"):
         h.update((PACKAGE / name).read_bytes())
     h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())  # type: ignore[attr-defined]  # not in CasADi's stubs
     try:
-        return cached_loop(h.hexdigest()[:24], lambda: compile_step(build(), cc), lambda so, sha: _load(None, so, sha),
+        return cached_loop(h.hexdigest()[:24], lambda: compile_step(build(), cc), lambda so, sha: _load(None, so, sha),  # type: ignore[arg-type]
                            log)
     except (RuntimeError, OSError) as exc:
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         log(f"linkedftc: compiling with {cc} failed ({first}); running in CasADi's virtual machine (slower)")
-        return VirtualMachineLoop(None, build())
+        return VirtualMachineLoop(None, build())  # type: ignore[arg-type]
 
 
 def worker_loop(st: LoopStructure, so_name: str, blob=None, log=lambda s: print(s, file=sys.stderr)):

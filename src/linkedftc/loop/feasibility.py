@@ -29,6 +29,9 @@ from . import reference as ref
 
 @dataclass(frozen=True)
 class PatternNeed:
+    """The torque one pattern of the bank needs to follow the reference: its peak per wheel, when, and the unmet
+    share."""
+
     pattern: str
     peak: tuple[float, ...]  # per wheel, N m (0 for failed wheels)
     at: tuple[float, ...]  # the time of each peak, s
@@ -77,10 +80,12 @@ def ideal_torques(sc, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.nd
         tau[:, np.asarray(pattern.sigma) == 0] = 0.0  # a failed wheel: exactly nothing (pinv's round-off)
         miss = np.linalg.norm(np.einsum("nij,nj->ni", Bs, tau) - need, axis=1)
         out[pattern.label] = (tau, float(np.max(miss / np.maximum(np.linalg.norm(need, axis=1), 1e-9))))
-    return times, out
+    return times, out  # type: ignore[return-value]
 
 
 def pattern_needs(sc, n_points: int = 2001) -> list[PatternNeed]:
+    """For each pattern of the bank of scenario ``sc``, the torques the ideal tracking needs at ``n_points`` times
+    of the reference."""
     times, torques = ideal_torques(sc, n_points)
     out = []
     for label, (tau, unmet) in torques.items():

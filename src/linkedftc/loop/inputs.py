@@ -19,6 +19,7 @@ from .structure import LoopStructure
 
 
 def loop_structure(sc) -> LoopStructure:
+    """The closed loop's structure for scenario ``sc`` (what the compiled step is built for and keyed on)."""
     noisy = any(s > 0 for s in sc.noise.std)
     return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy,
                          law=sc.law, stuck=any(f.stuck for f in sc.failures),

@@ -54,6 +54,7 @@ class LaneTarget:
 
     @property
     def flags(self) -> tuple[str, ...]:
+        """The compiler flags of the lane build (with -march where the target names one)."""
         return (*LANE_CFLAGS, *((self.march,) if self.march else ()))
 
 
@@ -88,6 +89,7 @@ def lane_target(math_mode: str = "exact") -> LaneTarget:
 
 
 def lane_key(st: LoopStructure, cc: str, target: LaneTarget) -> str:
+    """The cache key of a lane build of the loop: the scalar loop's key, the lane sources and the target."""
     h = hashlib.sha256(structure_key(st, cc).encode())
     for name in LANE_SOURCES:
         h.update((PACKAGE / name).read_bytes())

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numpy as np
 
@@ -66,7 +67,7 @@ def simulate_lanes(scenarios: list, loop) -> list[SimulationResult]:
     x = np.ascontiguousarray(np.stack([initial_state(scenarios[i], st, U[0, :st.n_noise, i]) for i in lanes], axis=1))
     status = np.zeros(W, dtype=np.intc)
     done = np.zeros(W, dtype=np.int_)
-    events = [[] for _ in range(k)]
+    events: list[list[Any]] = [[] for _ in range(k)]
     # every run's rows, written in place by the C loop chunk after chunk (no copies); padding
     # lanes never write, so the table has a slot per run, not per lane
     logs = np.empty((k, int(n_steps.max()) // log_every + 2, n_log))

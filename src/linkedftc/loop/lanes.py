@@ -145,7 +145,7 @@ def emit_lane_step(step: ca.Function, width: int, math_mode: str = "exact") -> s
         elif op == ca.OP_CONST:
             body.append(f"w{outs[0]}=LF_ZERO+{_constant(step.instruction_constant(k))};")
         elif op in VECTOR_OPS:
-            body.append(f"w{outs[0]}={VECTOR_OPS[op](*(f'w{i}' for i in ins))};")
+            body.append(f"w{outs[0]}={VECTOR_OPS[op](*(f'w{i}' for i in ins))};")  # type: ignore[operator]
         elif op in SCALAR_CALLS:
             args = [f"w{i}" for i in ins]
             if op == ca.OP_CONSTPOW or op == ca.OP_POW:

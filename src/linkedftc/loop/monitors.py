@@ -23,6 +23,8 @@ import casadi as ca
 
 @dataclass(frozen=True)
 class MonitorKind:
+    """One cost monitor (63): its name, states, the cost J_k and its rate, and its scenario defaults."""
+
     name: str
     doc: str
     n_states: int

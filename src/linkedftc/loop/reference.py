@@ -79,6 +79,9 @@ def line(t: ca.SX, P: ca.SX):
 
 @dataclass(frozen=True)
 class ReferenceKind:
+    """One kind of reference path (22)-(24): its curve, parameters and defaults, and the constants derived from
+    them."""
+
     name: str
     curve: Callable
     parameters: tuple[str, ...]

@@ -63,10 +63,12 @@ class LoopStructure:
 
     @cached_property
     def chain(self) -> Chain:
+        """The chain of the model."""
         return model_chain(self.model)
 
     @cached_property
     def tracking_law(self) -> Law:
+        """The kinematic tracking law of the run (one of the chain's laws)."""
         return self.chain.law(self.law)
 
     @property
@@ -81,6 +83,7 @@ class LoopStructure:
 
     @property
     def n_robots(self) -> int:
+        """The number of robots of the chain."""
         return len(self.chain.robot_parameters)
 
     @property
@@ -90,27 +93,33 @@ class LoopStructure:
 
     @property
     def n_laws(self) -> int:
+        """The number of control laws (52) of the bank."""
         return len(self.bank)
 
     @property
     def n_p(self) -> int:
+        """The number of model parameters p."""
         return len(model_manifest(self.model)["parameters"])
 
     @property
     def n_q(self) -> int:
+        """The number of coordinates q."""
         return len(self.chain.coordinates)
 
     @property
     def n_eta(self) -> int:
+        """The number of reduced velocities eta."""
         return len(self.chain.eta)
 
     @property
     def n_wheels(self) -> int:
+        """The number of wheels (motors)."""
         return len(self.chain.wheels)
 
     # --- the P input ------------------------------------------------------------------
     @property
     def p_layout(self) -> dict[str, slice]:
+        """Where each input sits in the parameter vector P of the step (p, gains, gamma, T_min, dt, monitor, ...)."""
         return _layout([("p", self.n_p), ("k", len(self.tracking_law.gains) + 1), ("gamma", 1), ("T_min", 1), ("dt", 1),
                         ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS),
                         ("p_plant", self.n_p if self.plant_mismatch else 0),
@@ -119,6 +128,7 @@ class LoopStructure:
 
     @property
     def n_P(self) -> int:
+        """The length of the parameter vector P."""
         return list(self.p_layout.values())[-1].stop
 
     # --- the per-step input U -----------------------------------------------------------
@@ -137,15 +147,18 @@ class LoopStructure:
 
     @property
     def n_noise(self) -> int:
+        """The number of measured signals (one noise input each)."""
         return len(self.measured_signals)
 
     @property
     def n_u(self) -> int:
+        """The number of per-step inputs: the noise, the wheels' gains and, with stuck wheels, their torques."""
         return self.n_noise + self.n_wheels * (2 if self.stuck else 1)
 
     # --- the state X --------------------------------------------------------------------
     @property
     def n_mu(self) -> int:
+        """The number of states of the monitor."""
         return MONITORS[self.monitor].n_states
 
     @property
@@ -168,6 +181,7 @@ class LoopStructure:
 
     @property
     def n_X(self) -> int:
+        """The length of the loop's state X."""
         return list(self.x_layout.values())[-1].stop
 
     # --- the log row --------------------------------------------------------------------
@@ -197,10 +211,12 @@ class LoopStructure:
 
     @cached_property
     def log_layout(self) -> dict[str, slice]:
+        """Where each group of logged columns sits in a logged row."""
         return _layout([(name, len(cols)) for name, cols in self.log_groups])
 
     @cached_property
     def log_names(self) -> list[str]:
+        """The names of the logged columns, in order."""
         return [c for _, cols in self.log_groups for c in cols]
 
     @cached_property

@@ -46,6 +46,7 @@ class Chain:
 
     @classmethod
     def from_manifest(cls, manifest: dict[str, Any]) -> Chain:
+        """The chain described by a checked manifest (its ``chain``, ``measured_signals`` and ``kinematic_laws``)."""
         c = manifest["chain"]
         return cls(str(manifest.get("model", "?")), c["robots"], *(tuple(c[k]) for k in _LISTS[:6]),  # type: ignore[arg-type, call-arg]
                    tuple(manifest["measured_signals"]), tuple(c["points"]), c["tracked_point"], c["kinematic_law"],
@@ -54,6 +55,7 @@ class Chain:
 
     @property
     def law_names(self) -> tuple[str, ...]:
+        """The names of the chain's kinematic tracking laws, the default first."""
         return tuple(law.name for law in self.laws)
 
     def law(self, name: str | None = None) -> Law:

@@ -78,12 +78,16 @@ def regenerate_hint(folder: Path) -> str:
 
 
 def model_folder(model: str, root: Path | None = None) -> Path:
+    """The folder of ``model``'s generated files under ``root`` (default :func:`generated_root`); nominal's is the
+    root."""
     root = generated_root() if root is None else Path(root)
     return root if model == "nominal" else root / model
 
 
 @dataclass(frozen=True)
 class GeneratedModel:
+    """One model's generated CasADi functions, loaded and checked against its manifest."""
+
     model: str
     folder: Path
     manifest: dict[str, Any] = field(repr=False)
@@ -91,6 +95,7 @@ class GeneratedModel:
 
     @property
     def parameters(self) -> tuple[str, ...]:
+        """The names of the model parameters p, in order."""
         return tuple(self.manifest["parameters"])
 
     @cached_property
@@ -233,6 +238,7 @@ def model_chain(model: str) -> Chain:
 
 
 def load_function(path: Path, manifest: dict[str, Any], rel: str) -> ca.Function:
+    """The CasADi function in ``path``, refused unless its SHA-256 is the one ``manifest`` records for ``rel``."""
     if not path.is_file():
         raise _fail(path, "missing")
     expected = manifest["files"].get(rel)

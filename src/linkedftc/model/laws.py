@@ -35,16 +35,19 @@ class Law:
 
     @classmethod
     def from_entry(cls, e: dict[str, Any]) -> Law:
+        """The law of one entry of the manifest's ``kinematic_laws``."""
         return cls(e["name"], e["doc"], dict(e["functions"]), tuple(e["gains"]), tuple(e["states"]),
                    int(e["ref_order"]), e["tracked_point"], e["tracked_heading"], bool(e["cross_term"]),
                    e.get("gain_doc", ""))
 
     @property
     def n_states(self) -> int:
+        """The number of states of the law."""
         return len(self.states)
 
     @property
     def is_paper(self) -> bool:
+        """Whether this is the paper's law (46)."""
         return self.name == "paper"
 
 

@@ -76,6 +76,7 @@ class Pattern:
 
     @property
     def healthy(self) -> bool:
+        """Whether no wheel has failed."""
         return not self.failed
 
     def describe(self) -> str:

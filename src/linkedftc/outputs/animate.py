@@ -24,6 +24,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,8 @@ from .verdict import judge_saved
 from .video import FFmpegWriter, GifWriter, find_ffmpeg
 
 #: Defaults of an MP4 and of a GIF (a GIF is held in memory until written: smaller, slower).
-DEFAULTS = {"mp4": {"fps": 25.0, "size": (1280, 720)}, "gif": {"fps": 10.0, "size": (800, 450)}}
+DEFAULTS: dict[str, dict[str, Any]] = {"mp4": {"fps": 25.0, "size": (1280, 720)},
+                                      "gif": {"fps": 10.0, "size": (800, 450)}}
 #: Points of the trail and of the reference path (decimated; the path is smooth at that scale).
 MAX_PATH_POINTS = 6000
 #: The picture sizes the layout of :mod:`.scene` draws (each side, pixels; 8K UHD at most; below
@@ -203,7 +205,7 @@ def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
     starts = np.array([f.time for f in sc.failures])
     recent = recent_share(segs, starts, true_laws, times, RECENT_S)
     verdict = judge_saved(run)
-    need = float(verdict["criteria"]["share"])
+    need = float(verdict["criteria"]["share"])  # type: ignore[assignment]
     judged = {v["window"]: v for v in verdict["windows"]}
     status = []
     for w, k, share in zip(window, law, recent, strict=True):
@@ -285,7 +287,7 @@ def animate_run(run_dir, *, speed: float = 20.0, fps: float | None = None, size:
     bar = Progress(len(p.times), progress, p.speed / p.fps)
     writer = None
     try:
-        writer = FFmpegWriter(ffmpeg, tmp, p.size, p.fps) if p.kind == "mp4" else GifWriter(tmp, p.size, p.fps)
+        writer = FFmpegWriter(str(ffmpeg), tmp, p.size, p.fps) if p.kind == "mp4" else GifWriter(tmp, p.size, p.fps)
         every = max(1, len(p.times) // 200)
         for j in range(len(p.times)):
             writer.write(scene.render(j))

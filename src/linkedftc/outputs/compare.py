@@ -43,6 +43,7 @@ def read_runs(paths: list[Path]) -> list[RunRecord]:
 
 
 def letters_of(n: int) -> list[str]:
+    """The labels of ``n`` compared runs: A, B, ... Z, then R27, R28, ..."""
     return [chr(ord("A") + i) if i < 26 else f"R{i + 1}" for i in range(n)]
 
 

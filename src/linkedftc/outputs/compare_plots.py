@@ -28,10 +28,12 @@ RUN_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
 
 
 def colour(i: int) -> str:
+    """The colour of the ``i``-th compared run."""
     return RUN_COLOURS[i % len(RUN_COLOURS)]
 
 
 def png(fig) -> bytes:
+    """The figure ``fig`` as PNG bytes (100 dpi)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     return buf.getvalue()

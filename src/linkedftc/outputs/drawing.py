@@ -96,7 +96,7 @@ def chain_shapes(chain, model: str, q: np.ndarray, params: dict[str, float]) -> 
         nose = np.stack([P + tip * h, P + base * h + wide * nrm, P + base * h - wide * nrm, P + tip * h], axis=1)
         noses.append(nose)
         for wheel, point in zip(robot["wheels"], robot["wheel_points"], strict=True):
-            wheels[wheel] = _box(pts[point], theta, np.full(len(q), r), np.full(len(q), r), half_wheel)
+            wheels[wheel] = _box(pts[point], theta, np.full(len(q), r), np.full(len(q), r), half_wheel)  # type: ignore[arg-type]
     links, hinges = [], []
     for k in chain.links:
         H, rear = pts[k["hinge_point"]], pts[chain.robot(int(k["rear"]))["axle_point"]]

@@ -8,6 +8,7 @@ import base64
 import html
 import math
 import os
+from collections.abc import Set as AbstractSet
 from pathlib import Path
 
 from .. import __version__
@@ -44,6 +45,7 @@ details>summary{cursor:pointer;color:#5a6470;margin:4px 0}
 
 
 def esc(value) -> str:
+    """``value`` as text escaped for HTML (quotes included)."""
     return html.escape(str(value), quote=True)
 
 
@@ -66,14 +68,16 @@ def num(v, digits: int = 4, unit: str = "") -> str:
 
 
 def percent(v) -> str:
+    """A share ``v`` as a percentage with one decimal; ``-`` for None or a non-finite value."""
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{100 * v:.1f}&nbsp;%"
 
 
 def size_text(n: int) -> str:
+    """A byte count ``n`` as text (B, kB, MB, GB; powers of 1000)."""
     for unit in ("B", "kB", "MB", "GB"):
         if n < 1000 or unit == "GB":
             return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1000
+        n /= 1000  # type: ignore[assignment]
     return f"{n} B"
 
 
@@ -86,12 +90,12 @@ def _td(cell: str, right: bool) -> str:
     return f'<td class="{classes}">{cell}</td>' if classes else f"<td>{cell}</td>"
 
 
-def table_row(cells: list[str], numeric: set[int] = frozenset()) -> str:
+def table_row(cells: list[str], numeric: AbstractSet[int] = frozenset()) -> str:
     """One ``<tr>`` of already escaped cells, as :func:`table` draws them."""
     return "<tr>" + "".join(_td(c, i in numeric) for i, c in enumerate(cells)) + "</tr>\n"
 
 
-def table(header: list[str], rows: list[list[str]], numeric: set[int] = frozenset()) -> str:
+def table(header: list[str], rows: list[list[str]], numeric: AbstractSet[int] = frozenset()) -> str:
     """An HTML table of already escaped cells; columns in ``numeric`` are right-aligned, a
     :class:`Bad` cell is marked as failing."""
     head = "".join(f"<th>{h}</th>" for h in header)
@@ -106,11 +110,13 @@ def key_values(pairs: list[tuple[str, str]]) -> str:
 
 
 def data_uri(path: Path) -> str:
+    """The file at ``path`` as a base64 data: URI (its MIME type from the suffix)."""
     mime = MIME.get(path.suffix.lower(), "application/octet-stream")
     return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
 def figure(path: Path, caption: str) -> str:
+    """An HTML figure embedding the image at ``path`` (a data: URI) with ``caption``."""
     return (f'<figure><img src="{data_uri(path)}" alt="{esc(path.name)}">'
             f"<figcaption>{esc(caption)} (<code>{esc(path.name)}</code>)</figcaption></figure>")
 
@@ -128,6 +134,7 @@ def media(path: Path, caption: str) -> str:
 
 
 def page(title: str, subtitle: str, body: str) -> str:
+    """A whole, self-contained HTML page with ``title``, ``subtitle`` (HTML) and ``body`` (HTML); it opens offline."""
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             '<meta name="viewport" content="width=device-width,initial-scale=1">'
             '<link rel="icon" href="data:,">'  # no favicon request

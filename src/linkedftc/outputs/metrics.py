@@ -6,6 +6,8 @@ identification metrics are exact; error and torque statistics use the logged sam
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..scenarios.faults import describe as describe_faults
@@ -59,7 +61,9 @@ class _TimeOn:
     """
 
     def __init__(self, segs: np.ndarray):
-        self.segs, self.sums, self.spans = segs, {}, {}
+        self.segs = segs
+        self.sums: dict[Any, Any] = {}
+        self.spans: dict[Any, Any] = {}
         self.sorted = _is_sorted(segs[:, 0]) and _is_sorted(segs[:, 1])
         self.zeros = np.zeros(len(segs))
 
@@ -153,7 +157,7 @@ def window_metrics(res) -> list[dict]:
             "share_on_true_law_after_settle": time_on(true_law, settle, b) / (b - settle)
             if b > settle else None,
             "share_on_admissible_law": sum(time_on(k, a, b) for k in admissible) / (b - a),
-            "dominant_law": max(times, key=times.get) if times else None,
+            "dominant_law": max(times, key=times.__getitem__) if times else None,
         }
         if f.effectiveness or f.stuck:  # issue 10: a partial fault beside the 0/1 pattern
             w["partial_faults"] = describe_faults(f.effectiveness, f.stuck)

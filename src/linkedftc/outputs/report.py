@@ -42,6 +42,7 @@ def write_run_report(run_dir) -> Path:
 
 
 def run_report_html(run: RunRecord) -> str:
+    """The HTML text of a run folder's report.html from what ``run`` read of it."""
     sc, s = run.scenario, run.summary
     status = s["status"]
     ran = (f"ran to the end ({esc(status['text'])})" if not status.get("code")

@@ -27,6 +27,7 @@ import os
 import shutil
 import time
 from pathlib import Path
+from typing import Literal
 
 from .. import __version__
 from ..errors import LinkedFTCError, UsageError
@@ -172,7 +173,7 @@ class RunFolder:
         (folder / MARKER).write_text(json.dumps(info) + "\n", encoding="utf-8")
 
     # --- after the work -----------------------------------------------------------------
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> Literal[False]:
         try:
             if exc_type is None:
                 self._commit()

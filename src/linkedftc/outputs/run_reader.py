@@ -67,9 +67,12 @@ class RunRecord:
 
     @property
     def t(self) -> np.ndarray:
+        """The logged times [s]."""
         return self.columns["t"]
 
     def column(self, name: str) -> np.ndarray:
+        """The column ``name`` of the trajectory; one usage error line, naming the columns there are, if it has
+        none."""
         try:
             return self.columns[name]
         except KeyError:
@@ -83,10 +86,12 @@ class RunRecord:
 
     @property
     def data_files(self) -> tuple[Path, ...]:
+        """The data files of the folder that exist (trajectory.npz, trajectory.csv, ...)."""
         return tuple(self.path / n for n in DATA_FILES if (self.path / n).is_file())
 
     @property
     def animation(self) -> Path | None:
+        """The folder's animation (MP4 or GIF), or None."""
         return next((self.path / n for n in ANIMATIONS if (self.path / n).is_file()), None)
 
     def law_segments(self) -> np.ndarray:
@@ -94,7 +99,7 @@ class RunRecord:
         from the recorded switches, else from the logged ``active_law``."""
         if self.switch_time is not None:
             dt = self.scenario["dt"]
-            events = np.column_stack([np.rint(self.switch_time / dt), self.switch_law - 1]).astype(np.int64)
+            events = np.column_stack([np.rint(self.switch_time / dt), self.switch_law - 1]).astype(np.int64)  # type: ignore[list-item, operator]
             return law_segments(events.reshape(-1, 2), self.summary["steps"], dt)
         t, law = self.t, self.columns.get("active_law", np.zeros(0))
         if not len(t):
@@ -276,7 +281,7 @@ def _read_trajectory(path: Path, summary: dict, version: str, notice) -> tuple:
 def _check_summary(summary: dict, path: Path) -> None:
     """The types of what summary.json must hold, so that a damaged one is one line, not a traceback."""
     kinds = {"scenario": dict, "status": (dict, int), "steps": int, "windows": list}
-    wrong = [k for k, kind in kinds.items() if not isinstance(summary[k], kind) or isinstance(summary[k], bool)]
+    wrong = [k for k, kind in kinds.items() if not isinstance(summary[k], kind) or isinstance(summary[k], bool)]  # type: ignore[arg-type]
     if not wrong and not (summary["steps"] >= 0 and isinstance(summary["scenario"].get("dt"), int | float)
                           and not isinstance(summary["scenario"].get("dt"), bool) and summary["scenario"]["dt"] > 0):
         wrong = ["steps" if summary["steps"] < 0 else "scenario.dt"]

@@ -155,11 +155,11 @@ class Scene:
                       ax.text(0.98, 0.60, "", fontsize=fs, va="top", ha="right", color="0.25"),
                       ax.text(0.02, 0.50, "", fontsize=fs, va="top")]
         handles = [Patch(facecolor=c, edgecolor=c, label=f"wheel {n}") for n, c in WHEEL_STATES]
-        handles += [Line2D([], [], ls="", marker="o", mfc="none", mec=DRIVEN, mew=2, ms=9,
+        handles += [Line2D([], [], ls="", marker="o", mfc="none", mec=DRIVEN, mew=2, ms=9,  # type: ignore[list-item]
                            label="ringed: driven by the active law"),
-                    Line2D([], [], ls="--", color=REFERENCE, label="reference path"),
-                    Line2D([], [], color=TRAIL, label=f"trail of the tracked point {tracked_name}"),
-                    Line2D([], [], color=LINK, lw=2.5, marker="o", mfc="white", label="link and hinge")]
+                    Line2D([], [], ls="--", color=REFERENCE, label="reference path"),  # type: ignore[list-item]
+                    Line2D([], [], color=TRAIL, label=f"trail of the tracked point {tracked_name}"),  # type: ignore[list-item]
+                    Line2D([], [], color=LINK, lw=2.5, marker="o", mfc="white", label="link and hinge")]  # type: ignore[list-item]
         ax.legend(handles=handles, loc="lower left", fontsize=fs * 0.85, ncol=2, frameon=False,
                   bbox_to_anchor=(0.0, 0.0), handlelength=1.6, columnspacing=1.0)
 
@@ -237,6 +237,7 @@ class Scene:
         ring.set_data(centres[:, 0], centres[:, 1])
 
     def render(self, j: int) -> memoryview:
+        """Draw frame ``j`` over the kept background; its RGBA pixels."""
         f = self.f
         self.canvas.restore_region(self.background)
         self._update_chain(self.ax, self.over_artists, j)

@@ -26,6 +26,7 @@ W, LEFT, RIGHT, BAND, TOP, H = 1000, 46, 12, 16, 30, 130
 
 
 def law_colour(law: int) -> str:
+    """The colour of law ``law`` (1-based) in every figure and page; grey for 0 (not in the bank)."""
     return PALETTE[(law - 1) % len(PALETTE)] if law >= 1 else NOT_IN_BANK
 
 
@@ -39,6 +40,7 @@ def nice(raw: float) -> float:
 
 
 def bin_edges(duration: float, max_bins: int = MAX_BINS) -> np.ndarray:
+    """Edges of at most ``max_bins`` bins of a round width over [0, ``duration``]."""
     w = nice(duration / max_bins)
     n = max(1, math.ceil(duration / w - 1e-9))
     return np.minimum(np.arange(n + 1) * w, duration)
@@ -126,6 +128,7 @@ def timeline_svg(segs: np.ndarray, duration: float, bank: list[str], windows: li
 
 
 def legend(bank: list[str], windows: list[dict]) -> str:
+    """The HTML legend of the timeline: a swatch per law of ``bank``, and one for a true pattern not in the bank."""
     items = [f'<span class="swatch" style="background:{law_colour(k + 1)}"></span>law {k + 1} = {esc(p)}'
              for k, p in enumerate(bank)]
     if any(w["true_law"] == 0 for w in windows):

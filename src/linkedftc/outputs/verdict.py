@@ -122,7 +122,8 @@ def _all(values) -> bool | None:
 
 def window_list(numbers: list[int]) -> str:
     """``[1, 2, 3, 5]`` -> ``"windows 1-3, 5"``; ``[4]`` -> ``"window 4"``."""
-    parts, run = [], []
+    parts: list[str] = []
+    run: list[int] = []
     for n in sorted(numbers):
         if run and n == run[-1] + 1:
             run.append(n)

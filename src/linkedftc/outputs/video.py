@@ -14,6 +14,7 @@ import subprocess
 import tempfile
 from fractions import Fraction
 from pathlib import Path
+from typing import Any
 
 from ..errors import LinkedFTCError
 from ..interrupts import deferred_interrupts
@@ -52,26 +53,29 @@ class FFmpegWriter:
                                      start_new_session=True)
 
     def write(self, frame) -> None:
+        """Send one RGBA frame to ffmpeg (one error line if ffmpeg stopped)."""
         try:
-            self.proc.stdin.write(frame)
+            self.proc.stdin.write(frame)  # type: ignore[union-attr]
         except BrokenPipeError:
             self.proc.wait()
             raise LinkedFTCError(f"ffmpeg stopped while encoding ({self._last_line()})") from None
 
     def finish(self) -> None:
+        """Close the input and wait for ffmpeg to finish the file (one error line if it failed)."""
         with contextlib.suppress(BrokenPipeError):
-            self.proc.stdin.close()
+            self.proc.stdin.close()  # type: ignore[union-attr]
         if self.proc.wait() != 0:
             raise LinkedFTCError(f"ffmpeg failed with exit code {self.proc.returncode} ({self._last_line()})")
         self.log.close()
 
     def kill(self) -> None:
+        """Stop ffmpeg at once (an interrupted animation), leaving no process behind."""
         with deferred_interrupts():
             if self.proc.poll() is None:
                 self.proc.kill()
             self.proc.wait()
             with contextlib.suppress(OSError):
-                self.proc.stdin.close()
+                self.proc.stdin.close()  # type: ignore[union-attr]
             self.log.close()
 
     def _last_line(self) -> str:
@@ -84,17 +88,21 @@ class GifWriter:
     """Frames kept as palette images (one byte a pixel), written by Pillow at the end."""
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float):
-        self.path, self.size, self.duration, self.frames = path, size, 1000.0 / fps, []
+        self.path, self.size, self.duration = path, size, 1000.0 / fps
+        self.frames: list[Any] = []
 
     def write(self, frame) -> None:
+        """Quantize one RGBA frame to 96 colours and keep it (a GIF is written whole at the end)."""
         from PIL import Image
 
         rgba = Image.frombuffer("RGBA", self.size, frame, "raw", "RGBA", 0, 1)
         self.frames.append(rgba.convert("RGB").quantize(colors=96, method=Image.Quantize.FASTOCTREE))
 
     def finish(self) -> None:
+        """Write the GIF of the frames kept."""
         first, *rest = self.frames
         first.save(self.path, format="GIF", save_all=True, append_images=rest, duration=self.duration, loop=0)
 
     def kill(self) -> None:
+        """Drop the frames kept (an interrupted animation)."""
         self.frames.clear()

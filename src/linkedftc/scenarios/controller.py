@@ -68,11 +68,13 @@ class Gains:
         raise AttributeError(f"no gain {name!r} in this law's [gains]: {', '.join((*names, 'k4'))}")
 
     def as_dict(self) -> dict[str, float]:
+        """The [gains] table as written: ``pole`` or the law's gains, and k4."""
         given = {"pole": self.pole} if self.pole is not None else dict(zip(self.names, self.law_values, strict=True))
         return {**given, "k4": self.k4}
 
 
 def read_controller(t: Table, chain: Chain) -> Law:
+    """The kinematic law of the [controller] table ``t`` (``kinematic``, default the chain's first law)."""
     names = chain.law_names
     name = t.string("kinematic", names[0], example=f'"{names[0]}"')
     if name not in names:
@@ -82,10 +84,13 @@ def read_controller(t: Table, chain: Chain) -> Law:
 
 
 def gain_keys(law: Law) -> tuple[str, ...]:
+    """The keys the [gains] table of ``law`` may hold."""
     return (*law.gains, "k4", *(("pole",) if law.name == "flat" else ()))
 
 
 def read_gains(t: Table, law: Law) -> Gains:
+    """The gains of ``law`` read from the [gains] table ``t`` (the law's gains or its ``pole`` shorthand, and k4),
+    checked."""
     k4 = t.number("k4", gt=0, example=K4_EXAMPLE)
     if law.name == "flat" and "pole" in t.data:
         given = [k for k in law.gains if k in t.data]

@@ -57,6 +57,7 @@ class Criteria:
     fail_on_saturation: bool = False
 
     def to_dict(self) -> dict:
+        """The [verdict] table as a dict of every criterion."""
         return asdict(self)
 
 

@@ -30,6 +30,8 @@ MU_DEFAULT, LOAD_SHARE_DEFAULT = 0.7, 1.0
 
 @dataclass(frozen=True)
 class Sampling:
+    """[sampling]: a digital controller sampled every ``period`` with a ``delay`` of whole samples."""
+
     period: float  # s, T_s
     delay: int     # whole samples
 
@@ -38,21 +40,26 @@ class Sampling:
         return round(self.period / dt)
 
     def to_dict(self) -> dict:
+        """The [sampling] table as written."""
         return {"period": self.period, "delay": self.delay}
 
 
 @dataclass(frozen=True)
 class Slip:
+    """[slip]: the no-slip check, with friction coefficient ``mu`` and each robot's share of the load."""
+
     mu: float
     load_share: tuple[float, ...]  # per robot, robot 1 first
 
     def to_dict(self) -> dict:
+        """The [slip] table as written (one load share when all robots have the same)."""
         same = len(set(self.load_share)) == 1
         share = self.load_share[0] if same else {str(i + 1): s for i, s in enumerate(self.load_share)}
         return {"mu": self.mu, "load_share": share}
 
 
 def read_sampling(t: Table, dt: float) -> Sampling | None:
+    """The [sampling] table ``t`` (its period a whole multiple of ``dt``); None when the scenario has none."""
     if not t.data:
         return None
     period = t.number("period", gt=0, example=0.01, unit="s")
@@ -64,6 +71,7 @@ def read_sampling(t: Table, dt: float) -> Sampling | None:
 
 
 def read_slip(t: Table, chain: Chain) -> Slip | None:
+    """The [slip] table ``t`` (mu, and a load share per robot of ``chain``); None when the scenario has none."""
     if not t.data:
         return None
     mu = t.number("mu", MU_DEFAULT, gt=0, example=MU_DEFAULT)

@@ -36,16 +36,20 @@ ALLOCATIONS = {"exact": "redistributed pseudo-inverse, least squares on the box 
 
 @dataclass(frozen=True)
 class Limits:
+    """[limits]: each wheel's torque limit and how the command is allocated within them."""
+
     tau_max: tuple[float, ...]  # per wheel, in the chain's wheel order (N m)
     allocation: str
 
     def to_dict(self, wheels) -> dict:
+        """The [limits] table as written (one tau_max when all ``wheels`` have the same)."""
         same = len(set(self.tau_max)) == 1
         return {"tau_max": self.tau_max[0] if same else dict(zip(wheels, self.tau_max, strict=True)),
                 "allocation": self.allocation}
 
 
 def read_limits(t: Table, chain: Chain) -> Limits | None:
+    """The [limits] table ``t`` (one tau_max or one per wheel of ``chain``, and the allocation); None when absent."""
     if not t.data:
         return None
     wheels = chain.wheels

@@ -109,7 +109,7 @@ def _set_law(data: dict, law: object) -> None:
     """A new kinematic law starts from its own default gains (k4 of (52) is kept)."""
     k4 = data.get("gains", {}).get("k4")
     data["controller"] = {"kinematic": law}
-    data["gains"] = {**LAW_GAIN_DEFAULTS.get(law, {}), **({"k4": k4} if k4 is not None else {})}
+    data["gains"] = {**LAW_GAIN_DEFAULTS.get(law, {}), **({"k4": k4} if k4 is not None else {})}  # type: ignore[call-overload]
 
 
 def model_change(data: dict, value: object) -> bool:
@@ -157,8 +157,8 @@ def apply_override(data: dict, key: str, value: object) -> None:
     if key == "monitor.name":
         # A new monitor starts from its own defaults (as a new reference kind does).
         if value != data.get("monitor", {}).get("name", "instantaneous"):
-            kind = MONITORS.get(value) if isinstance(value, str) else None
-            data["monitor"] = {"name": value, **(kind.defaults if kind else {})}
+            kind = MONITORS.get(value) if isinstance(value, str) else None  # type: ignore[assignment]
+            data["monitor"] = {"name": value, **(kind.defaults if kind else {})}  # type: ignore[dict-item]
         return
     gains = data.get("gains")
     if isinstance(gains, dict) and "pole" in gains and key.startswith("gains.") \

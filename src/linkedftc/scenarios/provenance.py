@@ -193,13 +193,13 @@ def model_notices(old: dict, old_sources: Sources, new: dict, new_sources: Sourc
                 parts.append(f"{name} = {_shown(_value_at(old, k))}"
                              + (f" (now {_shown(_value_at(new, k))}, {source_of(k, new_sources)})"
                                 if source_of(k, new_sources) else ""))
-        labels = sorted({source_of(k, old_sources) for k in given})
-        lines.append(f"{head} [{table}] of {' and '.join(labels)} for {was} do not carry: " + ", ".join(parts))
+        labels = sorted({source_of(k, old_sources) for k in given})  # type: ignore[type-var]
+        lines.append(f"{head} [{table}] of {' and '.join(labels)} for {was} do not carry: " + ", ".join(parts))  # type: ignore[arg-type]
     carried: dict[tuple[str, str], list[str]] = {}
     dropped: dict[tuple[str, str], list[str]] = {}
     for k, label in old_sources.items():
         table = _INDEX.sub("", k).split(".")[0]
-        given = source_of(k, new_sources)
+        given = source_of(k, new_sources)  # type: ignore[assignment]
         if table in ("parameters", "plant") or given not in (label, None):
             continue  # dropped above, or given again by these overrides
         listed = old.get(table)

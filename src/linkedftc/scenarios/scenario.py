@@ -182,7 +182,7 @@ def shipped_scenarios() -> dict[str, str]:
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, object] | None = None,
                   source: str | Callable[[str], str] = "override") -> Scenario:
-    """A shipped scenario by name (``"paper"``) or a scenario file (``"runs/my.toml"``), with
+    """``name_or_path``: a shipped scenario by name (``"paper"``) or a scenario file (``"runs/my.toml"``), with
     ``overrides`` (dotted keys, labelled ``source``) applied to the file's values before anything
     is checked: the scenario that is validated is the one that runs, so a model named by an
     override is the only one read (the file's own model need not exist)."""

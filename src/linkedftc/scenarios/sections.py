@@ -85,6 +85,7 @@ class Initial:
             raise AttributeError(f"Initial has no signal '{name}' (signals: {', '.join(self.signals)})") from None
 
     def named(self) -> dict[str, float]:
+        """The initial values by signal name."""
         return dict(zip(self.signals, self.values, strict=True))
 
 
@@ -99,6 +100,7 @@ class Failure:
     stuck: tuple[tuple[str, float], ...] = ()
 
     def to_dict(self) -> dict:
+        """The [[failures]] entry as written (effectiveness and stuck only when given)."""
         out = {"time": self.time, "pattern": self.pattern.label}
         if self.effectiveness:
             out["effectiveness"] = dict(self.effectiveness)
@@ -123,6 +125,8 @@ class Noise:
 
 @dataclass(frozen=True)
 class Logging:
+    """[logging]: the interval between logged rows and whether the commanded torques are logged too."""
+
     interval: float = 0.01
     #: Whether the log also has the torques the controller commanded (u of (19), before a failed
     #: motor drops them): what an offline diagnosis needs (`linkedftc diagnose`, `simulate --bag`).
@@ -147,6 +151,7 @@ def read_plant(t: Table, info: list[dict], parameters: tuple[float, ...]) -> dic
 
 
 def read_switching(t: Table) -> Switching:
+    """The [switching] table ``t``: gamma of (59) and T_min of Remark 5."""
     return Switching(t.number("gamma", gt=0, example=10.0, unit="1/s"), t.number("T_min", gt=0, example=0.01, unit="s"))
 
 
@@ -166,6 +171,7 @@ def read_logging(t: Table, dt: float) -> Logging:
 
 
 def read_reference(t: Table) -> Reference:
+    """The [reference] table ``t``: its kind and that kind's parameters (defaults for those left out)."""
     kinds = ref.REFERENCES
     kind = t.string("kind", example='"figure_eight"')
     if kind not in kinds:
@@ -178,6 +184,7 @@ def read_reference(t: Table) -> Reference:
 
 
 def read_monitor(t: Table) -> Monitor:
+    """The [monitor] table ``t``: the monitor and its c1, c2, lambda and hysteresis (its own defaults)."""
     name = t.string("name", "instantaneous", example='"instantaneous"')
     if name not in MONITOR_NAMES:
         raise t.fail("name", f"unknown monitor{suggest(name, MONITOR_NAMES)}; available: "
@@ -268,6 +275,7 @@ def _not_compensable(p: Pattern, manifest: dict, chain: Chain) -> str | None:
 
 
 def read_bank(top: Table, manifest: dict, chain: Chain) -> tuple[Pattern, ...]:
+    """The ``bank`` of the scenario: the failure patterns sigma_(k), one law (52) each, checked against the model."""
     bank: list[Pattern] = []
     healthy, one = "1" * len(chain.wheels), "0" + "1" * (len(chain.wheels) - 1)
     for k, item in enumerate(top.array("bank", example=f'["{healthy}", "{one}"]')):
@@ -282,6 +290,8 @@ def read_bank(top: Table, manifest: dict, chain: Chain) -> tuple[Pattern, ...]:
 
 
 def read_failures(top: Table, manifest: dict, chain: Chain, allow: bool) -> tuple[Failure, ...]:
+    """The [[failures]] of the scenario: the true schedule sigma(t), from time 0, in time order, checked against the
+    model."""
     out: list[Failure] = []
     healthy = "1" * len(chain.wheels)
     for k, item in enumerate(top.array("failures", example=f'[{{time = 0.0, pattern = "{healthy}"}}]')):

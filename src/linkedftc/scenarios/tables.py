@@ -37,6 +37,7 @@ def is_number(value: object) -> bool:
 
 
 def is_integer(value: object) -> bool:
+    """Whether ``value`` is an integer number (not a bool)."""
     return isinstance(value, numbers.Integral) and is_number(value)
 
 
@@ -78,9 +79,11 @@ class Table:
         return UsageError(f"{self.origin}: {inside}unknown key '{key}'{suggest(str(key), keys)}; {listing}")
 
     def name(self, key: str) -> str:
+        """``key`` as the user wrote it, with the table it is under."""
         return f"{self.where} {key}" if self.where else key
 
     def fail(self, key: str, problem: str, value: object = MISSING) -> UsageError:
+        """The usage error naming the file, the key, the value given (if any) and the problem with its fix."""
         shown = "" if value is MISSING else f" = {value!r}"
         return UsageError(f"{self.origin}: {self.name(key)}{shown}: {problem}")
 
@@ -94,6 +97,8 @@ class Table:
         return Table(data, where, self.source, keys, kind=self.kind)
 
     def get(self, key: str, default: object = MISSING, example: object = "...") -> object:
+        """The value of ``key``, or ``default``; a missing required key is an error with an ``example`` (and the
+        table it was found in)."""
         if key in self.data:
             return self.data[key]
         if default is MISSING:
@@ -124,6 +129,7 @@ class Table:
 
     def integer(self, key: str, default: object = MISSING, *, ge: int | None = None,
                 example: object = "...") -> int:
+        """The integer ``key`` (or ``default``), checked to be >= ``ge``."""
         value = self.get(key, default, example)
         if not is_integer(value):
             what = type(value).__name__
@@ -133,6 +139,7 @@ class Table:
         return int(value)  # type: ignore[call-overload]
 
     def string(self, key: str, default: object = MISSING, *, example: object = '"..."') -> str:
+        """The string ``key`` (or ``default``)."""
         value = self.get(key, default, example)
         if not isinstance(value, str):
             raise self.fail(key, f"must be a string (in quotes), not {type(value).__name__}; "
@@ -140,12 +147,14 @@ class Table:
         return value
 
     def boolean(self, key: str, default: object = MISSING) -> bool:
+        """The boolean ``key`` (or ``default``)."""
         value = self.get(key, default, "false")
         if not isinstance(value, bool):
             raise self.fail(key, f"must be true or false, not {type(value).__name__}", value)
         return value
 
     def array(self, key: str, example: object = "[...]") -> list:
+        """The non-empty array ``key`` (required)."""
         value = self.get(key, MISSING, example)
         if not isinstance(value, list):
             what = type(value).__name__
