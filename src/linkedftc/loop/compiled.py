@@ -76,7 +76,7 @@ class CompiledLoop:
     a sweep sends it along with the library's bytes so that a worker can check what it got.
     """
 
-    def __init__(self, st: LoopStructure, so_path: Path, sha256: str | None = None):
+    def __init__(self, st: LoopStructure | None, so_path: Path, sha256: str | None = None):
         self.structure, self.path, self.sha256 = st, so_path, sha256
         self.lib = ctypes.CDLL(str(so_path))
         f = self.lib.lf_run
@@ -114,8 +114,11 @@ class VirtualMachineLoop:
 
     backend = "CasADi virtual machine"
 
-    def __init__(self, st: LoopStructure, step: ca.Function | None = None):
-        self.structure, self.step = st, step if step is not None else build_step(st)
+    def __init__(self, st: LoopStructure | None, step: ca.Function | None = None):
+        if step is None:
+            assert st is not None, "a loop without a structure is given its step"
+            step = build_step(st)
+        self.structure, self.step = st, step
         self._maps: dict[int, ca.Function] = {}
 
     def run(self, x, P, U, i0, dt, log_every, n_log):
@@ -160,7 +163,7 @@ def compile_step(step: ca.Function, cc: str) -> bytes:
         return out.read_bytes()
 
 
-def _load(st: LoopStructure, so: Path, sha: str | None):
+def _load(st: LoopStructure | None, so: Path, sha: str | None):
     """The loaded loop, or the loader's one-line complaint."""
     try:
         return CompiledLoop(st, so, sha), None
@@ -194,18 +197,18 @@ def get_step_loop(what: str, build, sources: tuple[str, ...] = (),
     cc = find_compiler()
     if cc is None:
         log("linkedftc: no C compiler found (set CC); running in CasADi's virtual machine (slower)")
-        return VirtualMachineLoop(None, build())  # type: ignore[arg-type]
+        return VirtualMachineLoop(None, build())
     h = hashlib.sha256(what.encode())
     for name in (*sources, "loop/loop.c", "loop/compiled.py"):
         h.update((PACKAGE / name).read_bytes())
     h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())  # type: ignore[attr-defined]  # not in CasADi's stubs
     try:
-        return cached_loop(h.hexdigest()[:24], lambda: compile_step(build(), cc), lambda so, sha: _load(None, so, sha),  # type: ignore[arg-type]
+        return cached_loop(h.hexdigest()[:24], lambda: compile_step(build(), cc), lambda so, sha: _load(None, so, sha),
                            log)
     except (RuntimeError, OSError) as exc:
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         log(f"linkedftc: compiling with {cc} failed ({first}); running in CasADi's virtual machine (slower)")
-        return VirtualMachineLoop(None, build())  # type: ignore[arg-type]
+        return VirtualMachineLoop(None, build())
 
 
 def worker_loop(st: LoopStructure, so_name: str, blob=None, log=lambda s: print(s, file=sys.stderr)):

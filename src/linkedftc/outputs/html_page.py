@@ -72,12 +72,12 @@ def percent(v) -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{100 * v:.1f}&nbsp;%"
 
 
-def size_text(n: int) -> str:
+def size_text(n: float) -> str:
     """A byte count ``n`` as text (B, kB, MB, GB; powers of 1000)."""
     for unit in ("B", "kB", "MB", "GB"):
         if n < 1000 or unit == "GB":
             return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1000  # type: ignore[assignment]
+        n /= 1000
     return f"{n} B"
 
 

@@ -141,6 +141,7 @@ class Scene:
         return [trail, bodies, links, hinges, wheels, ring]
 
     def _panel(self, tracked_name, fs) -> None:
+        from matplotlib.artist import Artist
         from matplotlib.lines import Line2D
         from matplotlib.patches import Patch
 
@@ -154,12 +155,12 @@ class Scene:
                       ax.text(0.02, 0.60, "", fontsize=fs, va="top"),
                       ax.text(0.98, 0.60, "", fontsize=fs, va="top", ha="right", color="0.25"),
                       ax.text(0.02, 0.50, "", fontsize=fs, va="top")]
-        handles = [Patch(facecolor=c, edgecolor=c, label=f"wheel {n}") for n, c in WHEEL_STATES]
-        handles += [Line2D([], [], ls="", marker="o", mfc="none", mec=DRIVEN, mew=2, ms=9,  # type: ignore[list-item]
+        handles: list[Artist] = [Patch(facecolor=c, edgecolor=c, label=f"wheel {n}") for n, c in WHEEL_STATES]
+        handles += [Line2D([], [], ls="", marker="o", mfc="none", mec=DRIVEN, mew=2, ms=9,
                            label="ringed: driven by the active law"),
-                    Line2D([], [], ls="--", color=REFERENCE, label="reference path"),  # type: ignore[list-item]
-                    Line2D([], [], color=TRAIL, label=f"trail of the tracked point {tracked_name}"),  # type: ignore[list-item]
-                    Line2D([], [], color=LINK, lw=2.5, marker="o", mfc="white", label="link and hinge")]  # type: ignore[list-item]
+                    Line2D([], [], ls="--", color=REFERENCE, label="reference path"),
+                    Line2D([], [], color=TRAIL, label=f"trail of the tracked point {tracked_name}"),
+                    Line2D([], [], color=LINK, lw=2.5, marker="o", mfc="white", label="link and hinge")]
         ax.legend(handles=handles, loc="lower left", fontsize=fs * 0.85, ncol=2, frameon=False,
                   bbox_to_anchor=(0.0, 0.0), handlelength=1.6, columnspacing=1.0)
 
