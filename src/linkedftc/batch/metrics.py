@@ -14,11 +14,15 @@ std), and drops only missing ones (NaN).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..outputs.metrics import peak_key
 from .files import plain
+
+if TYPE_CHECKING:
+    from ..outputs.result import SimulationResult
 
 #: Run-level metrics of runs.csv that the aggregation and the plots know (see run_metrics).
 VERDICT_METRICS = ("identified", "compensated", "passed", "saturated", "slipped")
@@ -80,7 +84,7 @@ def columns(varied: list[str], n_windows: int) -> list[str]:
     return ["run_id", "point_id", "key", *varied, *RUN_FIELDS, *RUN_METRICS, *per_window]
 
 
-def run_row(task: dict, res) -> dict:
+def run_row(task: dict, res: SimulationResult) -> dict:
     """The runs.csv row of one finished run ``res`` of ``task``: status, timings, metrics and verdict per run and
     per window."""
     row = {"run_id": task["run_id"], "point_id": task["point_id"], "key": task["key"], **task["varied"]}

@@ -26,10 +26,14 @@ import argparse
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import UsageError
 from ..scenarios.overrides import parse_override
 from ..scenarios.scenario import load_scenario
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 HELP = "export the controller as C99, or the plant or controller as an FMI 2.0 FMU"
 
@@ -88,7 +92,7 @@ def _table(key: str) -> str:
     return key.split(".", 1)[0].split("[", 1)[0]
 
 
-def unused_override(part: str, key: str, sc, check: bool = False) -> str | None:
+def unused_override(part: str, key: str, sc: Scenario, check: bool = False) -> str | None:
     """Why an override of ``key`` has no effect on the exported ``part`` (``"controller"`` or
     ``"plant"``) of scenario ``sc``, or None when the part uses it (``check``: controller --check)."""
     table = _table(key)
@@ -121,14 +125,14 @@ def _scenario(args, part: str):
     return sc
 
 
-def _refuse_if_not_exportable(sc) -> None:
+def _refuse_if_not_exportable(sc: Scenario) -> None:
     from ..export.controller import export_problem
 
     if (why := export_problem(sc)) is not None:
         raise UsageError(f"scenario '{sc.name}' cannot be exported: {why}")
 
 
-def _note_continuous(sc, command: str) -> None:
+def _note_continuous(sc: Scenario, command: str) -> None:
     if sc.sampling is None:
         print(f"linkedftc export {command}: note: scenario '{sc.name}' has a continuous controller, exported as "
               f"digital with T_s = dt = {sc.dt:g} s; it is what `linkedftc simulate {sc.name} --set "

@@ -22,12 +22,16 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..loop.simulation import check_run_size, simulate
 from ..outputs.run_folder import RunFolder, new_run_folder
 from ..outputs.verdict import FAILED, PASSED
 from ..scenarios.overrides import parse_override
 from ..scenarios.scenario import load_scenario
+
+if TYPE_CHECKING:
+    from ..outputs.result import SimulationResult
 
 HELP = "simulate a scenario (a shipped name or a .toml file)"
 EXIT_DIVERGED = 3
@@ -95,7 +99,7 @@ def _output_folder(args, name: str) -> RunFolder:
     return new_run_folder(Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
 
 
-def print_summary(res, out: Path, files: list[Path]) -> None:
+def print_summary(res: SimulationResult, out: Path, files: list[Path]) -> None:
     """Print what a run did: how far it ran and how fast, its switches, and one line per failure window with its
     verdict."""
     # "ran" is not "worked": the loop's status says only that the run reached its end (the

@@ -19,6 +19,7 @@ controller as embeddable C").
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import casadi as ca
 
@@ -30,6 +31,9 @@ from ..loop.reference import reference_signals
 from ..loop.structure import LoopStructure
 from ..model.generated import load_model
 from .parameters import reference_problem
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -43,14 +47,14 @@ class BlockLayout:
     report: slice
 
 
-def exported_structure(sc) -> LoopStructure:
+def exported_structure(sc: Scenario) -> LoopStructure:
     """The loop structure of ``sc``'s controller: its own, made digital (T_s = dt, no delay)
     where it is continuous."""
     st = loop_structure(sc)
     return st if st.sampled else replace(st, sampling_delay=0)
 
 
-def export_problem(sc) -> str | None:
+def export_problem(sc: Scenario) -> str | None:
     """Why the controller of ``sc`` cannot be exported (None: it can)."""
     try:
         check_law(sc.model)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .. import __version__
 from ..loop.structure import LoopStructure
@@ -36,12 +37,15 @@ from .parameters import (
     torque_signals,
 )
 
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
+
 #: The files of an exported controller, in the order they are written.
 FILES = ("linkedftc_controller.h", "linkedftc_controller.c", "lfc_casadi.c", "example.c", "Makefile",
          "CMakeLists.txt", "signals.json")
 
 
-def substitutions(sc, st: LoopStructure, sample, start) -> dict[str, str]:
+def substitutions(sc: Scenario, st: LoopStructure, sample, start) -> dict[str, str]:
     """What the templates need, from the scenario ``sc`` and its exported structure ``st``."""
     params = controller_parameters(sc, st)
     ys, us, outs = measurement_signals(st), torque_signals(st), output_signals(st)
@@ -86,7 +90,7 @@ def substitutions(sc, st: LoopStructure, sample, start) -> dict[str, str]:
     }
 
 
-def signals_manifest(sc, st: LoopStructure) -> dict:
+def signals_manifest(sc: Scenario, st: LoopStructure) -> dict:
     """The exported names, units and orders (also in the header), for tools."""
     def listing(signals):
         return [{"index": i, "name": s.name, "unit": s.unit, "description": s.description}
@@ -101,7 +105,7 @@ def signals_manifest(sc, st: LoopStructure) -> dict:
     }
 
 
-def controller_files(sc) -> dict[str, str]:
+def controller_files(sc: Scenario) -> dict[str, str]:
     """The exported controller of scenario ``sc``: file name -> text."""
     st = exported_structure(sc)
     sample, start = sample_function(st), start_function(st)
@@ -117,7 +121,7 @@ def controller_files(sc) -> dict[str, str]:
     }
 
 
-def write_controller(sc, out: Path) -> list[Path]:
+def write_controller(sc: Scenario, out: Path) -> list[Path]:
     """Write the exported controller of ``sc`` into the folder ``out`` (created); its files."""
     files = controller_files(sc)
     out.mkdir(parents=True, exist_ok=True)

@@ -32,6 +32,7 @@ import zipfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 from .. import __version__
@@ -46,6 +47,9 @@ from .ctext import c_number, template
 from .parameters import Parameter, measurement_signals, output_signals, torque_signals
 from .plant import plant_files, plant_parameters, state_signals, wheel_signals
 from .sil import STRICT, BuildError
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 #: The FMI headers shipped with the sources (the standard's, 2-clause BSD).
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -76,7 +80,7 @@ def _from_parameter(p: Parameter, kind: str) -> Variable:
     return Variable(p.path, kind, p.value, p.unit, p.description, p.bound)
 
 
-def controller_variables(sc) -> tuple[list[Variable], dict[str, int]]:
+def controller_variables(sc: Scenario) -> tuple[list[Variable], dict[str, int]]:
     """The controller FMU's variables and the value references its C needs."""
     from .parameters import controller_parameters
 
@@ -97,7 +101,7 @@ def controller_variables(sc) -> tuple[list[Variable], dict[str, int]]:
     return out, refs
 
 
-def plant_variables(sc) -> tuple[list[Variable], dict[str, int]]:
+def plant_variables(sc: Scenario) -> tuple[list[Variable], dict[str, int]]:
     """The plant FMU's variables and the value references its C needs."""
     st = loop_structure(sc)
     chain = model_chain(sc.model)
@@ -151,7 +155,7 @@ def _tables(variables: list[Variable], refs: dict[str, int], guid: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def model_description(part: str, sc, variables: list[Variable], guid: str) -> str:
+def model_description(part: str, sc: Scenario, variables: list[Variable], guid: str) -> str:
     """modelDescription.xml of an FMU of ``part``."""
     identifier = f"linkedftc_{part}"
     units = sorted({v.unit for v in variables if v.unit})
@@ -205,7 +209,7 @@ def model_description(part: str, sc, variables: list[Variable], guid: str) -> st
     return "\n".join(xml)
 
 
-def _part_description(part: str, sc) -> str:
+def _part_description(part: str, sc: Scenario) -> str:
     if part == "plant":
         return (f"the plant of scenario '{sc.name}' (model {sc.model}): the linked robots under the applied torques "
                 "tau = sigma u of the fault schedule, one RK4 step of dt per step")
@@ -213,7 +217,7 @@ def _part_description(part: str, sc) -> str:
             "every n_s dt; its outputs at a sample depend on the measurement set there")
 
 
-def fmu_sources(sc, part: str) -> tuple[dict[str, str], str]:
+def fmu_sources(sc: Scenario, part: str) -> tuple[dict[str, str], str]:
     """The FMU's sources (name -> text) and modelDescription.xml."""
     if part == "controller":
         files = {k: v for k, v in controller_files(sc).items() if k.endswith((".c", ".h")) and k != "example.c"}
@@ -265,7 +269,7 @@ def _is_our_fmu(path: Path) -> bool:
         return False
 
 
-def write_fmu(sc, part: str, out: Path, force: bool = False, cc: str | None = None) -> Path:
+def write_fmu(sc: Scenario, part: str, out: Path, force: bool = False, cc: str | None = None) -> Path:
     """Write the FMU of ``part`` ("plant" or "controller") of scenario ``sc`` to ``out``, whole or not at all.
     Its binary is built with ``cc`` (default $CC, else cc) where this is Linux x86-64; elsewhere the
     FMU carries its sources only (an FMI tool, or fmpy's ``compile_platform_binary``, builds them)."""

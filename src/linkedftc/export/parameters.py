@@ -23,10 +23,14 @@ trajectory files.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from ..loop.reference import N_REF_PARAMS, REFERENCES
 from ..loop.structure import ALLOCATION_LOG, LoopStructure
 from ..model.generated import model_chain, model_manifest
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 #: C expressions of each reference kind's derived constants (loop/reference.py ``derived``),
 #: of its parameters ``r[0..2]``; the controller's init computes them as Python's math does
@@ -80,7 +84,7 @@ def reference_problem(kind: str) -> str | None:
     return None
 
 
-def controller_parameters(sc, st: LoopStructure) -> list[Parameter]:
+def controller_parameters(sc: Scenario, st: LoopStructure) -> list[Parameter]:
     """Every parameter of the exported controller of scenario ``sc`` (structure ``st``, sampled),
     in the order of the C struct and the FMU's variables."""
     L, law = st.p_layout, st.tracking_law
@@ -109,6 +113,7 @@ def controller_parameters(sc, st: LoopStructure) -> list[Parameter]:
     out += [Parameter("reference", n, "", "real", float(v), f"parameter {n} of the '{kind.name}' reference",
                       L["ref"].start + i) for i, (n, v) in enumerate(zip(kind.parameters, ref_values, strict=True))]
     if st.allocation:
+        assert sc.limits is not None  # the structure allocates because the scenario has limits
         chain = model_chain(st.model)
         out += [Parameter("limits", f"tau_max_{w}", chain.torque_unit, "positive", float(v),
                           f"torque limit of wheel {w}", L["tau_max"].start + i)

@@ -10,6 +10,8 @@ simulated plant's (the scenario's [plant] table where there is one).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 
 from .. import __version__
@@ -20,6 +22,9 @@ from ..model.generated import load_model, model_manifest
 from .codegen import c_source, work_sizes
 from .ctext import c_number, checks, param_struct, signal_lines, template
 from .parameters import BOUNDS, Parameter, Signal
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 #: The plant's C files (besides the generated lfp_casadi.c).
 PLANT_FILES = ("linkedftc_plant.h", "linkedftc_plant.c", "lfp_casadi.c")
@@ -46,7 +51,7 @@ def wheel_speed_function(st: LoopStructure) -> ca.Function:
                        ["wheel_speed"])
 
 
-def plant_parameters(sc) -> list[Parameter]:
+def plant_parameters(sc: Scenario) -> list[Parameter]:
     """The plant's parameters: the model's (at the simulated plant's values), then the step dt."""
     info = model_manifest(sc.model)["parameter_info"]
     out = [Parameter("model", e["name"], e["unit"], e["bound"], float(v), e["description"], i)
@@ -66,7 +71,7 @@ def wheel_signals(st: LoopStructure) -> list[Signal]:
     return [Signal(f"omega_{w}", "rad/s", f"angular speed of wheel {w}") for w in st.chain.wheels]
 
 
-def plant_files(sc) -> dict[str, str]:
+def plant_files(sc: Scenario) -> dict[str, str]:
     """The plant of scenario ``sc`` as C: file name -> text."""
     st = loop_structure(sc)
     step, wheels = plant_step_function(st), wheel_speed_function(st)

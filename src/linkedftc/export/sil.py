@@ -11,6 +11,7 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,10 @@ from .controller_c import write_controller
 from .ctext import template
 from .parameters import output_signals
 from .plant import plant_files
+
+if TYPE_CHECKING:
+    from ..outputs.result import SimulationResult
+    from ..scenarios.scenario import Scenario
 
 #: The strict flags of the exported Makefile, for the SIL program too.
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
@@ -45,7 +50,7 @@ class Comparison:
         return name, self.max_abs[name]
 
 
-def build(sc, folder: Path, cc: str = "cc", cflags: str = "-O2") -> Path:
+def build(sc: Scenario, folder: Path, cc: str = "cc", cflags: str = "-O2") -> Path:
     """Export ``sc``'s controller into ``folder``, ``make CC=cc CFLAGS=cflags`` it, then build the
     SIL program against the plant written beside it; the program's path."""
     write_controller(sc, folder)
@@ -67,7 +72,7 @@ def _run(cmd: list[str], cwd: Path) -> None:
         raise BuildError(f"{' '.join(cmd)} failed in {cwd}:\n{(proc.stderr or proc.stdout)[-3000:]}")
 
 
-def run(sc, program: Path, steps: int | None = None) -> dict[str, np.ndarray]:
+def run(sc: Scenario, program: Path, steps: int | None = None) -> dict[str, np.ndarray]:
     """Run the SIL program on ``sc``'s inputs for ``steps`` steps (default: its duration); the
     logged columns by name (t, the measured signals' names, the torques, active_law, the outputs)."""
     st = exported_structure(sc)
@@ -86,7 +91,7 @@ def run(sc, program: Path, steps: int | None = None) -> dict[str, np.ndarray]:
     return {name: data[:, i] for i, name in enumerate(names)}
 
 
-def compare(sil: dict[str, np.ndarray], result) -> Comparison:
+def compare(sil: dict[str, np.ndarray], result: SimulationResult) -> Comparison:
     """Max |difference| per column between the SIL run and a SimulationResult, over the rows both have."""
     rows = min(len(sil["t"]), len(result.column("t")))
     out = {}

@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -33,6 +34,9 @@ from ..loop.control import bank_sigmas, filter_terms, monitor_costs, split, swit
 from ..loop.digital import held_filters_step
 from ..loop.monitors import MONITORS
 from ..model.generated import load_model, model_chain, model_manifest
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 #: The runtime files that compose the offline step (its cache key covers them).
 SOURCES = ("logs/monitor.py", "loop/control.py", "loop/digital.py", "loop/monitors.py", "loop/allocation.py",
@@ -151,7 +155,7 @@ class MonitorSettings:
     eta_noise_std: tuple[float, ...]
 
     @classmethod
-    def from_scenario(cls, sc) -> MonitorSettings:
+    def from_scenario(cls, sc: Scenario) -> MonitorSettings:
         """The monitor's numbers (p, gamma, T_min, c1, c2, lambda, hysteresis, the velocity noise) from scenario
         ``sc``."""
         m, n_eta = sc.monitor, len(model_chain(sc.model).eta)

@@ -19,12 +19,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import UsageError
 from ..model.generated import load_model, model_chain
 from . import reference as ref
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -50,7 +54,7 @@ def ideal_motion(model: str, law, kind: str, params, parameters, times: np.ndarr
     return r, rows[:n_q], rows[n_q:]
 
 
-def ideal_torques(sc, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def ideal_torques(sc: Scenario, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(times, pattern label -> (torques (n, n_wheels), the largest relative shortfall)) along the
     ideal motion of ``sc``'s reference (with the plant's parameters: the robots as they are)."""
     chain = model_chain(sc.model)
@@ -83,7 +87,7 @@ def ideal_torques(sc, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.nd
     return times, out  # type: ignore[return-value]
 
 
-def pattern_needs(sc, n_points: int = 2001) -> list[PatternNeed]:
+def pattern_needs(sc: Scenario, n_points: int = 2001) -> list[PatternNeed]:
     """For each pattern of the bank of scenario ``sc``, the torques the ideal tracking needs at ``n_points`` times
     of the reference."""
     times, torques = ideal_torques(sc, n_points)

@@ -7,6 +7,7 @@ Every layout (P, X, U) is the one :class:`~linkedftc.loop.closed_loop.LoopStruct
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,8 +18,11 @@ from .reference import evaluate, reference_inputs
 from .slip import friction_inputs
 from .structure import LoopStructure
 
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
-def loop_structure(sc) -> LoopStructure:
+
+def loop_structure(sc: Scenario) -> LoopStructure:
     """The closed loop's structure for scenario ``sc`` (what the compiled step is built for and keyed on)."""
     noisy = any(s > 0 for s in sc.noise.std)
     return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy,
@@ -28,7 +32,7 @@ def loop_structure(sc) -> LoopStructure:
                          log_commanded=sc.logging.commanded)
 
 
-def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
+def pack_parameters(sc: Scenario, st: LoopStructure) -> np.ndarray:
     """The numeric input P of the step function (layout: LoopStructure.p_layout)."""
     L, P = st.p_layout, np.zeros(st.n_P)
     g, m = sc.gains, sc.monitor
@@ -43,8 +47,10 @@ def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
     P[L["hysteresis"]] = (m.hysteresis_factor, m.hysteresis_margin)
     P[L["ref"]] = reference_inputs(sc.reference.kind, sc.reference.params)
     if st.sampled:
+        assert sc.sampling is not None  # the structure is sampled because the scenario is
         P[L["n_s"]] = sc.sampling.steps(sc.dt)
     if st.slip:
+        assert sc.slip is not None
         P[L["friction"]] = friction_inputs(sc.slip.mu, sc.slip.load_share)
     return P
 
@@ -61,7 +67,7 @@ class InputStream:
     the step times ``k * dt``.
     """
 
-    def __init__(self, sc):
+    def __init__(self, sc: Scenario):
         self.std = np.asarray(sc.noise.std, dtype=float)
         self.noisy = bool(np.any(self.std > 0))
         self.rng = np.random.default_rng(sc.noise.seed)
@@ -80,7 +86,7 @@ class InputStream:
         self._draw = np.empty((0, self.n_noise))  # the standard normal draws of a chunk, reused
 
     @staticmethod
-    def first_steps(sc) -> np.ndarray:
+    def first_steps(sc: Scenario) -> np.ndarray:
         """For each failure window, the first step k whose time ``k * dt`` is in it (pattern
         j holds on steps [starts[j], starts[j + 1]); before starts[0], pattern 0)."""
         out = []
@@ -119,7 +125,7 @@ class InputStream:
         return self.fill(np.empty((n, self.n_u)), i0)
 
 
-def initial_state(sc, st: LoopStructure, noise0: np.ndarray) -> np.ndarray:
+def initial_state(sc: Scenario, st: LoopStructure, noise0: np.ndarray) -> np.ndarray:
     """X(0): the plant's initial state, filters at the first measurement, law 1 active."""
     X, XL, UL = np.zeros(st.n_X), st.x_layout, st.u_layout
     start = np.asarray(sc.initial.values, dtype=float)  # the measured signals: q, then eta

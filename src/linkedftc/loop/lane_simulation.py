@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,8 +27,11 @@ from ..outputs.result import SimulationResult
 from .inputs import InputStream, initial_state, loop_structure, pack_parameters
 from .simulation import CHUNK_STEPS, check_run_size, slip_check
 
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
-def lane_group_key(sc) -> tuple:
+
+def lane_group_key(sc: Scenario) -> tuple:
     """Scenarios with the same key can share one lane batch: the same loop structure and the
     same logging stride (every number else is per lane)."""
     return repr(loop_structure(sc)), max(1, int(round(sc.logging.interval / sc.dt)))

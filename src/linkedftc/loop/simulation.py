@@ -17,6 +17,7 @@ import os
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from ..interrupts import raise_if_interrupted
 from ..outputs.result import SimulationResult
 from .compiled import get_loop
 from .inputs import InputStream, initial_state, loop_structure, pack_parameters
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 #: Steps per call into the C loop (about 15 ms of work each on this machine).
 CHUNK_STEPS = 20_000
@@ -51,13 +55,13 @@ def max_run_bytes() -> int:
     return int(gb * 2**30)
 
 
-def _bytes_per_second(sc, n_log: int) -> float:
+def _bytes_per_second(sc: Scenario, n_log: int) -> float:
     """Memory per simulated second: each logged row twice (the log, then the table written
     from it) plus its true-pattern cell, and one switching event (16 B) per T_min at most."""
     return (2 * n_log + 1) * 8 / sc.logging.interval + 16 / sc.switching.T_min
 
 
-def run_bytes(sc) -> int:
+def run_bytes(sc: Scenario) -> int:
     """An upper estimate of the memory that the results of a run of ``sc`` take."""
     return math.ceil(_bytes_per_second(sc, len(loop_structure(sc).log_names)) * sc.duration)
 
@@ -76,7 +80,7 @@ def max_run_steps() -> int:
     return int(n)
 
 
-def check_run_size(sc) -> None:
+def check_run_size(sc: Scenario) -> None:
     """Refuse, before any work, a run of more than :func:`max_run_steps` steps (a tiny dt would
     run for ever) or whose results would not fit :func:`max_run_bytes`."""
     need, limit = run_bytes(sc), max_run_bytes()
@@ -95,7 +99,7 @@ def check_run_size(sc) -> None:
                      f"(LINKEDFTC_MAX_RUN_GB); {fix}")
 
 
-def _check_steps(sc) -> None:
+def _check_steps(sc: Scenario) -> None:
     """Refuse a run of more than :func:`max_run_steps` steps (its log may be small, its time not)."""
     steps, most = sc.duration / sc.dt, max_run_steps()
     if steps > most:
@@ -174,17 +178,18 @@ def _progress_mode(progress) -> str | None:
     return "bar" if progress else None
 
 
-def slip_check(sc, st, x) -> dict | None:
+def slip_check(sc: Scenario, st, x) -> dict | None:
     """The no-slip check's result from the final state (loop/slip.py): per robot the peak of
     |lambda_i| / (mu N_i) and the time above 1, over every step of the run."""
     if not st.slip:
         return None
+    assert sc.slip is not None  # the structure checks slip because the scenario asks
     peak, above = x[st.x_layout["slip_peak"]], x[st.x_layout["slip_time"]]
     return {"mu": sc.slip.mu, "load_share": list(sc.slip.load_share), "peak": [float(v) for v in peak],
             "time_above_1_s": [float(v) for v in above], "valid": bool(np.all(peak <= 1))}
 
 
-def simulate(sc, progress: bool | str | None = None, loop=None) -> SimulationResult:
+def simulate(sc: Scenario, progress: bool | str | None = None, loop=None) -> SimulationResult:
     """Simulate scenario ``sc`` (a :class:`linkedftc.scenarios.scenario.Scenario`).
 
     ``progress``: None (a bar on a terminal, occasional lines elsewhere), True, False, "bar" or

@@ -24,7 +24,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,6 +37,9 @@ from .scene import Frames, Scene
 from .timeline import recent_share
 from .verdict import judge_saved
 from .video import FFmpegWriter, GifWriter, find_ffmpeg
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 #: Defaults of an MP4 and of a GIF (a GIF is held in memory until written: smaller, slower).
 DEFAULTS: dict[str, dict[str, Any]] = {"mp4": {"fps": 25.0, "size": (1280, 720)},
@@ -177,7 +180,7 @@ def _check_destination(out: Path, force: bool) -> None:
 REQUIRED = ("t", "x_d", "y_d", "active_law")
 
 
-def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
+def frames_of(run, sc: Scenario, times: np.ndarray) -> tuple[Frames, dict]:
     """Everything the frames show, for the frame ``times``, from the run's columns."""
     from ..loop.inputs import loop_structure
     from ..model.generated import model_chain

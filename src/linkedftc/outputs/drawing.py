@@ -17,10 +17,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..model.generated import load_model
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 #: Wheel state code -> (name, colour), in code order.
 WHEEL_STATES = (("healthy", "#2ca02c"), ("partial", "#ff9f1c"), ("failed", "#d62728"), ("stuck", "#7b2cbf"))
@@ -112,7 +116,7 @@ def chain_shapes(chain, model: str, q: np.ndarray, params: dict[str, float]) -> 
     )
 
 
-def wheel_states(scenario, window: np.ndarray) -> np.ndarray:
+def wheel_states(scenario: Scenario, window: np.ndarray) -> np.ndarray:
     """(n, n_wheels) state codes (:data:`WHEEL_STATES`) of the true wheels, given for each
     instant the 0-based index of the failure window in force (``true_pattern_at``)."""
     table = []
@@ -128,7 +132,7 @@ def wheel_states(scenario, window: np.ndarray) -> np.ndarray:
     return np.asarray(table, dtype=int)[np.asarray(window, dtype=int)]
 
 
-def driven_wheels(scenario, active_law: np.ndarray) -> np.ndarray:
+def driven_wheels(scenario: Scenario, active_law: np.ndarray) -> np.ndarray:
     """(n, n_wheels) booleans: the wheels that the law in force drives, the 1 digits of its
     pattern sigma_(k) in the bank (``active_law``: 1-based k; 0, no law: none)."""
     n_wheels = len(scenario.bank[0].sigma)

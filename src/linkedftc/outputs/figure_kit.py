@@ -3,9 +3,14 @@ typeset (mathtext) labels and the failure instants on a time axis."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .law_errors import tex
+
+if TYPE_CHECKING:
+    from ..outputs.result import SimulationResult
 
 #: Points per plotted series: longer series are reduced to the min and max of each bucket,
 #: which keeps every spike visible and makes drawing a 500 s run cheap.
@@ -52,12 +57,12 @@ def label(name: str) -> str:
     return f"${tex(name)}$"
 
 
-def failures(res) -> list:
+def failures(res: SimulationResult) -> list:
     """The failures after the first entry that start inside the logged run."""
     return [f for f in res.scenario.failures[1:] if f.time <= res.t[-1]]
 
 
-def failure_lines(ax, res, *, labelled: bool = False) -> None:
+def failure_lines(ax, res: SimulationResult, *, labelled: bool = False) -> None:
     """A dotted line at each failure instant; ``labelled``: the new true pattern above the axes."""
     for f in failures(res):
         ax.axvline(f.time, color="0.35", lw=0.9, ls=":", zorder=1)

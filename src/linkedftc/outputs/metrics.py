@@ -6,11 +6,14 @@ identification metrics are exact; error and torque statistics use the logged sam
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..scenarios.faults import describe as describe_faults
+
+if TYPE_CHECKING:
+    from ..outputs.result import SimulationResult
 
 #: Time after a failure from which the share of time on the true law is also reported.
 SETTLE_TIME = 2.0
@@ -112,7 +115,7 @@ def peak_key(wheel: str) -> str:
     return f"peak_tau_{wheel}"
 
 
-def window_metrics(res) -> list[dict]:
+def window_metrics(res: SimulationResult) -> list[dict]:
     """One dict per failure window [t_i, t_{i+1}) of the true schedule (clipped to the run)."""
     sc = res.scenario
     t_end = res.steps * sc.dt

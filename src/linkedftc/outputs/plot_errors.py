@@ -13,11 +13,15 @@ from __future__ import annotations
 
 import math
 import textwrap
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import figure_kit as kit
 from .law_errors import LAW_ERRORS, SMOOTH_S, distance, error_coordinates, law_of, reconvergence, smoothed
+
+if TYPE_CHECKING:
+    from ..outputs.result import SimulationResult
 
 #: The zoom starts this long before each failure and lasts at least ZOOM_AFTER_S after it (longer
 #: when the error takes longer to come back), up to the window's end.
@@ -27,17 +31,17 @@ ZOOM_COLUMNS = 4
 GOOD, BAD = "#1b7f3b", "#b3261e"
 
 
-def _criteria(res) -> dict:
+def _criteria(res: SimulationResult) -> dict:
     return (getattr(res, "verdict", None) or {}).get("criteria") or {"error_settle": 10.0, "max_error": 0.2}
 
 
-def cite(res) -> str:
+def cite(res: SimulationResult) -> str:
     """Where the law's error coordinates come from (Fig. 5's title)."""
     entry = LAW_ERRORS.get(law_of(res))
     return entry.cite if entry else ""
 
 
-def tracking_errors(res, save) -> None:
+def tracking_errors(res: SimulationResult, save) -> None:
     """Fig. 5 of ``res`` (a :class:`~linkedftc.outputs.result.SimulationResult`), through ``save``."""
     errors = error_coordinates(res)
     fails = kit.failures(res)
@@ -77,7 +81,7 @@ def _clip_transient(ax, t, y, after, unit) -> None:
                 bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85})
 
 
-def _zooms(sub, res, fails, n_rows) -> None:
+def _zooms(sub, res: SimulationResult, fails, n_rows) -> None:
     t, dist = res.t, distance(res)
     c = _criteria(res)
     judged = {w["window"]: w for w in (getattr(res, "verdict", None) or {}).get("windows", [])}

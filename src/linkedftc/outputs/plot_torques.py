@@ -10,10 +10,16 @@ schedule.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from . import figure_kit as kit
 from .law_errors import smoothed
+
+if TYPE_CHECKING:
+    from ..outputs.result import SimulationResult
+    from ..scenarios.scenario import Scenario
 
 #: Shades of a failed motor and of a partial fault.
 FAILED_SHADE, PARTIAL_SHADE = "#d62728", "#ff9f1c"
@@ -23,13 +29,13 @@ TORQUE_SMOOTH_S = 0.5
 AT_LIMIT = 1e-6
 
 
-def tau_max(scenario) -> tuple[float, ...] | None:
+def tau_max(scenario: Scenario) -> tuple[float, ...] | None:
     """Per wheel, its limit (None: no [limits])."""
     limits = getattr(scenario, "limits", None)
     return None if limits is None else tuple(limits.tau_max)
 
 
-def torques(res, save, units) -> None:
+def torques(res: SimulationResult, save, units) -> None:
     """Fig. 7 of ``res`` through ``save``."""
     chain = res.structure.chain
     fig = kit.new_figure(figsize=(9.5, 1.3 + 2.0 * chain.n_robots), layout="constrained")

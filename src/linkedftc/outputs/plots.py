@@ -15,6 +15,7 @@ from __future__ import annotations
 import re
 import textwrap
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from .metrics import law_segments
 from .plot_errors import tracking_errors
 from .plot_torques import FAILED_SHADE, PARTIAL_SHADE, torques
 from .timeline import bin_edges, law_colour, shares
+
+if TYPE_CHECKING:
+    from ..outputs.result import SimulationResult
 
 #: The figures, by file name -> title (the {placeholders} are the model's names).
 FIGURES = {
@@ -58,14 +62,14 @@ def point_label(name: str) -> str:
     return f"${out}$"
 
 
-def chain_points(res, rows: np.ndarray) -> dict[str, np.ndarray]:
+def chain_points(res: SimulationResult, rows: np.ndarray) -> dict[str, np.ndarray]:
     """The named points of the chain (``chain.points``: P1, C1, W1r, H1, ...) at the logged
     ``rows``: name -> array (len(rows), 2), from one call of the generated ``points(q, p)``."""
     names, xy = points_at(res.scenario.model, res.q[rows], res.scenario.parameters)
     return {n: xy[:, k] for k, n in enumerate(names)}
 
 
-def _draw_chain(ax, res) -> None:
+def _draw_chain(ax, res: SimulationResult) -> None:
     """The chain's paths (each robot's P_i) and a few poses: each robot's axle W_ir-W_il and
     body P_i-C_i, each link from its hinge H_i on robot i to P_{i+1}."""
     chain, n = res.structure.chain, len(res.t)
@@ -110,7 +114,7 @@ def _poses(path: np.ndarray, every: np.ndarray) -> list[int]:
     return keep or [0]
 
 
-def _title(res, fname: str, width: int = 96, **names) -> str:
+def _title(res: SimulationResult, fname: str, width: int = 96, **names) -> str:
     """The figure's title: what it shows, then the run (scenario, model, chain)."""
     sc, n = res.scenario, res.structure.chain.n_robots
     what = textwrap.fill(FIGURES[fname].format(**names), width=width)
@@ -129,7 +133,7 @@ def share_on_true(segs: np.ndarray, edges: np.ndarray, windows: list[dict], n_la
     return np.bincount(into, weights=on, minlength=len(edges) - 1) / np.diff(edges)
 
 
-def _switching(res, save) -> None:
+def _switching(res: SimulationResult, save) -> None:
     """Fig. 8: above, the true pattern's law in each failure window; in the middle, the share of
     each bin spent on each law, stacked (law 1 at the bottom); below, the share on the true law."""
     sc = res.scenario
@@ -173,7 +177,7 @@ def _switching(res, save) -> None:
     save(fig, "fig8_switching.png", bin=f"{width:g}", n_switches=f"{len(res.events):,}")
 
 
-def plot_all(res, folder: Path) -> list[Path]:
+def plot_all(res: SimulationResult, folder: Path) -> list[Path]:
     """Figs. 4-8 into ``folder``; none for a run that logged no row (it diverged at t = 0)."""
     if not len(res.t):
         return []
@@ -216,7 +220,7 @@ def plot_all(res, folder: Path) -> list[Path]:
     return out
 
 
-def _trajectories(res, save, fig_ax) -> None:
+def _trajectories(res: SimulationResult, save, fig_ax) -> None:
     """Fig. 4: the reference (dashed), the tracked robot's P_N (solid), the others' P_i, and the
     chain at a few instants; × at P_N where each failure starts, with the new true pattern (each
     note turned towards the inside of the axes, so that none runs into the frame)."""

@@ -17,9 +17,13 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
 from ..model.generated import available_models, model_chain, model_manifest
 from .overrides import STRUCTURAL_KEYS, apply_override, current_law, knows, model_change
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 #: The label of a value the scenario did not give: a model parameter's, and any other.
 MODEL_DEFAULT, DEFAULT = "model default", "default"
@@ -238,7 +242,7 @@ def _unit(key: str, model: str) -> str:
     return next((UNITS[k] for k in (".".join(parts[:n]) for n in range(len(parts), 0, -1)) if k in UNITS), "")
 
 
-def parameter_record(sc) -> dict[str, dict]:
+def parameter_record(sc: Scenario) -> dict[str, dict]:
     """``{"parameters.m2": {"value": 30.0, "unit": "kg", "source": "scenario paper.toml"}, ...}``:
     every value of the resolved scenario ``sc`` (its :meth:`to_dict`, the plant's parameters in
     full where it has a [plant] table), with its unit and source."""
@@ -257,7 +261,7 @@ def parameter_record(sc) -> dict[str, dict]:
     return out
 
 
-def scenario_notices(sc) -> list[str]:
+def scenario_notices(sc: Scenario) -> list[str]:
     """What the resolved scenario asks for that its run will not do, one line each: failures
     that start at or after the end of the run, options without effect (see docs/choices.md,
     "Nothing dropped without a word")."""
