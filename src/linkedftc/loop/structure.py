@@ -129,7 +129,7 @@ class LoopStructure:
     @property
     def n_P(self) -> int:
         """The length of the parameter vector P."""
-        return list(self.p_layout.values())[-1].stop
+        return int(list(self.p_layout.values())[-1].stop)
 
     # --- the per-step input U -----------------------------------------------------------
     @property
@@ -182,7 +182,7 @@ class LoopStructure:
     @property
     def n_X(self) -> int:
         """The length of the loop's state X."""
-        return list(self.x_layout.values())[-1].stop
+        return int(list(self.x_layout.values())[-1].stop)
 
     # --- the log row --------------------------------------------------------------------
     @cached_property

@@ -37,6 +37,7 @@ every window of every shipped scenario):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 from .tables import Table
 
@@ -56,7 +57,7 @@ class Criteria:
     fail_on_slip: bool = True
     fail_on_saturation: bool = False
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The [verdict] table as a dict of every criterion."""
         return asdict(self)
 

@@ -20,6 +20,7 @@ real share where it is known).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from ..model.chain import Chain
 from .tables import Table, is_number
@@ -39,7 +40,7 @@ class Sampling:
         """T_s / dt, the steps dt per sample."""
         return round(self.period / dt)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The [sampling] table as written."""
         return {"period": self.period, "delay": self.delay}
 
@@ -51,7 +52,7 @@ class Slip:
     mu: float
     load_share: tuple[float, ...]  # per robot, robot 1 first
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The [slip] table as written (one load share when all robots have the same)."""
         same = len(set(self.load_share)) == 1
         share = self.load_share[0] if same else {str(i + 1): s for i, s in enumerate(self.load_share)}

@@ -20,7 +20,9 @@ Failed wheels always get exactly zero.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +31,9 @@ from ..model.chain import Chain
 from ..model.generated import load_model
 from .faults import stuck_torques, true_gains
 from .tables import Table, is_number
+
+if TYPE_CHECKING:
+    from .sections import Failure
 
 ALLOCATIONS = {"exact": "redistributed pseudo-inverse, least squares on the box beyond the limits",
                "rpi": "redistributed pseudo-inverse", "clip": "saturate the minimum-norm G^+ v"}
@@ -41,7 +46,7 @@ class Limits:
     tau_max: tuple[float, ...]  # per wheel, in the chain's wheel order (N m)
     allocation: str
 
-    def to_dict(self, wheels) -> dict:
+    def to_dict(self, wheels: Sequence[str]) -> dict[str, Any]:
         """The [limits] table as written (one tau_max when all ``wheels`` have the same)."""
         same = len(set(self.tau_max)) == 1
         return {"tau_max": self.tau_max[0] if same else dict(zip(wheels, self.tau_max, strict=True)),
@@ -90,7 +95,8 @@ def holding_torque(Bbar: np.ndarray, sigma_true: np.ndarray, tau_stuck: np.ndarr
     return float(res.x[-1]) if res.status == 0 else float("inf")
 
 
-def check_holdable(origin: str, limits: Limits | None, failures, model: str, parameters, q0) -> None:
+def check_holdable(origin: str, limits: Limits | None, failures: Sequence[Failure], model: str,
+                   parameters: Sequence[float], q0: Sequence[float]) -> None:
     """Refuse limits with which the working wheels of a window cannot hold the robots at rest
     against its stuck motors (at the initial configuration q0)."""
     if limits is None or not any(f.stuck for f in failures):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -99,7 +100,7 @@ class Failure:
     effectiveness: tuple[tuple[str, float], ...] = ()
     stuck: tuple[tuple[str, float], ...] = ()
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The [[failures]] entry as written (effectiveness and stuck only when given)."""
         out = {"time": self.time, "pattern": self.pattern.label}
         if self.effectiveness:
@@ -134,14 +135,14 @@ class Logging:
 
 
 
-def read_parameters(t: Table, info: list[dict]) -> tuple[float, ...]:
+def read_parameters(t: Table, info: list[dict[str, Any]]) -> tuple[float, ...]:
     """p in the manifest's order; each parameter left out takes the manifest's default, and each
     value must keep the manifest's bound (``positive``: > 0, ``nonnegative``: >= 0, ``real``)."""
     return tuple(t.number(e["name"], e["default"], example=e["default"], unit=e["unit"],
                           **PARAMETER_BOUNDS[e["bound"]]) for e in info)
 
 
-def read_plant(t: Table, info: list[dict], parameters: tuple[float, ...]) -> dict[str, float]:
+def read_plant(t: Table, info: list[dict[str, Any]], parameters: tuple[float, ...]) -> dict[str, float]:
     """[plant] (issue 10, plant-model mismatch): parameters of the simulated plant only, each a
     parameter of the model within its bound; the controller, filters and monitor keep p.  Returns
     the overrides by name (those left out are the plant's p as well)."""
@@ -212,7 +213,7 @@ def read_noise(t: Table, chain: Chain) -> Noise:
 
 
 @lru_cache(maxsize=16)
-def _reference_map(kind: str, n: int):
+def _reference_map(kind: str, n: int) -> Any:
     return ref.reference_function(kind).map(n)
 
 
@@ -226,7 +227,7 @@ def check_reference(top: Table, r: Reference, duration: float, dt: float) -> flo
 
 
 @lru_cache(maxsize=256)
-def _reference_problem(kind: str, params: tuple, duration: float, dt: float) -> tuple[str | None, float]:
+def _reference_problem(kind: str, params: tuple[float, ...], duration: float, dt: float) -> tuple[str | None, float]:
     """(what is wrong with the reference on [0, duration] or None, theta_d(0)); cached, because the
     points of a sweep share their reference (a check costs ~15 ms on the paper's 500 s).
 
@@ -267,14 +268,14 @@ def check_initial(t: Table, x0: Initial, theta_d0: float, chain: Chain, tracked_
                          f"({radians})")
 
 
-def _not_compensable(p: Pattern, manifest: dict, chain: Chain) -> str | None:
+def _not_compensable(p: Pattern, manifest: dict[str, Any], chain: Chain) -> str | None:
     row = compensability(p, manifest)
     if row[1] in ("always", "generic"):
         return None
     return f"not compensable: {noncompensable_reason(p, row, chain)}"
 
 
-def read_bank(top: Table, manifest: dict, chain: Chain) -> tuple[Pattern, ...]:
+def read_bank(top: Table, manifest: dict[str, Any], chain: Chain) -> tuple[Pattern, ...]:
     """The ``bank`` of the scenario: the failure patterns sigma_(k), one law (52) each, checked against the model."""
     bank: list[Pattern] = []
     healthy, one = "1" * len(chain.wheels), "0" + "1" * (len(chain.wheels) - 1)
@@ -289,7 +290,7 @@ def read_bank(top: Table, manifest: dict, chain: Chain) -> tuple[Pattern, ...]:
     return tuple(bank)
 
 
-def read_failures(top: Table, manifest: dict, chain: Chain, allow: bool) -> tuple[Failure, ...]:
+def read_failures(top: Table, manifest: dict[str, Any], chain: Chain, allow: bool) -> tuple[Failure, ...]:
     """The [[failures]] of the scenario: the true schedule sigma(t), from time 0, in time order, checked against the
     model."""
     out: list[Failure] = []

@@ -13,6 +13,7 @@ import difflib
 import math
 import numbers
 from collections.abc import Iterable
+from typing import Any
 
 from ..errors import UsageError
 
@@ -41,7 +42,7 @@ def is_integer(value: object) -> bool:
     return isinstance(value, numbers.Integral) and is_number(value)
 
 
-def _table_holding(data: dict, key: str) -> str | None:
+def _table_holding(data: dict[str, Any], key: str) -> str | None:
     """The name of the table of ``data`` (one level down) that holds ``key``, if one does."""
     return next((name for name, value in data.items() if isinstance(value, dict) and key in value), None)
 
@@ -136,7 +137,7 @@ class Table:
             raise self.fail(key, f"must be an integer, not {what}; e.g. {key} = {example}", value)
         if ge is not None and int(value) < ge:  # type: ignore[call-overload]
             raise self.fail(key, f"must be >= {ge}; e.g. {key} = {example}", value)
-        return int(value)  # type: ignore[call-overload]
+        return int(value)  # type: ignore[call-overload, no-any-return]
 
     def string(self, key: str, default: object = MISSING, *, example: object = '"..."') -> str:
         """The string ``key`` (or ``default``)."""
@@ -153,7 +154,7 @@ class Table:
             raise self.fail(key, f"must be true or false, not {type(value).__name__}", value)
         return value
 
-    def array(self, key: str, example: object = "[...]") -> list:
+    def array(self, key: str, example: object = "[...]") -> list[Any]:
         """The non-empty array ``key`` (required)."""
         value = self.get(key, MISSING, example)
         if not isinstance(value, list):
