@@ -76,11 +76,17 @@ class Scenario:
     sigma_(k), k = 1..N, of the control laws (52); ``failures`` is the true sigma(t) (19)-(20),
     piecewise constant from each entry's time to the next."""
 
+    #: The scenario's name (it names the run folder: letters, digits and . _ - + only).
     name: str
+    #: What the scenario shows, in a sentence or two (shown by `linkedftc scenarios` and the report).
     description: str
+    #: The generated model it runs (`linkedftc models` lists them).
     model: str = "nominal"
+    #: The simulated time [s], a whole number of steps ``dt``.
     duration: float
+    #: The integration step [s] (at most [switching] T_min).
     dt: float
+    #: The model parameters p, in the order of the model's manifest (``parameter_dict`` names them).
     parameters: tuple[float, ...]
     #: [plant]: parameters of the simulated plant that differ from ``parameters`` (plant-model
     #: mismatch; the controller, filters and monitor keep ``parameters``), as (name, value) pairs.
@@ -91,17 +97,27 @@ class Scenario:
     sampling: Sampling | None = None
     #: [slip]: the no-slip check (scenarios/hardware.py); None: not checked.
     slip: Slip | None = None
+    #: [reference]: the reference path (22)-(24): its kind and that kind's parameters.
     reference: Reference
     #: The kinematic tracking law ([controller] kinematic): one of the model's laws.
     law: str
+    #: [gains]: the gains of the law (k1..k3 of (46), or the law's own) and k4 of (52).
     gains: Gains
+    #: [switching]: the filter pole gamma of (59) and the waiting time T_min between switchings (Remark 5).
     switching: Switching
+    #: [monitor]: the cost monitor (63) and its weights c1, c2, lambda and hysteresis.
     monitor: Monitor = field(default_factory=Monitor)
+    #: [initial]: the initial value of each measured signal (q and eta).
     initial: Initial
+    #: The failure patterns sigma_(k), k = 1..N, of the control laws (52) the controller covers.
     bank: tuple[Pattern, ...]
+    #: [[failures]]: the true schedule sigma(t) (19)-(20), from t = 0, in time order.
     failures: tuple[Failure, ...]
+    #: Whether a true pattern no law of the bank can compensate is allowed (else refused).
     allow_noncompensable: bool = False
+    #: [noise]: the standard deviation of each measured signal's noise and the seed.
     noise: Noise
+    #: [logging]: the interval between logged rows and whether the commanded torques are logged.
     logging: Logging = field(default_factory=Logging)
     #: [verdict]: the criteria of the run's fault-tolerance verdict (scenarios/criteria.py).
     verdict: Criteria = field(default_factory=Criteria)
