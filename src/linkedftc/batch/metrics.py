@@ -106,7 +106,7 @@ def sweep_verdict(rows: list[dict]) -> dict:
     """The sweep's verdict over the runs that finished (runs.csv rows): how many ``passed``, the
     rate of each verdict column among the runs that have it, and ``text``, the line ``sweep`` prints."""
     done = [r for r in rows if cell_number(r.get("status")) >= 0]
-    rates = {}
+    rates: dict[str, float | None] = {}
     for m in VERDICT_METRICS:
         vals = [cell_number(r.get(m)) for r in done]
         vals = [v for v in vals if not math.isnan(v)]
@@ -116,8 +116,8 @@ def sweep_verdict(rows: list[dict]) -> dict:
     n_failed_runs = len(rows) - len(done)
     word = ("NOT JUDGED" if n_unjudged == len(done) and not n_failed_runs else
             "PASSED" if done and n_passed == len(done) and not n_failed_runs else "FAILED")
-    shown = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("identified", "compensated") if rates[m] is not None)  # type: ignore[operator]
-    flags = ", ".join(f"{m} {100 * rates[m]:.0f} %" for m in ("saturated", "slipped") if rates[m])  # type: ignore[operator]
+    shown = ", ".join(f"{m} {100 * r:.0f} %" for m in ("identified", "compensated") if (r := rates[m]) is not None)
+    flags = ", ".join(f"{m} {100 * r:.0f} %" for m in ("saturated", "slipped") if (r := rates[m]))
     text = (f"verdict: {word} — {n_passed} of {len(done)} runs passed" + (f" ({shown})" if shown else "")
             + (f"; {n_unjudged} not judged (no window lasted its settling time)" if n_unjudged else "")
             + ("; compensation not judged (no window lasted its error_settle)"

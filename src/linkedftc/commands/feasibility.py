@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 from ..loop.feasibility import pattern_needs
 from ..model.generated import model_chain
@@ -34,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario, dict(parse_override(item) for item in args.set), source="--set")
     wheels = model_chain(sc.model).wheels
     limits = sc.limits.tau_max if sc.limits else None
-    rows = []
+    rows: list[dict[str, Any]] = []
     for need in pattern_needs(sc):
         over = [w for w, peak, lim in zip(wheels, need.peak, limits or [None] * len(wheels), strict=True)
                 if lim is not None and peak > lim]
@@ -51,6 +52,6 @@ def run(args: argparse.Namespace) -> int:
           f"(peak |tau| per wheel [N m]; limits: {', '.join(f'{v:g}' for v in limits) if limits else 'none'})")
     print(f"{'pattern':>{max(7, len(wheels))}} " + " ".join(f"{w:>8}" for w in wheels) + "  verdict")
     for r in rows:
-        print(f"{r['pattern']:>{max(7, len(wheels))}} " + " ".join(f"{r['peak'][w]:8.3g}" for w in wheels)  # type: ignore[index]
+        print(f"{r['pattern']:>{max(7, len(wheels))}} " + " ".join(f"{r['peak'][w]:8.3g}" for w in wheels)
               + f"  {r['verdict']}")
     return 0

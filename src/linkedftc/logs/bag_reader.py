@@ -168,19 +168,19 @@ def read_bag(path: Path, model: str, options: BagOptions | None = None) -> Recor
     cols[chain.coordinates[0]], cols[chain.coordinates[1]] = sN["values"][keep, 0], sN["values"][keep, 1]
     cols[chain.eta[0]] = sN["values"][keep, 3]
     cols[chain.eta[1]] = np.interp(t, s1["t"], s1["values"][:, 4])
-    u = []
+    u_cols = []
     for tc in cmds:
         s = streams[tc]
         idx = np.searchsorted(s["t"], t, side="right") - 1  # the last command at or before t
-        u.append(s["values"][np.clip(idx, 0, None)])
+        u_cols.append(s["values"][np.clip(idx, 0, None)])
     q = np.column_stack([cols[n] for n in chain.coordinates])
     eta = np.column_stack([cols[n] for n in chain.eta])
-    u = np.column_stack(u)  # type: ignore[assignment]
+    u = np.column_stack(u_cols)
     check_finite(np.column_stack([q, eta, u]), [*chain.coordinates, *chain.eta, *chain.wheels], str(path))
     truth, law = _diagnostics(data.get(opt.diagnostics, []), opt.offsets.get(opt.diagnostics or "", 0.0))
     notes = [f"{len(base) - len(t)} sample(s) of {odom[-1]} outside the span every topic covers were dropped"] \
         if len(t) < len(base) else []
-    return Recording(model, str(path), t, q, eta, u, truth, law, tuple(notes))  # type: ignore[arg-type]
+    return Recording(model, str(path), t, q, eta, u, truth, law, tuple(notes))
 
 
 def _stamp(msg) -> float:

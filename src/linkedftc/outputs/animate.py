@@ -190,8 +190,8 @@ def frames_of(run, sc: Scenario, times: np.ndarray) -> tuple[Frames, dict]:
     chain = model_chain(sc.model)
     st = loop_structure(sc)
     (xt, _), (yt, _), _ = st.tracked_columns
-    need = [*REQUIRED, *chain.coordinates, xt, yt]
-    missing = [c for c in dict.fromkeys(need) if c not in run.columns]
+    columns = [*REQUIRED, *chain.coordinates, xt, yt]
+    missing = [c for c in dict.fromkeys(columns) if c not in run.columns]
     if missing:
         raise UsageError(f"{run.path}: the trajectory lacks the column{'s' * (len(missing) > 1)} "
                          f"{', '.join(missing)}; it was written by linkedftc {run.version}: re-run "
@@ -208,7 +208,7 @@ def frames_of(run, sc: Scenario, times: np.ndarray) -> tuple[Frames, dict]:
     starts = np.array([f.time for f in sc.failures])
     recent = recent_share(segs, starts, true_laws, times, RECENT_S)
     verdict = judge_saved(run)
-    need = float(verdict["criteria"]["share"])  # type: ignore[assignment]
+    need = float(verdict["criteria"]["share"])  # the share of the true law the verdict needs
     judged = {v["window"]: v for v in verdict["windows"]}
     status = []
     for w, k, share in zip(window, law, recent, strict=True):

@@ -48,7 +48,7 @@ def points_at(model: str, q: np.ndarray, p) -> tuple[tuple[str, ...], np.ndarray
 
 
 def _box(centre: np.ndarray, heading: np.ndarray, ahead: np.ndarray, behind: np.ndarray,
-         half_width: np.ndarray) -> np.ndarray:
+         half_width: np.ndarray | float) -> np.ndarray:
     """Rectangles (n, 4, 2) about ``centre`` (n, 2), from ``behind`` to ``ahead`` along the heading
     (angles, n) and ``half_width`` across it (each broadcast against n)."""
     h = np.stack([np.cos(heading), np.sin(heading)], axis=-1)
@@ -100,7 +100,7 @@ def chain_shapes(chain, model: str, q: np.ndarray, params: dict[str, float]) -> 
         nose = np.stack([P + tip * h, P + base * h + wide * nrm, P + base * h - wide * nrm, P + tip * h], axis=1)
         noses.append(nose)
         for wheel, point in zip(robot["wheels"], robot["wheel_points"], strict=True):
-            wheels[wheel] = _box(pts[point], theta, np.full(len(q), r), np.full(len(q), r), half_wheel)  # type: ignore[arg-type]
+            wheels[wheel] = _box(pts[point], theta, np.full(len(q), r), np.full(len(q), r), half_wheel)
     links, hinges = [], []
     for k in chain.links:
         H, rear = pts[k["hinge_point"]], pts[chain.robot(int(k["rear"]))["axle_point"]]

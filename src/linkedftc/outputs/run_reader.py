@@ -280,8 +280,8 @@ def _read_trajectory(path: Path, summary: dict, version: str, notice) -> tuple:
 
 def _check_summary(summary: dict, path: Path) -> None:
     """The types of what summary.json must hold, so that a damaged one is one line, not a traceback."""
-    kinds = {"scenario": dict, "status": (dict, int), "steps": int, "windows": list}
-    wrong = [k for k, kind in kinds.items() if not isinstance(summary[k], kind) or isinstance(summary[k], bool)]  # type: ignore[arg-type]
+    kinds: dict[str, type | tuple[type, ...]] = {"scenario": dict, "status": (dict, int), "steps": int, "windows": list}
+    wrong = [k for k, kind in kinds.items() if not isinstance(summary[k], kind) or isinstance(summary[k], bool)]
     if not wrong and not (summary["steps"] >= 0 and isinstance(summary["scenario"].get("dt"), int | float)
                           and not isinstance(summary["scenario"].get("dt"), bool) and summary["scenario"]["dt"] > 0):
         wrong = ["steps" if summary["steps"] < 0 else "scenario.dt"]

@@ -197,21 +197,21 @@ def model_notices(old: dict, old_sources: Sources, new: dict, new_sources: Sourc
                 parts.append(f"{name} = {_shown(_value_at(old, k))}"
                              + (f" (now {_shown(_value_at(new, k))}, {source_of(k, new_sources)})"
                                 if source_of(k, new_sources) else ""))
-        labels = sorted({source_of(k, old_sources) for k in given})  # type: ignore[type-var]
-        lines.append(f"{head} [{table}] of {' and '.join(labels)} for {was} do not carry: " + ", ".join(parts))  # type: ignore[arg-type]
+        labels = sorted({label for k in given if (label := source_of(k, old_sources)) is not None})
+        lines.append(f"{head} [{table}] of {' and '.join(labels)} for {was} do not carry: " + ", ".join(parts))
     carried: dict[tuple[str, str], list[str]] = {}
     dropped: dict[tuple[str, str], list[str]] = {}
     for k, label in old_sources.items():
         table = _INDEX.sub("", k).split(".")[0]
-        given = source_of(k, new_sources)  # type: ignore[assignment]
-        if table in ("parameters", "plant") or given not in (label, None):
+        given_now = source_of(k, new_sources)
+        if table in ("parameters", "plant") or given_now not in (label, None):
             continue  # dropped above, or given again by these overrides
         listed = old.get(table)
         group = (f"[[{table}]]" if isinstance(listed, list) and any(isinstance(v, dict) for v in listed)
                  else table if isinstance(listed, list)
                  else f"[{table}]" if isinstance(old.get(table), dict) else "")
         value = _value_at(new, k)
-        if given == label and value is not None:
+        if given_now == label and value is not None:
             carried.setdefault((group, label), []).append(f"{k} = {_shown(value)}")
         else:  # reset by the change (a law the new model lacks, a signal it does not have)
             now = f"now {_shown(value)}, {DEFAULT}" if value is not None else f"not a key for {now_model(new)}"
