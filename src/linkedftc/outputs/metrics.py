@@ -6,6 +6,7 @@ identification metrics are exact; error and torque statistics use the logged sam
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -46,7 +47,7 @@ def _time_on(segs: np.ndarray, law: int, a: float, b: float) -> float:
     return float(np.sum((hi - lo) * (segs[:, 2] == law)))
 
 
-def time_on_laws(segs: np.ndarray, laws, a: float, b: float) -> float:
+def time_on_laws(segs: np.ndarray, laws: Iterable[int], a: float, b: float) -> float:
     """The time in [a, b) that any of ``laws`` (1-based) was in force, from rows (t_start, t_end, law)."""
     lo, hi = np.clip(segs[:, 0], a, b), np.clip(segs[:, 1], a, b)
     return float(np.sum((hi - lo) * np.isin(segs[:, 2], list(laws))))
@@ -77,12 +78,12 @@ class _TimeOn:
                          int(np.searchsorted(self.segs[:, 0], b, side="left")))
         return (self.segs[:, 1] > a) & (self.segs[:, 0] < b)
 
-    def __call__(self, law, a: float, b: float) -> float:
+    def __call__(self, law: int, a: float, b: float) -> float:
         key = (law, a, b)
         if key not in self.sums:
             if not self.sorted:
                 self.sums[key] = _time_on(self.segs, law, a, b)
-                return self.sums[key]
+                return float(self.sums[key])
             if (a, b) not in self.spans:
                 m = self.meet(a, b)
                 s = self.segs[m]
@@ -91,7 +92,7 @@ class _TimeOn:
             self.zeros[m] = span * (laws == law)
             self.sums[key] = float(np.sum(self.zeros))
             self.zeros[m] = 0.0
-        return self.sums[key]
+        return float(self.sums[key])
 
 
 def _rows_in(sorted_: bool, values: np.ndarray, a: float, b: float) -> slice | np.ndarray:
@@ -115,7 +116,7 @@ def peak_key(wheel: str) -> str:
     return f"peak_tau_{wheel}"
 
 
-def window_metrics(res: SimulationResult) -> list[dict]:
+def window_metrics(res: SimulationResult) -> list[dict[str, Any]]:
     """One dict per failure window [t_i, t_{i+1}) of the true schedule (clipped to the run)."""
     sc = res.scenario
     t_end = res.steps * sc.dt
@@ -176,7 +177,7 @@ def window_metrics(res: SimulationResult) -> list[dict]:
     return out
 
 
-def dominant_sequence(windows: list[dict]) -> str:
+def dominant_sequence(windows: list[dict[str, Any]]) -> str:
     """The dominant law of each window, consecutive repeats merged: e.g. "1->2->3->4->5"."""
     seq: list[int] = []
     for w in windows:

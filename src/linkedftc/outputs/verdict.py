@@ -23,7 +23,8 @@ judges a fresh result and a run folder read back from disk (:func:`judge`).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -43,8 +44,9 @@ def admissible_laws(bank: list[str], pattern: str) -> list[int]:
     return [k + 1 for k, p in enumerate(bank) if all(a <= b for a, b in zip(p, pattern, strict=True))]
 
 
-def judge_window(w: dict, criteria: Criteria, segs: np.ndarray, t: np.ndarray, dist: np.ndarray, bank: list[str],
-                 saturated: np.ndarray | None, slip: np.ndarray | None, *, sorted_: bool = False) -> dict:
+def judge_window(w: dict[str, Any], criteria: Criteria, segs: np.ndarray, t: np.ndarray, dist: np.ndarray,
+                 bank: list[str], saturated: np.ndarray | None, slip: np.ndarray | None, *,
+                 sorted_: bool = False) -> dict[str, Any]:
     """The verdict of one window ``w`` (a dict of :func:`~linkedftc.outputs.metrics.window_metrics`).
 
     ``segs``: (t_start, t_end, law) of the law in force; ``t``, ``dist``: the logged times and the
@@ -56,7 +58,7 @@ def judge_window(w: dict, criteria: Criteria, segs: np.ndarray, t: np.ndarray, d
     laws = admissible_laws(bank, w["true_pattern"]) if c.admissible else []
     if w["true_law"] and w["true_law"] not in laws:
         laws.append(w["true_law"])
-    out: dict = {"window": w["window"], "laws": sorted(laws)}
+    out: dict[str, Any] = {"window": w["window"], "laws": sorted(laws)}
     inside, after = _rows_in(sorted_, t, a, b), _rows_in(sorted_, t, max(error_settle, a), b)
     if b > settle:
         meet = (slice(int(np.searchsorted(segs[:, 1], settle, side="right")),
@@ -89,8 +91,9 @@ def judge_window(w: dict, criteria: Criteria, segs: np.ndarray, t: np.ndarray, d
     return out
 
 
-def judge(scenario: dict, windows: list[dict], segs: np.ndarray, t: np.ndarray, dist: np.ndarray,
-          status: dict, saturated: np.ndarray | None = None, slip: np.ndarray | None = None) -> dict:
+def judge(scenario: dict[str, Any], windows: list[dict[str, Any]], segs: np.ndarray, t: np.ndarray, dist: np.ndarray,
+          status: dict[str, Any], saturated: np.ndarray | None = None,
+          slip: np.ndarray | None = None) -> dict[str, Any]:
     """The run's verdict: ``passed`` (True, False or None when no window could be judged), the
     criteria, one entry per window (:func:`judge_window`) and ``text``, the line ``simulate`` prints.
 
@@ -115,7 +118,7 @@ def judge(scenario: dict, windows: list[dict], segs: np.ndarray, t: np.ndarray, 
     return out
 
 
-def _all(values) -> bool | None:
+def _all(values: Iterable[bool | None]) -> bool | None:
     vals = [v for v in values if v is not None]
     return all(vals) if vals else None
 
@@ -136,7 +139,7 @@ def window_list(numbers: list[int]) -> str:
     return ("windows " if len(numbers) > 1 else "window ") + ", ".join(parts)
 
 
-def _span(values: list[float], fmt) -> str:
+def _span(values: list[float], fmt: Callable[[float], str]) -> str:
     lo, hi = min(values), max(values)
     return fmt(lo) if fmt(lo) == fmt(hi) else f"{fmt(lo)}-{fmt(hi)}"
 
@@ -149,7 +152,7 @@ def _pct(x: float) -> str:
     return f"{math.floor(100 * x)}" if x < 0.995 else f"{math.floor(1000 * x) / 10:.1f}"
 
 
-def verdict_text(v: dict, status: dict) -> str:
+def verdict_text(v: dict[str, Any], status: dict[str, Any]) -> str:
     """``verdict: FAILED — not identified in windows 1-5 (true law 22-38 % of the window after
     2 s; needs >= 90 %)``: the word, then why (or what held), then the flags."""
     c, per = v["criteria"], v["windows"]
@@ -203,12 +206,13 @@ def verdict_text(v: dict, status: dict) -> str:
             f"{_pct(c['share'])} %{error})" + tail)
 
 
-def judge_saved(run: RunRecord) -> dict:
+def judge_saved(run: RunRecord) -> dict[str, Any]:
     """The verdict of a run folder read back from disk (a :class:`~linkedftc.outputs.run_reader.RunRecord`):
     summary.json's where it has one, else computed from its files as :meth:`SimulationResult.judge`
     would (the law segments, the tracked point's columns, n_saturated and slip_i where logged)."""
     if isinstance(run.summary.get("verdict"), dict) and "windows" in run.summary["verdict"]:
-        return run.summary["verdict"]
+        saved: dict[str, Any] = run.summary["verdict"]
+        return saved
     x, y = ("x_tracked", "y_tracked") if "x_tracked" in run.columns else ("x", "y")
     dist = np.hypot(run.column(x) - run.column("x_d"), run.column(y) - run.column("y_d"))
     slips = sorted((k for k in run.columns if k.startswith("slip_") and k[5:].isdigit()), key=lambda k: int(k[5:]))
