@@ -22,12 +22,10 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import sys
 import time
 from collections import Counter, deque
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -40,36 +38,17 @@ from ..scenarios.loop_inputs import loop_structure
 from .cluster import ClusterLost, DaskPool
 from .files import FolderInUse, RunsFile, SweepLock, csv_text, remove_stale_temporaries, write_atomic
 from .lanes import LANE_MODES, Batcher, check_lanes, lane_libraries, lane_summary
-from .metrics import RUN_METRICS, aggregate, columns, failed_row, is_number_text
+from .metrics import RUN_METRICS, aggregate, columns, failed_row
 from .plots import plot_sweep
 from .report import write_sweep_report
 from .runner import LocalPool
 from .spec import MAX_RUNS, SweepSpec, load_sweep, sweep_from_dict
+from .sweep_result import SweepResult as SweepResult
 
 MAX_ATTEMPTS = 2  # a run whose worker died is retried once
 MAX_REQUEUES = 5  # a Dask run dropped unrun (its workers and the loop's bytes lost) is sent again
 MAX_WORKERS = 1024  # local worker processes; more is a typo (each is a process with its own memory)
 PROGRESS_EVERY_S = 10.0  # off a terminal: one progress line this often
-
-
-@dataclass
-class SweepResult:
-    folder: Path
-    spec: SweepSpec = field(repr=False)
-    rows: list[dict] = field(repr=False)
-    aggregate: list[dict] = field(repr=False)
-    wall_time: float = 0.0
-    counts: dict = field(default_factory=dict)
-
-    @property
-    def table(self) -> np.ndarray:
-        """runs.csv as a structured NumPy array (numbers as float, the rest as str)."""
-        return _structured(self.rows)
-
-    def to_pandas(self):
-        import pandas as pd
-
-        return pd.read_csv(self.folder / "runs.csv")
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -82,26 +61,6 @@ class SweepWriteError(LinkedFTCError):
     exit_code = 1
 
 
-def _structured(rows: list[dict]) -> np.ndarray:
-    if not rows:
-        return np.zeros(0)
-    names = list(rows[0])
-    numeric = {n: all(_isnum(r.get(n)) for r in rows) for n in names}
-    dtype = [(n, float if numeric[n] else object) for n in names]
-    return np.array([tuple(_cell(r.get(n), numeric[n]) for n in names) for r in rows], dtype=dtype)
-
-
-def _cell(v, numeric: bool):
-    """A value of the structured table: an empty cell of a numeric column is NaN."""
-    if not numeric:
-        return v
-    return math.nan if v in (None, "") else float(v)
-
-
-def _isnum(v) -> bool:
-    return v in (None, "") or is_number_text(v)
-
-
 class RunProgress:
     """A bar redrawn in place on a terminal; elsewhere (nohup, CI) a line every PROGRESS_EVERY_S."""
 
@@ -111,6 +70,7 @@ class RunProgress:
         self.drawn = False
 
     def step(self) -> None:
+        """Count one finished run and redraw the bar (or print a line, at most every PROGRESS_EVERY_S)."""
         self.done += 1
         if self.mode is None:
             return
@@ -129,6 +89,7 @@ class RunProgress:
                   file=sys.stderr, flush=True)
 
     def close(self) -> None:
+        """End the bar's line on a terminal."""
         if self.drawn:
             print(file=sys.stderr)
             self.drawn = False
@@ -196,7 +157,7 @@ def _resume_lanes(out: Path, lanes: str | None) -> str:
     if lanes is not None and lanes != mode and {lanes, mode} != {"exact", "off"}:  # exact = off, bit for bit
         raise UsageError(f"--resume {out}: the sweep ran with --lanes {mode}; drop --lanes {lanes} "
                          f"(or start a new sweep with another --out)")
-    return lanes or mode
+    return str(lanes or mode)
 
 
 def _free_name(stem: Path, n: int = 1) -> tuple[Path, int]:
@@ -442,7 +403,7 @@ def _write_meta(out: Path, meta: dict) -> None:
 def _versions() -> dict:
     import casadi
 
-    return {"linkedftc": __version__, "casadi": casadi.__version__, "numpy": np.__version__}
+    return {"linkedftc": __version__, "casadi": casadi.__version__, "numpy": np.__version__}  # type: ignore[attr-defined]  # not in CasADi's stubs
 
 
 def sweep(spec, **kwargs) -> SweepResult:

@@ -26,15 +26,20 @@ import argparse
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import UsageError
 from ..scenarios.overrides import parse_override
 from ..scenarios.scenario import load_scenario
 
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
+
 HELP = "export the controller as C99, or the plant or controller as an FMI 2.0 FMU"
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The subcommands and arguments of ``linkedftc export`` (controller, fmu, bag)."""
     sub = p.add_subparsers(dest="what", metavar="WHAT", required=True)
     c = sub.add_parser("controller", help="the sampled controller as a C99 library (a folder)",
                        description="the sampled controller as a C99 library: header, sources, Makefile, example")
@@ -87,7 +92,7 @@ def _table(key: str) -> str:
     return key.split(".", 1)[0].split("[", 1)[0]
 
 
-def unused_override(part: str, key: str, sc, check: bool = False) -> str | None:
+def unused_override(part: str, key: str, sc: Scenario, check: bool = False) -> str | None:
     """Why an override of ``key`` has no effect on the exported ``part`` (``"controller"`` or
     ``"plant"``) of scenario ``sc``, or None when the part uses it (``check``: controller --check)."""
     table = _table(key)
@@ -120,14 +125,14 @@ def _scenario(args, part: str):
     return sc
 
 
-def _refuse_if_not_exportable(sc) -> None:
+def _refuse_if_not_exportable(sc: Scenario) -> None:
     from ..export.controller import export_problem
 
     if (why := export_problem(sc)) is not None:
         raise UsageError(f"scenario '{sc.name}' cannot be exported: {why}")
 
 
-def _note_continuous(sc, command: str) -> None:
+def _note_continuous(sc: Scenario, command: str) -> None:
     if sc.sampling is None:
         print(f"linkedftc export {command}: note: scenario '{sc.name}' has a continuous controller, exported as "
               f"digital with T_s = dt = {sc.dt:g} s; it is what `linkedftc simulate {sc.name} --set "
@@ -136,6 +141,8 @@ def _note_continuous(sc, command: str) -> None:
 
 
 def run_controller(args) -> int:
+    """``linkedftc export controller``: the sampled controller as a C99 library (``--check``: built and run in the
+    loop); the exit code."""
     from ..export import sil
     from ..export.controller_c import write_controller
     from ..outputs.run_folder import RunFolder
@@ -169,6 +176,7 @@ def run_controller(args) -> int:
 
 
 def run_fmu(args) -> int:
+    """``linkedftc export fmu``: the plant or the controller as an FMI 2.0 co-simulation FMU; the exit code."""
     from ..export.fmu import write_fmu
 
     sc = _scenario(args, args.part)
@@ -185,6 +193,7 @@ def run_fmu(args) -> int:
 
 
 def run_bag(args) -> int:
+    """``linkedftc export bag``: a run folder as a ROS 2 bag (MCAP); the exit code."""
     from ..logs.bag_writer import export_bag, rosbags_modules
 
     rosbags_modules()
@@ -193,4 +202,5 @@ def run_bag(args) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc export WHAT``: the exporter of ``args.what``; the exit code."""
     return {"controller": run_controller, "fmu": run_fmu, "bag": run_bag}[args.what](args)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 from ..loop.feasibility import pattern_needs
 from ..model.generated import model_chain
@@ -21,6 +22,7 @@ HELP = "the torques each pattern of a scenario's bank needs along its reference,
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc feasibility``."""
     p.add_argument("scenario", help="shipped scenario name or path to a .toml file")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any scenario key, e.g. --set limits.tau_max=10 (repeatable)")
@@ -28,10 +30,12 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc feasibility``: the torque each pattern of the bank needs along the reference, against the limits;
+    the exit code."""
     sc = load_scenario(args.scenario, dict(parse_override(item) for item in args.set), source="--set")
     wheels = model_chain(sc.model).wheels
     limits = sc.limits.tau_max if sc.limits else None
-    rows = []
+    rows: list[dict[str, Any]] = []
     for need in pattern_needs(sc):
         over = [w for w, peak, lim in zip(wheels, need.peak, limits or [None] * len(wheels), strict=True)
                 if lim is not None and peak > lim]

@@ -22,12 +22,16 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..outputs.run_folder import RunFolder, new_run_folder
 from ..outputs.verdict import FAILED, PASSED
 from ..runs.simulation import check_run_size, simulate
 from ..scenarios.overrides import parse_override
 from ..scenarios.scenario import load_scenario
+
+if TYPE_CHECKING:
+    from ..outputs.result import SimulationResult
 
 HELP = "simulate a scenario (a shipped name or a .toml file)"
 EXIT_DIVERGED = 3
@@ -38,6 +42,7 @@ EXPECTED = {"pass": PASSED, "fail": FAILED}
 
 
 def setup_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``linkedftc simulate``."""
     p.add_argument("scenario", metavar="NAME|FILE.toml", help="shipped scenario (see `linkedftc scenarios`) or a file")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default runs/<scenario>-<timestamp>)")
     p.add_argument("--duration", type=float, metavar="T", help="override the duration [s]")
@@ -94,7 +99,9 @@ def _output_folder(args, name: str) -> RunFolder:
     return new_run_folder(Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
 
 
-def print_summary(res, out: Path, files: list[Path]) -> None:
+def print_summary(res: SimulationResult, out: Path, files: list[Path]) -> None:
+    """Print what a run did: how far it ran and how fast, its switches, and one line per failure window with its
+    verdict."""
     # "ran" is not "worked": the loop's status says only that the run reached its end (the
     # verdict, printed last, says whether the faults were identified and compensated).
     ran = (f"ran to t = {res.steps * res.scenario.dt:g} s" if not res.status
@@ -127,6 +134,8 @@ def slip_warning(slip: dict | None) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``linkedftc simulate``: run a scenario and write its folder; the exit code (0, 3 diverged, 4 unexpected
+    verdict)."""
     ov, dropped = _overrides(args)
     if args.bag:  # the bag carries the commands a diagnosis needs; refused now if rosbags is missing
         from ..logs.bag_writer import rosbags_modules

@@ -50,6 +50,7 @@ MANIFEST_KEYS = ("files", "chain", "measured_signals", "parameters", "kinematic_
 
 
 def find_compiler() -> str | None:
+    """The C compiler to use: $CC, else cc, gcc or clang on the PATH; None when there is none."""
     for cc in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cc and shutil.which(cc):
             return shutil.which(cc)
@@ -57,12 +58,14 @@ def find_compiler() -> str | None:
 
 
 def structure_key(st: LoopStructure, cc: str) -> str:
+    """The cache key of a closed loop: its structure, the model's manifest, the step's sources, the compiler and
+    CasADi."""
     h = hashlib.sha256(json.dumps(asdict(st), sort_keys=True).encode())
     manifest = load_model(st.model).manifest
     h.update(json.dumps({k: manifest[k] for k in MANIFEST_KEYS}, sort_keys=True).encode())
     for name in SOURCES:
         h.update((PACKAGE / name).read_bytes())
-    h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())
+    h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())  # type: ignore[attr-defined]  # not in CasADi's stubs
     return h.hexdigest()[:24]
 
 
@@ -73,7 +76,7 @@ class CompiledLoop:
     a sweep sends it along with the library's bytes so that a worker can check what it got.
     """
 
-    def __init__(self, st: LoopStructure, so_path: Path, sha256: str | None = None):
+    def __init__(self, st: LoopStructure | None, so_path: Path, sha256: str | None = None):
         self.structure, self.path, self.sha256 = st, so_path, sha256
         self.lib = ctypes.CDLL(str(so_path))
         f = self.lib.lf_run
@@ -111,11 +114,16 @@ class VirtualMachineLoop:
 
     backend = "CasADi virtual machine"
 
-    def __init__(self, st: LoopStructure, step: ca.Function | None = None):
-        self.structure, self.step = st, step if step is not None else build_step(st)
+    def __init__(self, st: LoopStructure | None, step: ca.Function | None = None):
+        if step is None:
+            assert st is not None, "a loop without a structure is given its step"
+            step = build_step(st)
+        self.structure, self.step = st, step
         self._maps: dict[int, ca.Function] = {}
 
     def run(self, x, P, U, i0, dt, log_every, n_log):
+        """Run the steps of ``U`` (one row each) from state ``x``, as the compiled loop does: the state reached, the
+        steps done, the status, the logged rows and the switching events."""
         n = U.shape[0]
         F = self._maps.get(n) or self._maps.setdefault(n, self.step.mapaccum("chunk", n))
         t = (i0 + np.arange(n)) * dt
@@ -155,7 +163,7 @@ def compile_step(step: ca.Function, cc: str) -> bytes:
         return out.read_bytes()
 
 
-def _load(st: LoopStructure, so: Path, sha: str | None):
+def _load(st: LoopStructure | None, so: Path, sha: str | None):
     """The loaded loop, or the loader's one-line complaint."""
     try:
         return CompiledLoop(st, so, sha), None
@@ -193,7 +201,7 @@ def get_step_loop(what: str, build, sources: tuple[str, ...] = (),
     h = hashlib.sha256(what.encode())
     for name in (*sources, "loop/loop.c", "loop/compiled.py"):
         h.update((PACKAGE / name).read_bytes())
-    h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())
+    h.update(" ".join((cc, *CFLAGS, ca.__version__)).encode())  # type: ignore[attr-defined]  # not in CasADi's stubs
     try:
         return cached_loop(h.hexdigest()[:24], lambda: compile_step(build(), cc), lambda so, sha: _load(None, so, sha),
                            log)

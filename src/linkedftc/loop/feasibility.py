@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,9 +28,15 @@ from ..errors import UsageError
 from ..model.generated import load_model, model_chain
 from . import reference as ref
 
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
+
 
 @dataclass(frozen=True)
 class PatternNeed:
+    """The torque one pattern of the bank needs to follow the reference: its peak per wheel, when, and the unmet
+    share."""
+
     pattern: str
     peak: tuple[float, ...]  # per wheel, N m (0 for failed wheels)
     at: tuple[float, ...]  # the time of each peak, s
@@ -48,7 +55,7 @@ def ideal_motion(model: str, law, kind: str, params, parameters, times: np.ndarr
     return r, rows[:n_q], rows[n_q:]
 
 
-def ideal_torques(sc, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def ideal_torques(sc: Scenario, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(times, pattern label -> (torques (n, n_wheels), the largest relative shortfall)) along the
     ideal motion of ``sc``'s reference (with the plant's parameters: the robots as they are)."""
     chain = model_chain(sc.model)
@@ -78,10 +85,12 @@ def ideal_torques(sc, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.nd
         tau[:, np.asarray(pattern.sigma) == 0] = 0.0  # a failed wheel: exactly nothing (pinv's round-off)
         miss = np.linalg.norm(np.einsum("nij,nj->ni", Bs, tau) - need, axis=1)
         out[pattern.label] = (tau, float(np.max(miss / np.maximum(np.linalg.norm(need, axis=1), 1e-9))))
-    return times, out
+    return times, out  # type: ignore[return-value]
 
 
-def pattern_needs(sc, n_points: int = 2001) -> list[PatternNeed]:
+def pattern_needs(sc: Scenario, n_points: int = 2001) -> list[PatternNeed]:
+    """For each pattern of the bank of scenario ``sc``, the torques the ideal tracking needs at ``n_points`` times
+    of the reference."""
     times, torques = ideal_torques(sc, n_points)
     out = []
     for label, (tau, unmet) in torques.items():

@@ -24,6 +24,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,8 +38,12 @@ from .timeline import recent_share
 from .verdict import judge_saved
 from .video import FFmpegWriter, GifWriter, find_ffmpeg
 
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
+
 #: Defaults of an MP4 and of a GIF (a GIF is held in memory until written: smaller, slower).
-DEFAULTS = {"mp4": {"fps": 25.0, "size": (1280, 720)}, "gif": {"fps": 10.0, "size": (800, 450)}}
+DEFAULTS: dict[str, dict[str, Any]] = {"mp4": {"fps": 25.0, "size": (1280, 720)},
+                                      "gif": {"fps": 10.0, "size": (800, 450)}}
 #: Points of the trail and of the reference path (decimated; the path is smooth at that scale).
 MAX_PATH_POINTS = 6000
 #: The picture sizes the layout of :mod:`.scene` draws (each side, pixels; 8K UHD at most; below
@@ -175,7 +180,7 @@ def _check_destination(out: Path, force: bool) -> None:
 REQUIRED = ("t", "x_d", "y_d", "active_law")
 
 
-def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
+def frames_of(run, sc: Scenario, times: np.ndarray) -> tuple[Frames, dict]:
     """Everything the frames show, for the frame ``times``, from the run's columns."""
     from ..model.generated import model_chain
     from ..scenarios.faults import describe
@@ -185,8 +190,8 @@ def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
     chain = model_chain(sc.model)
     st = loop_structure(sc)
     (xt, _), (yt, _), _ = st.tracked_columns
-    need = [*REQUIRED, *chain.coordinates, xt, yt]
-    missing = [c for c in dict.fromkeys(need) if c not in run.columns]
+    columns = [*REQUIRED, *chain.coordinates, xt, yt]
+    missing = [c for c in dict.fromkeys(columns) if c not in run.columns]
     if missing:
         raise UsageError(f"{run.path}: the trajectory lacks the column{'s' * (len(missing) > 1)} "
                          f"{', '.join(missing)}; it was written by linkedftc {run.version}: re-run "
@@ -203,7 +208,7 @@ def frames_of(run, sc, times: np.ndarray) -> tuple[Frames, dict]:
     starts = np.array([f.time for f in sc.failures])
     recent = recent_share(segs, starts, true_laws, times, RECENT_S)
     verdict = judge_saved(run)
-    need = float(verdict["criteria"]["share"])
+    need = float(verdict["criteria"]["share"])  # the share of the true law the verdict needs
     judged = {v["window"]: v for v in verdict["windows"]}
     status = []
     for w, k, share in zip(window, law, recent, strict=True):
@@ -285,7 +290,7 @@ def animate_run(run_dir, *, speed: float = 20.0, fps: float | None = None, size:
     bar = Progress(len(p.times), progress, p.speed / p.fps)
     writer = None
     try:
-        writer = FFmpegWriter(ffmpeg, tmp, p.size, p.fps) if p.kind == "mp4" else GifWriter(tmp, p.size, p.fps)
+        writer = FFmpegWriter(str(ffmpeg), tmp, p.size, p.fps) if p.kind == "mp4" else GifWriter(tmp, p.size, p.fps)
         every = max(1, len(p.times) // 200)
         for j in range(len(p.times)):
             writer.write(scene.render(j))

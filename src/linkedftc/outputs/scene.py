@@ -141,6 +141,7 @@ class Scene:
         return [trail, bodies, links, hinges, wheels, ring]
 
     def _panel(self, tracked_name, fs) -> None:
+        from matplotlib.artist import Artist
         from matplotlib.lines import Line2D
         from matplotlib.patches import Patch
 
@@ -154,7 +155,7 @@ class Scene:
                       ax.text(0.02, 0.60, "", fontsize=fs, va="top"),
                       ax.text(0.98, 0.60, "", fontsize=fs, va="top", ha="right", color="0.25"),
                       ax.text(0.02, 0.50, "", fontsize=fs, va="top")]
-        handles = [Patch(facecolor=c, edgecolor=c, label=f"wheel {n}") for n, c in WHEEL_STATES]
+        handles: list[Artist] = [Patch(facecolor=c, edgecolor=c, label=f"wheel {n}") for n, c in WHEEL_STATES]
         handles += [Line2D([], [], ls="", marker="o", mfc="none", mec=DRIVEN, mew=2, ms=9,
                            label="ringed: driven by the active law"),
                     Line2D([], [], ls="--", color=REFERENCE, label="reference path"),
@@ -237,6 +238,7 @@ class Scene:
         ring.set_data(centres[:, 0], centres[:, 1])
 
     def render(self, j: int) -> memoryview:
+        """Draw frame ``j`` over the kept background; its RGBA pixels."""
         f = self.f
         self.canvas.restore_region(self.background)
         self._update_chain(self.ax, self.over_artists, j)

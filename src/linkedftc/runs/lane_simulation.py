@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,8 +27,11 @@ from ..outputs.result import SimulationResult
 from ..scenarios.loop_inputs import initial_state, input_stream, loop_structure, pack_parameters
 from .simulation import CHUNK_STEPS, check_run_size, slip_check
 
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
-def lane_group_key(sc) -> tuple:
+
+def lane_group_key(sc: Scenario) -> tuple:
     """Scenarios with the same key can share one lane batch: the same loop structure and the
     same logging stride (every number else is per lane)."""
     return repr(loop_structure(sc)), max(1, int(round(sc.logging.interval / sc.dt)))
@@ -66,7 +70,7 @@ def simulate_lanes(scenarios: list, loop) -> list[SimulationResult]:
     x = np.ascontiguousarray(np.stack([initial_state(scenarios[i], st, U[0, :st.n_noise, i]) for i in lanes], axis=1))
     status = np.zeros(W, dtype=np.intc)
     done = np.zeros(W, dtype=np.int_)
-    events = [[] for _ in range(k)]
+    events: list[list[Any]] = [[] for _ in range(k)]
     # every run's rows, written in place by the C loop chunk after chunk (no copies); padding
     # lanes never write, so the table has a slot per run, not per lane
     logs = np.empty((k, int(n_steps.max()) // log_every + 2, n_log))

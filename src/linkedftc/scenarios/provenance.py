@@ -17,9 +17,13 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
 from ..model.generated import available_models, model_chain, model_manifest
 from .overrides import STRUCTURAL_KEYS, apply_override, current_law, knows, model_change
+
+if TYPE_CHECKING:
+    from ..scenarios.scenario import Scenario
 
 #: The label of a value the scenario did not give: a model parameter's, and any other.
 MODEL_DEFAULT, DEFAULT = "model default", "default"
@@ -193,21 +197,21 @@ def model_notices(old: dict, old_sources: Sources, new: dict, new_sources: Sourc
                 parts.append(f"{name} = {_shown(_value_at(old, k))}"
                              + (f" (now {_shown(_value_at(new, k))}, {source_of(k, new_sources)})"
                                 if source_of(k, new_sources) else ""))
-        labels = sorted({source_of(k, old_sources) for k in given})
+        labels = sorted({label for k in given if (label := source_of(k, old_sources)) is not None})
         lines.append(f"{head} [{table}] of {' and '.join(labels)} for {was} do not carry: " + ", ".join(parts))
     carried: dict[tuple[str, str], list[str]] = {}
     dropped: dict[tuple[str, str], list[str]] = {}
     for k, label in old_sources.items():
         table = _INDEX.sub("", k).split(".")[0]
-        given = source_of(k, new_sources)
-        if table in ("parameters", "plant") or given not in (label, None):
+        given_now = source_of(k, new_sources)
+        if table in ("parameters", "plant") or given_now not in (label, None):
             continue  # dropped above, or given again by these overrides
         listed = old.get(table)
         group = (f"[[{table}]]" if isinstance(listed, list) and any(isinstance(v, dict) for v in listed)
                  else table if isinstance(listed, list)
                  else f"[{table}]" if isinstance(old.get(table), dict) else "")
         value = _value_at(new, k)
-        if given == label and value is not None:
+        if given_now == label and value is not None:
             carried.setdefault((group, label), []).append(f"{k} = {_shown(value)}")
         else:  # reset by the change (a law the new model lacks, a signal it does not have)
             now = f"now {_shown(value)}, {DEFAULT}" if value is not None else f"not a key for {now_model(new)}"
@@ -238,7 +242,7 @@ def _unit(key: str, model: str) -> str:
     return next((UNITS[k] for k in (".".join(parts[:n]) for n in range(len(parts), 0, -1)) if k in UNITS), "")
 
 
-def parameter_record(sc) -> dict[str, dict]:
+def parameter_record(sc: Scenario) -> dict[str, dict]:
     """``{"parameters.m2": {"value": 30.0, "unit": "kg", "source": "scenario paper.toml"}, ...}``:
     every value of the resolved scenario ``sc`` (its :meth:`to_dict`, the plant's parameters in
     full where it has a [plant] table), with its unit and source."""
@@ -257,7 +261,7 @@ def parameter_record(sc) -> dict[str, dict]:
     return out
 
 
-def scenario_notices(sc) -> list[str]:
+def scenario_notices(sc: Scenario) -> list[str]:
     """What the resolved scenario asks for that its run will not do, one line each: failures
     that start at or after the end of the run, options without effect (see docs/choices.md,
     "Nothing dropped without a word")."""

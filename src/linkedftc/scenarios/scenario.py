@@ -21,6 +21,7 @@ import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -77,11 +78,17 @@ class Scenario:
     sigma_(k), k = 1..N, of the control laws (52); ``failures`` is the true sigma(t) (19)-(20),
     piecewise constant from each entry's time to the next."""
 
+    #: The scenario's name (it names the run folder: letters, digits and . _ - + only).
     name: str
+    #: What the scenario shows, in a sentence or two (shown by `linkedftc scenarios` and the report).
     description: str
+    #: The generated model it runs (`linkedftc models` lists them).
     model: str = "nominal"
+    #: The simulated time [s], a whole number of steps ``dt``.
     duration: float
+    #: The integration step [s] (at most [switching] T_min).
     dt: float
+    #: The model parameters p, in the order of the model's manifest (``parameter_dict`` names them).
     parameters: tuple[float, ...]
     #: [plant]: parameters of the simulated plant that differ from ``parameters`` (plant-model
     #: mismatch; the controller, filters and monitor keep ``parameters``), as (name, value) pairs.
@@ -92,17 +99,27 @@ class Scenario:
     sampling: Sampling | None = None
     #: [slip]: the no-slip check (scenarios/hardware.py); None: not checked.
     slip: Slip | None = None
+    #: [reference]: the reference path (22)-(24): its kind and that kind's parameters.
     reference: Reference
     #: The kinematic tracking law ([controller] kinematic): one of the model's laws.
     law: str
+    #: [gains]: the gains of the law (k1..k3 of (46), or the law's own) and k4 of (52).
     gains: Gains
+    #: [switching]: the filter pole gamma of (59) and the waiting time T_min between switchings (Remark 5).
     switching: Switching
+    #: [monitor]: the cost monitor (63) and its weights c1, c2, lambda and hysteresis.
     monitor: Monitor = field(default_factory=Monitor)
+    #: [initial]: the initial value of each measured signal (q and eta).
     initial: Initial
+    #: The failure patterns sigma_(k), k = 1..N, of the control laws (52) the controller covers.
     bank: tuple[Pattern, ...]
+    #: [[failures]]: the true schedule sigma(t) (19)-(20), from t = 0, in time order.
     failures: tuple[Failure, ...]
+    #: Whether a true pattern no law of the bank can compensate is allowed (else refused).
     allow_noncompensable: bool = False
+    #: [noise]: the standard deviation of each measured signal's noise and the seed.
     noise: Noise
+    #: [logging]: the interval between logged rows and whether the commanded torques are logged.
     logging: Logging = field(default_factory=Logging)
     #: [verdict]: the criteria of the run's fault-tolerance verdict (scenarios/criteria.py).
     verdict: Criteria = field(default_factory=Criteria)
@@ -128,7 +145,7 @@ class Scenario:
         given = dict(self.plant)
         return tuple(given.get(k, v) for k, v in self.parameter_dict().items())
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """A TOML-shaped plain dict (every key written) that :func:`load_scenario_dict` reads back."""
         m, n = self.monitor, self.noise
         return {
@@ -183,7 +200,7 @@ def shipped_scenarios() -> dict[str, str]:
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, object] | None = None,
                   source: str | Callable[[str], str] = "override") -> Scenario:
-    """A shipped scenario by name (``"paper"``) or a scenario file (``"runs/my.toml"``), with
+    """``name_or_path``: a shipped scenario by name (``"paper"``) or a scenario file (``"runs/my.toml"``), with
     ``overrides`` (dotted keys, labelled ``source``) applied to the file's values before anything
     is checked: the scenario that is validated is the one that runs, so a model named by an
     override is the only one read (the file's own model need not exist)."""
@@ -191,13 +208,13 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, object] | No
     sources = file_sources(data, f"scenario {label}")
     if not overrides:
         return load_scenario_dict(data, label, sources=sources)
-    later: dict = {}  # keys of tables the file leaves out: applied to the validated scenario, which has them
+    later: dict[str, object] = {}  # keys of tables the file leaves out: applied to the validated scenario
     notices = apply_tracked(data, sources, overrides, source, deferred=later)
     sc = load_scenario_dict(data, f"{label} (with overrides)", sources=sources, change_notices=tuple(notices))
     return sc.with_overrides(later, source) if later else sc
 
 
-def _read_scenario(name_or_path: str | Path) -> tuple[dict, str]:
+def _read_scenario(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
     """The TOML dict of a scenario file (``name`` defaulting to the file's stem) and how to name it."""
     text = str(name_or_path)
     if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
@@ -221,7 +238,7 @@ def _read_scenario(name_or_path: str | Path) -> tuple[dict, str]:
     return data, source
 
 
-def load_scenario_dict(data: dict, source: str, *, sources: Mapping[str, str] | None = None,
+def load_scenario_dict(data: dict[str, Any], source: str, *, sources: Mapping[str, str] | None = None,
                        change_notices: tuple[str, ...] = ()) -> Scenario:
     """Validate a TOML-shaped dict (as :func:`tomllib.loads` returns) into a :class:`Scenario`;
     ``sources`` labels its values (default: every value it holds is from ``scenario <source>``)."""

@@ -13,6 +13,7 @@ import difflib
 import math
 import numbers
 from collections.abc import Iterable
+from typing import Any
 
 from ..errors import UsageError
 
@@ -37,10 +38,11 @@ def is_number(value: object) -> bool:
 
 
 def is_integer(value: object) -> bool:
+    """Whether ``value`` is an integer number (not a bool)."""
     return isinstance(value, numbers.Integral) and is_number(value)
 
 
-def _table_holding(data: dict, key: str) -> str | None:
+def _table_holding(data: dict[str, Any], key: str) -> str | None:
     """The name of the table of ``data`` (one level down) that holds ``key``, if one does."""
     return next((name for name, value in data.items() if isinstance(value, dict) and key in value), None)
 
@@ -78,9 +80,11 @@ class Table:
         return UsageError(f"{self.origin}: {inside}unknown key '{key}'{suggest(str(key), keys)}; {listing}")
 
     def name(self, key: str) -> str:
+        """``key`` as the user wrote it, with the table it is under."""
         return f"{self.where} {key}" if self.where else key
 
     def fail(self, key: str, problem: str, value: object = MISSING) -> UsageError:
+        """The usage error naming the file, the key, the value given (if any) and the problem with its fix."""
         shown = "" if value is MISSING else f" = {value!r}"
         return UsageError(f"{self.origin}: {self.name(key)}{shown}: {problem}")
 
@@ -94,6 +98,8 @@ class Table:
         return Table(data, where, self.source, keys, kind=self.kind)
 
     def get(self, key: str, default: object = MISSING, example: object = "...") -> object:
+        """The value of ``key``, or ``default``; a missing required key is an error with an ``example`` (and the
+        table it was found in)."""
         if key in self.data:
             return self.data[key]
         if default is MISSING:
@@ -124,15 +130,17 @@ class Table:
 
     def integer(self, key: str, default: object = MISSING, *, ge: int | None = None,
                 example: object = "...") -> int:
+        """The integer ``key`` (or ``default``), checked to be >= ``ge``."""
         value = self.get(key, default, example)
         if not is_integer(value):
             what = type(value).__name__
             raise self.fail(key, f"must be an integer, not {what}; e.g. {key} = {example}", value)
         if ge is not None and int(value) < ge:  # type: ignore[call-overload]
             raise self.fail(key, f"must be >= {ge}; e.g. {key} = {example}", value)
-        return int(value)  # type: ignore[call-overload]
+        return int(value)  # type: ignore[call-overload, no-any-return]
 
     def string(self, key: str, default: object = MISSING, *, example: object = '"..."') -> str:
+        """The string ``key`` (or ``default``)."""
         value = self.get(key, default, example)
         if not isinstance(value, str):
             raise self.fail(key, f"must be a string (in quotes), not {type(value).__name__}; "
@@ -140,12 +148,14 @@ class Table:
         return value
 
     def boolean(self, key: str, default: object = MISSING) -> bool:
+        """The boolean ``key`` (or ``default``)."""
         value = self.get(key, default, "false")
         if not isinstance(value, bool):
             raise self.fail(key, f"must be true or false, not {type(value).__name__}", value)
         return value
 
-    def array(self, key: str, example: object = "[...]") -> list:
+    def array(self, key: str, example: object = "[...]") -> list[Any]:
+        """The non-empty array ``key`` (required)."""
         value = self.get(key, MISSING, example)
         if not isinstance(value, list):
             what = type(value).__name__
