@@ -29,7 +29,7 @@ from ..model.chain import Chain
 from .tables import Table, is_number
 
 if TYPE_CHECKING:
-    from .sections import Failure
+    pass
 
 ALLOCATIONS = {"exact": "redistributed pseudo-inverse, least squares on the box beyond the limits",
                "rpi": "redistributed pseudo-inverse", "clip": "saturate the minimum-norm G^+ v"}
