@@ -18,9 +18,10 @@ reference) is not the ideal motion: the table is about the path, not the transie
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
@@ -28,8 +29,37 @@ from ..errors import UsageError
 from ..model.generated import load_model, model_chain
 from . import reference as ref
 
-if TYPE_CHECKING:
-    from ..scenarios.scenario import Scenario
+
+class _Reference(Protocol):
+    @property
+    def kind(self) -> str: ...
+    @property
+    def params(self) -> tuple[float, ...]: ...
+
+
+class _Pattern(Protocol):
+    @property
+    def label(self) -> str: ...
+    @property
+    def sigma(self) -> tuple[int, ...]: ...
+
+
+class _Scenario(Protocol):
+    """What the feasibility check reads of a run's description (a ``scenarios.Scenario`` has it):
+    the loop knows no scenario file, only these fields."""
+
+    @property
+    def model(self) -> str: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def reference(self) -> _Reference: ...
+    @property
+    def plant_parameters(self) -> tuple[float, ...]: ...
+    @property
+    def bank(self) -> Sequence[_Pattern]: ...
 
 
 @dataclass(frozen=True)
@@ -55,7 +85,7 @@ def ideal_motion(model: str, law, kind: str, params, parameters, times: np.ndarr
     return r, rows[:n_q], rows[n_q:]
 
 
-def ideal_torques(sc: Scenario, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def ideal_torques(sc: _Scenario, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(times, pattern label -> (torques (n, n_wheels), the largest relative shortfall)) along the
     ideal motion of ``sc``'s reference (with the plant's parameters: the robots as they are)."""
     chain = model_chain(sc.model)
@@ -88,7 +118,7 @@ def ideal_torques(sc: Scenario, n_points: int = 2001) -> tuple[np.ndarray, dict[
     return times, out  # type: ignore[return-value]
 
 
-def pattern_needs(sc: Scenario, n_points: int = 2001) -> list[PatternNeed]:
+def pattern_needs(sc: _Scenario, n_points: int = 2001) -> list[PatternNeed]:
     """For each pattern of the bank of scenario ``sc``, the torques the ideal tracking needs at ``n_points`` times
     of the reference."""
     times, torques = ideal_torques(sc, n_points)

@@ -24,6 +24,7 @@ class Progress:
         self.drawn = False
 
     def update(self, done: int) -> None:
+        """Redraw the progress after ``done`` steps (a bar on a terminal, or a line now and then)."""
         if self.mode is None:
             return
         now, frac = self.clock(), done / self.total
@@ -47,6 +48,7 @@ class Progress:
                   f"simulated), {elapsed:.0f} s elapsed, about {eta:.0f} s left", file=out, flush=True)
 
     def close(self) -> None:
+        """End the bar's line."""
         if self.drawn:
             print(file=self.stream or sys.stderr)
             self.drawn = False
