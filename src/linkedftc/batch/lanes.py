@@ -18,12 +18,16 @@ from __future__ import annotations
 import hashlib
 import math
 from collections import deque
+from typing import TYPE_CHECKING
 
 from ..errors import UsageError
 from ..loop.inputs import loop_structure
 from ..loop.lane_loop import get_lane_loop
 from ..loop.lane_simulation import lane_group_key
 from ..loop.simulation import max_run_bytes, run_bytes
+
+if TYPE_CHECKING:
+    from .spec import SweepSpec
 
 LANE_MODES = ("vector", "exact", "off")
 
@@ -35,7 +39,7 @@ def check_lanes(lanes: str) -> str:
     return lanes
 
 
-def lane_libraries(spec, lanes: str, log) -> tuple[dict, dict, dict]:
+def lane_libraries(spec: SweepSpec, lanes: str, log) -> tuple[dict, dict, dict]:
     """Per distinct structure (its repr): the lane library's name and width (absent where the
     structure has no lane loop), and the libraries' bytes with their SHA-256 (for Dask)."""
     names: dict[str, str] = {}

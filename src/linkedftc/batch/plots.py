@@ -21,12 +21,16 @@ import os
 import textwrap
 from collections import Counter
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..outputs.plots import new_figure
 from .catalogue import CATALOGUE, geometric, spans_decades
 from .metrics import cell_number, is_number_text
+
+if TYPE_CHECKING:
+    from .spec import SweepSpec
 
 #: The unit of each run metric (batch.metrics.RUN_METRICS), from the catalogue.
 METRIC_UNITS = {name: m.unit for name, m in CATALOGUE.items()}
@@ -45,13 +49,13 @@ def metric_unit(base, metric: str) -> str:
     return unit
 
 
-def metric_label(spec, metric: str) -> str:
+def metric_label(spec: SweepSpec, metric: str) -> str:
     """``metric [unit]``, the unit read from the base scenario's model."""
     unit = metric_unit(spec.base, metric)
     return f"{metric} [{unit}]" if unit else metric
 
 
-def field_label(spec, field: str) -> str:
+def field_label(spec: SweepSpec, field: str) -> str:
     """A varied field with its unit where it has one: a parameter's, or s for a time."""
     from ..model.generated import model_manifest
 
@@ -67,7 +71,7 @@ def field_label(spec, field: str) -> str:
     return field
 
 
-def _title(fig, spec, what: str) -> None:
+def _title(fig, spec: SweepSpec, what: str) -> None:
     """What the figure shows, wrapped to its width, then the sweep and its base scenario."""
     width = int(11 * fig.get_figwidth())  # characters of 10-pt text across the figure
     fig.suptitle(f"{textwrap.fill(what, width)}\nsweep {spec.source} (base scenario '{spec.base_name}')",
@@ -84,7 +88,7 @@ def _numeric(values) -> bool:
     return all(is_number_text(v) for v in values)
 
 
-def heatmap(spec, agg: list[dict], folder: Path, rows: list[dict] | None = None) -> Path | None:
+def heatmap(spec: SweepSpec, agg: list[dict], folder: Path, rows: list[dict] | None = None) -> Path | None:
     """The [analysis] heatmap (the mean of a metric over two grid axes) as heatmap.png; None when the spec asks for
     none."""
     hm = spec.heatmap
@@ -171,7 +175,7 @@ def _band_text(n: int) -> str:
     return "5-95 %" if n >= 10 else "min-max"
 
 
-def sweep_layout(spec, rows: list[dict], f: str) -> dict:
+def sweep_layout(spec: SweepSpec, rows: list[dict], f: str) -> dict:
     """How the figure of field ``f`` is drawn: its x values and kind, the second field (one line
     per value), the fields folded into each point, and whether a point's runs are replicates."""
     fields = [g for g in spec.varied if g != "noise.seed" and len(_values(rows, g)) >= 2]
@@ -188,7 +192,7 @@ def sweep_layout(spec, rows: list[dict], f: str) -> dict:
             "replicates": n_seeds if n_seeds >= 2 and not rest else 0}
 
 
-def _what(spec, rows: list[dict], f: str, lay: dict) -> str:
+def _what(spec: SweepSpec, rows: list[dict], f: str, lay: dict) -> str:
     """The figure's title: what each mark is."""
     metrics = ", ".join(spec.curves)
     head = f"{metrics} against {f}" + (f", one {'colour' if lay['numeric'] else 'group'} per value of "
@@ -247,7 +251,7 @@ def _draw(ax, rows: list[dict], m: str, f: str, lay: dict) -> np.ndarray:
     return np.concatenate(drawn) if drawn else np.zeros(0)
 
 
-def curve_figure(spec, rows: list[dict], f: str):
+def curve_figure(spec: SweepSpec, rows: list[dict], f: str):
     """The figure of every analysed metric against field ``f`` (None when ``f`` takes one value)."""
     lay = sweep_layout(spec, rows, f)
     if len(lay["values"]) < 2:
@@ -280,7 +284,7 @@ def curve_figure(spec, rows: list[dict], f: str):
     return fig
 
 
-def curves(spec, rows: list[dict], folder: Path) -> list[Path]:
+def curves(spec: SweepSpec, rows: list[dict], folder: Path) -> list[Path]:
     """For each varied field: each metric against that field (see the module docstring)."""
     out = []
     for f in [g for g in spec.varied if g != "noise.seed"]:
@@ -299,7 +303,7 @@ def _save(fig, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def plot_sweep(spec, rows: list[dict], agg: list[dict], folder: Path) -> list[Path]:
+def plot_sweep(spec: SweepSpec, rows: list[dict], agg: list[dict], folder: Path) -> list[Path]:
     """Every figure of a sweep (its curves and heatmap) into ``folder``; the paths written."""
     paths = curves(spec, rows, folder)
     hm = heatmap(spec, agg, folder, rows)

@@ -37,7 +37,7 @@ def lane_group_key(sc: Scenario) -> tuple:
     return repr(loop_structure(sc)), max(1, int(round(sc.logging.interval / sc.dt)))
 
 
-def simulate_lanes(scenarios: list, loop) -> list[SimulationResult]:
+def simulate_lanes(scenarios: list[Scenario], loop) -> list[SimulationResult]:
     """Simulate up to ``loop.width`` scenarios of ``loop.structure`` at once (see the module)."""
     t_start = time.perf_counter()
     W, st = loop.width, loop.structure
