@@ -217,6 +217,19 @@ def test_the_cache_key_covers_every_source_of_the_step():
     assert {"files", "chain", "measured_signals"} <= set(MANIFEST_KEYS)
 
 
+def test_no_source_file_is_hidden_by_an_ignore_rule():
+    """A part named like an ignored folder (runs/ of run folders) is still in the repository:
+    every file of the runtime, tests and benchmarks is seen by git (a fresh clone has it)."""
+    if not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    files = [p.relative_to(ROOT).as_posix() for d in ("src", "tests", "benchmarks") for p in (ROOT / d).rglob("*")
+             if p.is_file() and "__pycache__" not in p.parts and ".egg-info" not in p.as_posix()
+             and p.suffix in (".py", ".toml", ".c", ".h", ".js")]
+    res = subprocess.run(["git", "check-ignore", "--no-index", "--stdin"], cwd=ROOT, input="\n".join(files),
+                         capture_output=True, text=True)
+    assert res.stdout.strip() == "", f"ignored by .gitignore, so not committed: {res.stdout.split()}"
+
+
 def test_pyproject_ships_every_package_and_its_data():
     tool = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     packages = {_name(p) for p in SRC.rglob("__init__.py") if "__pycache__" not in p.parts}
