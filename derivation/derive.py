@@ -49,6 +49,11 @@ class Derived:
         return self.model
 
 
+#: Called with each derivation derive() finishes, and whether its identities were checked:
+#: name -> f(derived, checked) (``linkedftc derive`` registers the derivation cache here).
+AFTER_DERIVE: dict[str, Callable[[Derived, bool], None]] = {}
+
+
 def derive(model: ChainModel | str = "nominal", check: bool = True,
            log: Callable[[str], None] | None = None) -> Derived:
     """Derive M, E, B, A, S, the reduced dynamics, the constraint forces, the redundancy table and (where its
@@ -87,6 +92,8 @@ def derive(model: ChainModel | str = "nominal", check: bool = True,
     derived = Derived(model, ex, table, timings, laws)
     if check:
         step("identities", lambda: check_identities(derived))
+    for hook in AFTER_DERIVE.values():
+        hook(derived, check)
     return derived
 
 

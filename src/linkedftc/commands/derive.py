@@ -110,6 +110,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     output = import_derivation("output")
     derive = import_derivation("derive")
+    # Each derivation is also kept for `linkedftc verify --model` (derivation_cache).
+    import_derivation("derivation_cache").keep_derivations(notice=lambda s: print(s, file=sys.stderr),
+                                                           timing=print if args.timings else None)
     try:
         emit.write_generated(out, tuple(models), log=print, force=args.force, timings=args.timings)
     except output.OutputError as exc:

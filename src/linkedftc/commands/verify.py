@@ -5,11 +5,14 @@ nominal model: every item is `verified`, `erratum` (the printed form is inconsis
 the rest of the paper; the detail gives the consistent form and the evidence) or `failed`
 (the derivation disagrees and nothing in the paper explains it).
 
-With --model NAME, the model is derived and checked without the paper: M and M1bar
+With --model NAME, the model is checked without the paper: M and M1bar
 symmetric positive definite, S^T A^T = 0 and the ranks of A and S, the energy balance of
 the unforced motion, a second route through Kane's method, the generated CasADi functions
 against SymPy, and the redundancy table against numerical ranks.  Exit 0 when nothing
-failed, 1 otherwise.
+failed, 1 otherwise.  The derivation checked is the one `linkedftc derive` cached for exactly
+this description and derivation code (derivation_cache: keyed by both, and the SymPy and
+CasADi versions); without one the model is derived once, saying so, and cached; --rederive
+derives it again whatever the cache holds.
 
 --html FILE and --markdown FILE also write the verification, rendered: every item with the
 printed and the derived form typeset (presentation MathML in one self-contained HTML file;
@@ -40,6 +43,9 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
                         "instead of the paper check")
     p.add_argument("--description", metavar="FILE", type=Path, default=None,
                    help="run the model-independent checks of the model a TOML description FILE describes")
+    p.add_argument("--rederive", action="store_true",
+                   help="with --model / --description: derive the model again instead of checking its cached "
+                        "derivation (the new derivation replaces the cached one)")
     p.add_argument("--json", action="store_true", help="print a JSON list of {id, equation, status, detail}")
     p.add_argument("--html", metavar="FILE", type=Path, default=None,
                    help="also write the verification rendered as one self-contained HTML file (MathML)")
@@ -88,9 +94,12 @@ def run(args: argparse.Namespace) -> int:
         mdl = import_derivation("model")
         model = mdl.register(import_derivation("description").load_description(args.description),
                              str(args.description))
-        return _run_model(model.name, args.json, outputs, args.force)
+        return _run_model(model.name, args.json, outputs, args.force, args.rederive)
     if args.model is not None:
-        return _run_model(args.model, args.json, outputs, args.force)
+        return _run_model(args.model, args.json, outputs, args.force, args.rederive)
+    if args.rederive:
+        raise UsageError("--rederive applies to --model NAME or --description FILE (the paper check always derives); "
+                         "add one of them, or drop --rederive")
     verify = import_derivation("verify")
     if outputs:
         sections = verify.run_sections()
@@ -106,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
     return 1 if any(r.status == "failed" for r in records) else 0
 
 
-def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None, force: bool = False) -> int:
+def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None, force: bool = False,
+               rederive: bool = False) -> int:
     model = import_derivation("model")
     if name in model.BROKEN:
         raise UsageError(model.BROKEN[name])
@@ -116,20 +126,40 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
                          "or check your own with --description FILE")
     derive = import_derivation("derive")
     generic = import_derivation("verify_generic")
+    cache = import_derivation("derivation_cache")
     log = None if as_json else (lambda line: print(line, file=sys.stderr, flush=True))
-    t0 = time.perf_counter()
+    notice = lambda line: print(line, file=sys.stderr, flush=True)  # noqa: E731
     try:
-        dv = derive.derive(name, check=False, log=log)
+        got = cache.obtain(model.MODELS[name], lambda: _derive_once(derive, name, rederive, notice, log),
+                           log=notice, fresh=rederive)
     except (derive.DescriptionError, derive.DerivationError) as exc:
         raise UsageError(f"{exc}; fix the description: {model.source_of(name)}") from None
+    dv = got.derived
     t1 = time.perf_counter()
     records = generic.run_model_checks(dv, log=log)
     t2 = time.perf_counter()
     if as_json:
         print(json.dumps([r.as_dict() for r in records], indent=2))
     else:
-        print(generic.format_table(records, title=f"model '{name}': derived in {t1 - t0:.1f} s, "
-                                                  f"checked in {t2 - t1:.1f} s"))
+        print(generic.format_table(records, title=f"model '{name}': {_provenance(got)}, checked in {t2 - t1:.1f} s"))
     if outputs:
         _write(outputs, import_derivation("verify_render").model_report(dv, records), force)
     return 1 if any(r.status == "failed" for r in records) else 0
+
+
+def _derive_once(derive, name: str, rederive: bool, notice, log):
+    """The model's derivation, computed now (the cache had none, or --rederive), saying so."""
+    why = "--rederive" if rederive else "no cached derivation of this description and derivation code"
+    notice(f"linkedftc verify: deriving model '{name}' ({why}); it is cached for the next verify")
+    return derive.derive(name, check=False, log=log)
+
+
+def _provenance(got) -> str:
+    """Where the checked derivation came from, for the table's title."""
+    if got.cached:
+        when = time.strftime("%Y-%m-%d %H:%M", time.localtime(got.entry.written))
+        by = "derive" if got.entry.checked else "verify"
+        return (f"cached derivation loaded in {got.seconds:.1f} s (derived in {got.entry.seconds:.1f} s by `linkedftc "
+                f"{by}` at {when}; {got.path.name})")
+    kept = f"cached as {got.path.name}" if got.path is not None else "not cached"
+    return f"derived in {got.seconds:.1f} s ({kept})"
