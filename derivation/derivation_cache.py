@@ -32,6 +32,7 @@ import contextlib
 import hashlib
 import pickle
 import platform
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -108,17 +109,32 @@ def _read(path: Path, key: str, model: ChainModel) -> tuple[Entry | None, str]:
     return entry, ""
 
 
+_HELD = threading.local()  # the entries whose lock this thread holds (``_HELD.paths``)
+
+
+def _holding(path: Path) -> bool:
+    return path in getattr(_HELD, "paths", set())
+
+
 @contextlib.contextmanager
 def _locked(path: Path):
-    """Hold ``<entry>.lock`` (waiting for it): one writer per entry across processes."""
+    """Hold ``<entry>.lock`` (waiting for it): one writer per entry across processes and threads.
+    A thread that holds it already (``obtain`` deriving, and derive's hook storing) just goes on."""
+    if _holding(path):
+        yield
+        return
     lock = FileLock(path.with_suffix(".lock"))
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         lock.acquire(wait=True)
     except OSError as exc:
         raise CacheNotWritable(path.parent, exc) from None
-    with lock:
-        yield
+    _HELD.paths = getattr(_HELD, "paths", set()) | {path}
+    try:
+        with lock:
+            yield
+    finally:
+        _HELD.paths = _HELD.paths - {path}
 
 
 def _entry_of(dv: Derived, key: str, checked: bool) -> Entry:
@@ -130,6 +146,8 @@ def store(dv: Derived, log: Log | None = None, checked: bool = True) -> Path | N
     ``log`` when the folder cannot be written (the derivation itself stays valid)."""
     key = derivation_key(dv.model)
     path = entry_path(dv.model, key)
+    if _holding(path):  # inside obtain(), which stores this derivation itself when derive() returns
+        return path
     try:
         with _locked(path):
             install_entry(path, key, _dumps(_entry_of(dv, key, checked)))

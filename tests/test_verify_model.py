@@ -95,9 +95,11 @@ def test_checks_bite(wrong, derived, generic):
     assert must_fail <= failed, f"{wrong}: expected {must_fail} to fail, failed {failed}"
 
 
-def test_cli_model_table_and_json(derived, generic, monkeypatch, capsys):
+def test_cli_model_table_and_json(derived, generic, monkeypatch, capsys, tmp_path):
     from linkedftc.cli import main
     from linkedftc.derivation import derive as derive_module
+
+    monkeypatch.setenv("LINKEDFTC_CACHE", str(tmp_path))  # the derivation cache holds no nominal
 
     monkeypatch.setattr(derive_module, "derive", lambda name, **kw: derived(name))
     monkeypatch.setattr(generic, "run_model_checks", lambda dv, **kw: records_of(dv.model.name, derived, generic))
@@ -112,9 +114,11 @@ def test_cli_model_table_and_json(derived, generic, monkeypatch, capsys):
     assert all(set(d) == {"id", "equation", "status", "detail"} for d in data)
 
 
-def test_cli_model_exit_1_when_a_check_fails(derived, generic, monkeypatch, capsys):
+def test_cli_model_exit_1_when_a_check_fails(derived, generic, monkeypatch, capsys, tmp_path):
     from linkedftc.cli import main
     from linkedftc.derivation import derive as derive_module
+
+    monkeypatch.setenv("LINKEDFTC_CACHE", str(tmp_path))  # the wrong derivation is cached only here
 
     make, checks, _ = WRONG["M not symmetric"]
     monkeypatch.setattr(derive_module, "derive", lambda name, **kw: make(derived(name)))

@@ -406,6 +406,7 @@ def test_cli_model_report(monkeypatch, derived, tmp_path, capsys):
     from linkedftc.derivation import derive, verify_generic
 
     real = verify_generic.run_model_checks
+    monkeypatch.setenv("LINKEDFTC_CACHE", str(tmp_path))  # the derivation cache: this test's own
     monkeypatch.setattr(derive, "derive", lambda name, check=True, log=None: derived(name))
     monkeypatch.setattr(verify_generic, "run_model_checks",
                         lambda dv, log=None: real(dv, checks=["constraints", "redundancy"]))
