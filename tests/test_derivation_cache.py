@@ -11,6 +11,7 @@ Every derivation here is of one robot (`single`, a few seconds).
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import pickle
 import subprocess
@@ -275,6 +276,13 @@ def _verify_after_derive(main, derive, desc, text, folder, monkeypatch, capsys, 
     assert "deriving model 'my-one' (no cached derivation" in err
     assert "derived in" in out and "cached as derivation-my-one-" in out
     assert len(list(folder.glob("derivation-my-one-*.pickle"))) == 2
+
+    forget()
+    assert main(["verify", "--description", str(desc), "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert len(calls) == 1 and [d["id"] for d in json.loads(out)] == ["StAt", "rank-A", "rank-S", "redundancy"]
+    assert err.startswith("linkedftc verify: model 'my-one': cached derivation loaded in")
+    assert len(err.splitlines()) == 1
 
     forget()
     assert main(["verify", "--description", str(desc), "--rederive"]) == 0

@@ -138,10 +138,12 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
     t1 = time.perf_counter()
     records = generic.run_model_checks(dv, log=log)
     t2 = time.perf_counter()
+    title = f"model '{name}': {_provenance(got)}, checked in {t2 - t1:.1f} s"
     if as_json:
+        notice(f"linkedftc verify: {title}")  # which derivation was checked: stdout stays the JSON list
         print(json.dumps([r.as_dict() for r in records], indent=2))
     else:
-        print(generic.format_table(records, title=f"model '{name}': {_provenance(got)}, checked in {t2 - t1:.1f} s"))
+        print(generic.format_table(records, title=title))
     if outputs:
         _write(outputs, import_derivation("verify_render").model_report(dv, records), force)
     return 1 if any(r.status == "failed" for r in records) else 0
