@@ -1,4 +1,4 @@
-"""The derivation cache (derivation/derivation_cache.py): `linkedftc derive` keeps each derivation,
+"""The derivation cache (derivation/emission/derivation_cache.py): `linkedftc derive` keeps each derivation,
 `linkedftc verify --model` checks the emitted functions against it instead of deriving again.
 
 What must hold: the key changes with the description (a default, the text), the derivation's
@@ -24,9 +24,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from linkedftc.derivation import derivation_cache as cache
-from linkedftc.derivation import emit
-from linkedftc.derivation.model import MODELS
+from linkedftc.derivation.description.model import MODELS
+from linkedftc.derivation.emission import derivation_cache as cache
+from linkedftc.derivation.emission import emit
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -66,18 +66,20 @@ def test_the_key_follows_the_description():
     assert cache.derivation_key(other) != key
 
 
-def test_the_key_follows_the_derivation_code_and_the_versions(tmp_path, monkeypatch):
+def test_the_key_follows_the_derivation_code_and_the_versions(monkeypatch):
     model = MODELS["single"]
     key = cache.derivation_key(model)
-    copies = []
-    for src in emit.emitting_sources():  # the same sources, copied: the same key
-        dst = tmp_path / src.name
-        dst.write_bytes(src.read_bytes())
-        copies.append(dst)
-    monkeypatch.setattr(emit, "emitting_sources", lambda: copies)
+    sources = emit.emitting_sources()
+    assert any(p.name == "lagrange.py" for p in sources)
+
+    class Edited(type(Path())):  # the file as it would read with one comment more
+        def read_bytes(self):
+            return super().read_bytes() + b"\n# one comment more\n"
+
+    monkeypatch.setattr(emit, "emitting_sources", lambda: list(sources))
     assert cache.derivation_key(model) == key
-    lagrange = next(p for p in copies if p.name == "lagrange.py")
-    lagrange.write_text(lagrange.read_text() + "\n# one comment more\n")
+    monkeypatch.setattr(emit, "emitting_sources", lambda: [Edited(p) if p.name == "lagrange.py" else p
+                                                           for p in sources])
     assert cache.derivation_key(model) != key
     monkeypatch.undo()
     assert cache.derivation_key(model) == key
@@ -92,7 +94,8 @@ def test_the_key_covers_every_module_derive_runs_and_is_the_same_in_another_proc
     object address: another process (another PYTHONHASHSEED) computes the same."""
     code = ("import sys, linkedftc.derivation.derive\n"
             "loaded = [m.__file__ for n, m in sys.modules.items() if n.startswith('linkedftc.derivation')]\n"
-            "from linkedftc.derivation import derivation_cache as c; from linkedftc.derivation.model import MODELS\n"
+            "from linkedftc.derivation.emission import derivation_cache as c\n"
+            "from linkedftc.derivation.description.model import MODELS\n"
             "print(c.derivation_key(MODELS['single'])); print('\\n'.join(loaded))")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True,
                          env={**os.environ, "PYTHONHASHSEED": "12345"})
@@ -224,7 +227,7 @@ def test_an_unwritable_folder_costs_one_notice(single, tmp_path, monkeypatch):
 @pytest.fixture
 def quick_checks(monkeypatch):
     """verify --model runs two of its checks only (this file tests where the derivation comes from)."""
-    from linkedftc.derivation import verify_generic
+    from linkedftc.derivation.checks.chain import verify as verify_generic
 
     real = verify_generic.run_model_checks
     monkeypatch.setattr(verify_generic, "run_model_checks",
@@ -237,7 +240,7 @@ def test_verify_uses_what_derive_cached_and_notices_a_changed_default(tmp_path, 
     after a mass default changes in the file, verify derives again (saying so) and caches that."""
     from linkedftc.cli import main
     from linkedftc.derivation import derive
-    from linkedftc.derivation import model as mdl
+    from linkedftc.derivation.description import model as mdl
 
     def forget():  # a process reads one description per name: each command here is a new process
         mdl.MODELS.pop("my-one", None)

@@ -9,10 +9,10 @@ With --model NAME, the model is checked without the paper: M and M1bar
 symmetric positive definite, S^T A^T = 0 and the ranks of A and S, the energy balance of
 the unforced motion, a second route through Kane's method, the generated CasADi functions
 against SymPy, and the redundancy table against numerical ranks.  Exit 0 when nothing
-failed, 1 otherwise.  The derivation checked is the one `linkedftc derive` cached for exactly
-this description and derivation code (derivation_cache: keyed by both, and the SymPy and
-CasADi versions); without one the model is derived once, saying so, and cached; --rederive
-derives it again whatever the cache holds.
+failed, 1 otherwise.  The derivation checked is the one `linkedftc derive` cached for
+exactly this description and derivation code (derivation/emission/derivation_cache.py: keyed
+by both and the SymPy and CasADi versions); without one the model is derived once, saying
+so, and cached; --rederive derives it again whatever the cache holds.
 
 --html FILE and --markdown FILE also write the verification, rendered: every item with the
 printed and the derived form typeset (presentation MathML in one self-contained HTML file;
@@ -77,7 +77,7 @@ _EXT = {"html": "html", "markdown": "md"}
 
 
 def _write(outputs: dict[str, Path], doc, force: bool) -> None:
-    render = import_derivation("verify_render")
+    render = import_derivation("rendering.verification")
     for fmt, path in outputs.items():
         try:
             render.write(doc, path, fmt, force=force)
@@ -91,8 +91,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("give --model NAME or --description FILE, not both")
     outputs = _outputs(args)
     if args.description is not None:
-        mdl = import_derivation("model")
-        model = mdl.register(import_derivation("description").load_description(args.description),
+        mdl = import_derivation("description.model")
+        model = mdl.register(import_derivation("description.reader").load_description(args.description),
                              str(args.description))
         return _run_model(model.name, args.json, outputs, args.force, args.rederive)
     if args.model is not None:
@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     if args.rederive:
         raise UsageError("--rederive applies to --model NAME or --description FILE (the paper check always derives); "
                          "add one of them, or drop --rederive")
-    verify = import_derivation("verify")
+    verify = import_derivation("checks.paper.verify")
     if outputs:
         sections = verify.run_sections()
         records = [r for _, recs in sections for r in recs]
@@ -111,13 +111,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(verify.format_table(records))
     if outputs:
-        _write(outputs, import_derivation("verify_render").paper_report(sections), args.force)
+        _write(outputs, import_derivation("rendering.verification").paper_report(sections), args.force)
     return 1 if any(r.status == "failed" for r in records) else 0
 
 
 def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None, force: bool = False,
                rederive: bool = False) -> int:
-    model = import_derivation("model")
+    model = import_derivation("description.model")
     if name in model.BROKEN:
         raise UsageError(model.BROKEN[name])
     if name not in model.MODELS:
@@ -125,8 +125,8 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
         raise UsageError(f"unknown model '{name}'{suggest(name, known)}; available models: {', '.join(known)}; "
                          "or check your own with --description FILE")
     derive = import_derivation("derive")
-    generic = import_derivation("verify_generic")
-    cache = import_derivation("derivation_cache")
+    generic = import_derivation("checks.chain.verify")
+    cache = import_derivation("emission.derivation_cache")
     log = None if as_json else (lambda line: print(line, file=sys.stderr, flush=True))
     notice = lambda line: print(line, file=sys.stderr, flush=True)  # noqa: E731
     try:
@@ -145,7 +145,7 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
     else:
         print(generic.format_table(records, title=title))
     if outputs:
-        _write(outputs, import_derivation("verify_render").model_report(dv, records), force)
+        _write(outputs, import_derivation("rendering.verification").model_report(dv, records), force)
     return 1 if any(r.status == "failed" for r in records) else 0
 
 
