@@ -223,6 +223,25 @@ def test_an_unwritable_folder_costs_one_notice(single, tmp_path, monkeypatch):
     assert len(lines) == 2 and all("cannot be written" in s and "LINKEDFTC_CACHE" in s for s in lines)
 
 
+class _TooDeep:
+    """Pickles as an expression nested deeper than the recursion limit does."""
+
+    def __reduce_ex__(self, protocol):
+        raise RecursionError("maximum recursion depth exceeded while pickling an object")
+
+
+@pytest.mark.parametrize("value, why", [(_TooDeep(), "RecursionError"), (lambda q: q, "Can't pickle")],
+                         ids=["too deep", "a lambda"])
+def test_a_derivation_that_does_not_pickle_is_not_cached(single, folder, value, why):
+    """One line, no entry; the derivation is used all the same."""
+    dv = dataclasses.replace(single, exprs={**single.exprs, "odd": value})
+    lines = []
+    assert cache.store(dv, lines.append) is None
+    got = cache.obtain(MODELS["single"], lambda: dv, lines.append)
+    assert got.derived is dv and got.path is None and not list(folder.glob("*.pickle"))
+    assert len(lines) == 2 and all("cannot be pickled" in s and why in s for s in lines), lines
+
+
 # --- the commands -------------------------------------------------------------------------------
 @pytest.fixture
 def quick_checks(monkeypatch):

@@ -83,9 +83,17 @@ class Entry:
     written: float  # time.time() when it was stored
 
 
+class NotPicklable(Exception):
+    """A derivation pickle cannot write (an expression nested deeper than the recursion limit,
+    a value of a type pickle does not know): it is then simply not cached."""
+
+
 def _dumps(entry: Entry) -> bytes:
-    with ca.global_pickle_context():
-        return pickle.dumps(entry, protocol=pickle.HIGHEST_PROTOCOL)
+    try:
+        with ca.global_pickle_context():
+            return pickle.dumps(entry, protocol=pickle.HIGHEST_PROTOCOL)
+    except (RecursionError, pickle.PicklingError, TypeError, AttributeError) as exc:
+        raise NotPicklable(f"{type(exc).__name__}: {str(exc)[:80]}") from None
 
 
 def _loads(data: bytes) -> object:
@@ -155,6 +163,10 @@ def store(dv: Derived, log: Log | None = None, checked: bool = True) -> Path | N
         if log:
             log(f"linkedftc: the derivation of '{dv.model.name}' is not cached: the cache folder {exc.folder} "
                 f"cannot be written ({exc.reason}); set LINKEDFTC_CACHE to a writable folder to keep it")
+        return None
+    except NotPicklable as exc:
+        if log:
+            log(f"linkedftc: the derivation of '{dv.model.name}' is not cached: it cannot be pickled ({exc})")
         return None
     return path
 
@@ -226,6 +238,10 @@ def obtain(model: ChainModel, derive: Callable[[], Derived], log: Log | None = N
             seconds = time.perf_counter() - t0
             install_entry(path, key, _dumps(_entry_of(dv, key, checked=False)))
             return Obtained(dv, False, path, None, seconds)
+    except NotPicklable as exc:
+        if log:
+            log(f"linkedftc: the derivation of '{model.name}' is not cached: it cannot be pickled ({exc})")
+        return Obtained(dv, False, None, None, seconds)
     except CacheNotWritable as exc:
         if log:
             log(f"linkedftc: the cache folder {exc.folder} cannot be written ({exc.reason}); the derivation "
@@ -236,4 +252,6 @@ def obtain(model: ChainModel, derive: Callable[[], Derived], log: Log | None = N
             seconds = time.perf_counter() - t0
         return Obtained(dv, False, None, None, seconds)
 
-__all__ = ["derivation_key", "entry_path", "store", "keep_derivations", "load", "obtain", "Entry", "Obtained", "FORMAT"]
+
+__all__ = ["derivation_key", "entry_path", "store", "keep_derivations", "load", "obtain", "Entry", "Obtained",
+           "NotPicklable", "FORMAT"]
