@@ -113,6 +113,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     output = import_derivation("emission.output")
     derive = import_derivation("derive")
+    # Each derivation is also kept for `linkedftc verify --model` (derivation_cache).
+    cache = import_derivation("emission.derivation_cache")
+    cache.keep_derivations(notice=lambda s: print(s, file=sys.stderr), timing=print if args.timings else None)
     try:
         emit.write_generated(out, tuple(models), log=print, force=args.force, timings=args.timings)
     except output.OutputError as exc:
