@@ -38,7 +38,7 @@ class Derived:
     exprs: dict[str, sp.Matrix] = field(repr=False)
     redundancy: list = field(repr=False)
     timings: dict[str, float] = field(default_factory=dict, repr=False, compare=False)
-    #: The tracking laws other than the paper's (tracking_laws.py), by name.
+    #: The tracking laws (tracking_laws.py), by name, the default first.
     laws: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __getitem__(self, name: str) -> sp.Matrix:
@@ -78,7 +78,7 @@ def derive(model: ChainModel | str = "nominal", check: bool = True,
         ex.update(step("kinematic law (46)", lambda: kinematic_controller(ex["S"])))
     laws = step("tracking laws (issue 9)", lambda: tracking_laws(model))
     for law in laws.values():
-        ex.update({f"{law.name}_{role}": e for role, e in law.exprs.items()})
+        ex.update({f"{law.name}_{role}": e for role, e in law.roles.items()})
     eta = model.eta
     ex["kinetic_energy"] = sp.Matrix([sp.Rational(1, 2) * (eta.T * ex["M1bar"] * eta)[0]])
     ex["wheel_speed"] = along_kinematics(ex["B"].T * model.qdot, ex["S"], model)

@@ -25,7 +25,6 @@ from . import output
 from .chain import ChainModel
 from .derive import Derived, derive, point_names  # noqa: F401 - output.write_models derives through emit.derive
 from .functions import (  # noqa: F401 - the contract, re-exported: emit.SPECS, emit.specs_for, ...
-    LAW_FUNCTION_ROLES,
     LAW_FUNCTIONS,
     LAW_ROLES,
     SPECS,

@@ -55,7 +55,8 @@ import sympy as sp
 
 from .chain import ChainModel, DescriptionError
 from .constraints import kinematic_matrix
-from .flat_reference import J, flat_output_reference, reference_rates, reference_symbols, rotation
+from .flat_reference import J, flat_output_reference, ideal_configuration, reference_rates, reference_symbols, rotation
+from .law_description import Condition, Gain, Shorthand, TrackingLaw
 from .model import x_d, y_d
 from .symbolic import bounded_simplify
 
@@ -215,4 +216,61 @@ def derive_flat_law(model: ChainModel) -> dict[str, object]:
     }
 
 
-__all__ = ["derive_flat_law", "pole_gains", "extension_symbols", "gain_symbols", "output_derivatives"]
+# --- the law as the runtime sees it (law_description.py) ------------------------------------
+NAME = "flat"
+
+#: The roles of its expressions, emitted as ``{NAME}_<role>`` (functions.LAW_ROLES).
+ROLES: tuple[str, ...] = ("eta_c", "xi_dot", "eta_c_dot", "output", "ideal")
+
+def holds(model: ChainModel) -> bool:
+    """Every on-axle chain: P_N is a flat output where every hinge is on an axle."""
+    return model.on_axle
+
+
+def pole_shorthand(N: int) -> Shorthand:
+    """``pole = lambda``: every root of the error dynamics at -lambda, kappa_j = C(N+1, j) lambda^(N+1-j)."""
+    lam = sp.Symbol("pole", positive=True)
+    return Shorthand("pole", sp.Matrix([lam]), sp.Matrix(pole_gains(N, lam)), "1/s",
+                     f"every root of the error dynamics at -pole: (s + pole)^{N + 1}", 1.0, 0.0)
+
+
+def poles_shorthand(N: int) -> Shorthand:
+    """``poles = [p_0, ..., p_N]``: the roots of the error dynamics at -p_0, ..., -p_N, i.e. kappa_j is
+    the elementary symmetric polynomial of degree N + 1 - j of the p_i (the coefficients of prod (s + p_i))."""
+    p = sp.Matrix(sp.symbols(f"p0:{N + 1}", positive=True))
+    s = sp.Symbol("s")
+    coeffs = sp.Poly(sp.Mul(*[s + pi for pi in p]), s).all_coeffs()[::-1]  # c_0 .. c_N, then the leading 1
+    return Shorthand("poles", p, sp.Matrix(coeffs[:-1]), "1/s",
+                     f"the roots of the error dynamics at -p_0, ..., -p_{N}: (s + p_0) ... (s + p_{N})",
+                     tuple(float(i + 1) for i in range(N + 1)), 0.0)
+
+
+#: Its shorthands (each a function of N): one value that stands for kappa_0..kappa_N.
+SHORTHANDS = (pole_shorthand, poles_shorthand)
+
+
+def tracking_law(model: ChainModel) -> TrackingLaw:
+    """The flat law of ``model`` (an on-axle chain) with what the manifest says of it."""
+    law = derive_flat_law(model)
+    N = model.n_robots
+    exprs = {"eta_c": law["eta_c"], "xi_dot": law["xi_dot"], "eta_c_dot": law["eta_c_dot"],
+             "output": model.q[:2, 0]}
+    ideal = ideal_configuration(model, N + 1)
+    exprs["ideal"] = ideal["q"].col_join(sp.Matrix(ideal["xi"]))
+    names = [str(k) for k in law["gains"]]
+    gains = {k: Gain(f"1/s^{N + 1 - j}" if N + 1 - j > 1 else "1/s",
+                     f"kappa_{j}: the coefficient of e^({j}) in the error dynamics") for j, k in enumerate(names)}
+    return TrackingLaw(
+        NAME, f"dynamic feedback linearisation of the flat output P{N}: {N} integrators on v_{N}, "
+        f"error dynamics e^({N + 1}) + kappa_{N} e^({N}) + ... + kappa_0 e = 0", law["xi"], law["gains"],
+        law["ref"], N + 1, exprs, tracked_point=f"P{N}", tracked_heading=model.theta[-1],
+        gain_doc=f"kappa_0..kappa_{N}: s^{N + 1} + kappa_{N} s^{N} + ... + kappa_0 must be Hurwitz",
+        equations="flat_law.py (*)", gain_info=gains, defaults={"pole": 1.0},
+        shorthands=tuple(make(N) for make in SHORTHANDS),
+        conditions=(Condition("hurwitz", tuple(names), "pole = 1.0 puts every root at -1"),),
+        error_cite=r"(flat law: $P_N$ and $\theta_N$ against the reference)", heading_error=True,
+        applies="every on-axle chain (every hinge on an axle), N = 1..4")
+
+
+__all__ = ["derive_flat_law", "pole_gains", "extension_symbols", "gain_symbols", "output_derivatives", "NAME",
+           "ROLES", "SHORTHANDS", "holds", "tracking_law", "pole_shorthand", "poles_shorthand"]

@@ -14,7 +14,7 @@ import sympy as sp
 from . import model as mdl
 from .chain import ChainModel
 from .derive import Derived
-from .tracking_laws import law_names
+from .tracking_laws import LAW_MODULES, law_names
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,8 @@ SPECS: tuple[FunctionSpec, ...] = (
 LAW_FUNCTIONS = frozenset({"T_alpha", "f_alpha", "eta_c", "eta_c_dot", "z", "f_eta"})
 
 
-#: What each tracking law other than the paper's emits (role -> inputs, what it is).
+#: What a tracking law emits for each of its ``ROLES`` (role -> inputs, what it is); each of its
+#: shorthands adds ``gains_from_<name>(<name>)`` (law_description.py).
 LAW_ROLES: dict[str, tuple[tuple[str, ...], str]] = {
     "eta_c": (("q", "xi", "ref", "k", "p"), "kinematic control law: eta_c"),
     "xi_dot": (("q", "xi", "ref", "k", "p"), "rates of the law's own states xi"),
@@ -67,15 +68,19 @@ LAW_ROLES: dict[str, tuple[tuple[str, ...], str]] = {
     "output": (("q", "k", "p"), "the tracked point (x, y)"),
     "ideal": (("ref", "p"), "[q; xi] when the tracked point follows the reference exactly"),
 }
-#: The roles each law has (a law without states has no xi_dot; ideal only where it is algebraic).
-LAW_FUNCTION_ROLES = {"flat": ("eta_c", "xi_dot", "eta_c_dot", "output", "ideal"),
-                      "lookahead": ("eta_c", "eta_c_dot", "output")}
 
 
 def law_specs(model: ChainModel) -> tuple[FunctionSpec, ...]:
-    return tuple(FunctionSpec(f"{law}_{role}", LAW_ROLES[role][0], f"{law}_{role}", f"{law} law: {LAW_ROLES[role][1]}",
-                              law=law)
-                 for law in law_names(model) if law != "paper" for role in LAW_FUNCTION_ROLES[law])
+    """The functions of ``model``'s tracking laws (the paper's aside: SPECS), as each law module
+    lists them (its ``ROLES``, then one per shorthand), without deriving the laws."""
+    out = []
+    for m in (m for m in LAW_MODULES if m.holds(model)):
+        out += [FunctionSpec(f"{m.NAME}_{role}", LAW_ROLES[role][0], f"{m.NAME}_{role}",
+                             f"{m.NAME} law: {LAW_ROLES[role][1]}", law=m.NAME) for role in m.ROLES]
+        for s in (make(model.n_robots) for make in m.SHORTHANDS):
+            out.append(FunctionSpec(f"{m.NAME}_{s.role}", (s.name,), f"{m.NAME}_{s.role}",
+                                    f"{m.NAME} law: its gains k from the shorthand {s.name}: {s.doc}", law=m.NAME))
+    return tuple(out)
 
 
 def specs_for(model: ChainModel) -> tuple[FunctionSpec, ...]:
@@ -97,32 +102,15 @@ def input_symbols(model: ChainModel) -> dict[str, sp.Matrix]:
 
 
 def spec_symbols(spec: FunctionSpec, dv: Derived) -> dict[str, sp.Matrix]:
-    """The symbols of each input of ``spec``: a tracking law's xi, ref (its order) and k are its own."""
+    """The symbols of each input of ``spec``: a tracking law's xi, ref (its order), k and shorthands are its own."""
     syms = input_symbols(dv.model)
     if spec.law:
         law = dv.laws[spec.law]
         syms |= {"xi": law.xi, "ref": law.ref, "k": law.gains}
+        syms |= {s.name: s.symbols for s in law.shorthands if s.name in spec.inputs}  # a shorthand's function
     return syms
 
 
 def laws_info(dv: Derived) -> list[dict]:
-    """Per law: its functions by role, gains, states, reference order and tracked point."""
-    model, out = dv.model, []
-    for name in law_names(model):
-        if name == "paper":
-            out.append({"name": "paper", "doc": "the paper's backstepping law (25)-(46) with the cross term "
-                        "-T_alpha^T f_eta of (52)", "functions": {"eta_c": "eta_c", "eta_c_dot": "eta_c_dot",
-                                                                  "T_alpha": "T_alpha", "f_eta": "f_eta"},
-                        "gains": [str(k) for k in mdl.gains], "states": [], "ref_order": 2,
-                        "tracked_point": f"P{model.n_robots}", "tracked_heading": str(model.theta[-1]),
-                        "cross_term": True,
-                        "gain_doc": "k1, k2, k3 > 0 of (46)", "equations": "(25)-(46)"})
-            continue
-        law = dv.laws[name]
-        out.append({"name": name, "doc": law.doc,
-                    "functions": {role: f"{name}_{role}" for role in LAW_FUNCTION_ROLES[name]},
-                    "gains": [str(k) for k in law.gains], "states": [str(x) for x in law.xi],
-                    "ref_order": law.ref_order, "tracked_point": law.tracked_point,
-                    "tracked_heading": str(law.tracked_heading), "cross_term": False,
-                    "gain_doc": law.gain_doc, "equations": law.equations})
-    return out
+    """The manifest's ``kinematic_laws``: each law's own description (law_description.py), the default first."""
+    return [dv.laws[name].describe() for name in law_names(dv.model)]

@@ -40,6 +40,7 @@ import sympy as sp
 from .chain import ChainModel, heading
 from .constraints import kinematic_matrix
 from .flat_reference import ref_derivative, reference_symbols, rotation
+from .law_description import Condition, Gain, TrackingLaw
 from .model import MODELS, omega_d, theta_d, v_d, x_d, y_d
 from .symbolic import bounded_simplify, simplify_relative
 
@@ -120,4 +121,35 @@ def lookahead_zero_dynamics(model: ChainModel | None = None, law: dict | None = 
     return out
 
 
-__all__ = ["derive_lookahead_law", "lookahead_zero_dynamics", "lookahead_point", "decoupling", "kappa0", "ell"]
+# --- the law as the runtime sees it (law_description.py) ------------------------------------
+NAME = "lookahead"
+
+#: The roles of its expressions, emitted as ``{NAME}_<role>`` (functions.LAW_ROLES).
+ROLES: tuple[str, ...] = ("eta_c", "eta_c_dot", "output")
+#: It has no shorthand of its gains.
+SHORTHANDS: tuple = ()
+
+def holds(model: ChainModel) -> bool:
+    """Two robots with a hinge offset (where the flat law does not hold)."""
+    return not model.on_axle and model.n_robots == 2
+
+
+def tracking_law(model: ChainModel) -> TrackingLaw:
+    """The look-ahead law of ``model`` with what the manifest says of it."""
+    law = derive_lookahead_law(model)
+    exprs = {"eta_c": law["eta_c"], "eta_c_dot": law["eta_c_dot"], "output": law["output"]}
+    return TrackingLaw(
+        NAME, "static feedback linearisation of the look-ahead point P1 + ell h(theta_1) of the front "
+        "robot: e_dot = -kappa0 e; robot 2 trails (zero_dynamics.py)", law["xi"], law["gains"], law["ref"],
+        2, exprs, tracked_point="P1 + ell h(theta1)", tracked_heading=model.theta[0],
+        gain_doc="kappa0 > 0: the error's rate; ell > 0 (m): the look-ahead distance ahead of P1",
+        equations="lookahead_law.py",
+        gain_info={"kappa0": Gain("1/s", "the error's rate: e_dot = -kappa0 e", 1.0),
+                   "ell": Gain("m", "the look-ahead distance ahead of P1", 0.5)},
+        defaults={"kappa0": 1.0, "ell": 0.5}, conditions=(Condition("positive", ("kappa0", "ell")),),
+        error_cite=r"(the look-ahead law's own error $e = y - y_d$, $\dot e = -\kappa_0 e$; no heading error)",
+        heading_error=False, applies="two robots with a hinge offset (e != 0)")
+
+
+__all__ = ["derive_lookahead_law", "lookahead_zero_dynamics", "lookahead_point", "decoupling", "kappa0", "ell",
+           "NAME", "ROLES", "SHORTHANDS", "holds", "tracking_law"]

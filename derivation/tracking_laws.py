@@ -1,4 +1,4 @@
-"""The kinematic tracking laws a chain has, as the expressions :mod:`.emit` writes (issue 9).
+"""The kinematic tracking laws a chain has: one registry of law modules (issues 9, 18).
 
 Every law supplies the dynamic layer (52) with eta_c and its exact derivative; the laws differ
 in what they track, in their own states xi and in how many reference derivatives they need:
@@ -11,83 +11,40 @@ flat        every on-axle chain, N = 1..4      N          N + 1        P_N (flat
 lookahead   N = 2 with a hinge offset e != 0   none       2            P1 + ell h(theta_1)
 ==========  =================================  =========  ===========  ======================
 
+Each law module of :data:`LAW_MODULES` supplies itself: ``NAME``, ``holds(model)`` (where it is
+derived) and ``tracking_law(model)``, a :class:`~.law_description.TrackingLaw` with its
+expressions and its description for the runtime (gains, defaults, shorthands, conditions, cross
+term: law_description.py).  A new law is a new module in this tuple; nothing else names it.
+
 The paper's law is emitted as before (``eta_c``, ``eta_c_dot``, ``T_alpha``, ``f_eta``, ...:
 the regression anchors stay bit-identical); every other law ``L`` as ``L_eta_c(q, xi, ref, k, p)``,
 ``L_xi_dot(q, xi, ref, k, p)`` (when it has states), ``L_eta_c_dot(q, eta, xi, ref, k, p)``,
-``L_output(q, k, p)`` (the tracked point) and, where the configuration along the reference
-is algebraic, ``L_ideal(ref, p)`` = [q; xi] on the reference (flat_reference.py).  Only the
-paper's law has the cross term -T_alpha^T f_eta of (52): the others are exact input-output
-linearisations, whose error dynamics need no Lyapunov coupling to the dynamic layer.
+``L_output(q, k, p)`` (the tracked point), where the configuration along the reference is
+algebraic ``L_ideal(ref, p)`` = [q; xi] on the reference (flat_reference.py), and one
+``L_gains_from_<shorthand>(<shorthand>)`` per shorthand.  Only the paper's law has the cross term
+-T_alpha^T f_eta of (52): the others are exact input-output linearisations, whose error dynamics
+need no Lyapunov coupling to the dynamic layer.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-import sympy as sp
-
+from . import flat_law, lookahead_law, paper_law
 from .chain import ChainModel
-from .flat_law import derive_flat_law
-from .flat_reference import ideal_configuration, reference_symbols
-from .lookahead_law import derive_lookahead_law
+from .flat_reference import reference_symbols
+from .law_description import TrackingLaw
 
-
-@dataclass(frozen=True)
-class TrackingLaw:
-    """One law's expressions and what the manifest says of it."""
-
-    name: str
-    doc: str
-    xi: sp.Matrix  # the law's states (0 rows: none)
-    gains: sp.Matrix  # its gain inputs k
-    ref: sp.Matrix  # its reference signals (5 + 2 K)
-    ref_order: int
-    exprs: dict[str, sp.Matrix] = field(repr=False)  # eta_c, eta_c_dot, xi_dot, output, ideal
-    tracked_point: str = ""
-    tracked_heading: sp.Symbol | None = None  # the heading of the robot whose point is tracked
-    gain_doc: str = ""
-    equations: str = ""
-
-
-def _flat(model: ChainModel) -> TrackingLaw:
-    law = derive_flat_law(model)
-    N = model.n_robots
-    exprs = {"eta_c": law["eta_c"], "xi_dot": law["xi_dot"], "eta_c_dot": law["eta_c_dot"],
-             "output": model.q[:2, 0]}
-    ideal = ideal_configuration(model, N + 1)
-    exprs["ideal"] = ideal["q"].col_join(sp.Matrix(ideal["xi"]))
-    return TrackingLaw(
-        "flat", f"dynamic feedback linearisation of the flat output P{N}: {N} integrators on v_{N}, "
-        f"error dynamics e^({N + 1}) + kappa_{N} e^({N}) + ... + kappa_0 e = 0", law["xi"], law["gains"],
-        law["ref"], N + 1, exprs, tracked_point=f"P{N}", tracked_heading=model.theta[-1],
-        gain_doc=f"kappa_0..kappa_{N}: s^{N + 1} + kappa_{N} s^{N} + ... + kappa_0 must be Hurwitz",
-        equations="flat_law.py (*)")
-
-
-def _lookahead(model: ChainModel) -> TrackingLaw:
-    law = derive_lookahead_law(model)
-    exprs = {"eta_c": law["eta_c"], "eta_c_dot": law["eta_c_dot"], "output": law["output"]}
-    return TrackingLaw(
-        "lookahead", "static feedback linearisation of the look-ahead point P1 + ell h(theta_1) of the front "
-        "robot: e_dot = -kappa0 e; robot 2 trails (zero_dynamics.py)", law["xi"], law["gains"], law["ref"],
-        2, exprs, tracked_point="P1 + ell h(theta1)", tracked_heading=model.theta[0],
-        gain_doc="kappa0 > 0: the error's rate; ell > 0 (m): the look-ahead distance ahead of P1",
-        equations="lookahead_law.py")
+#: The law modules, in the order of preference: a model's default law is the first that holds.
+LAW_MODULES = (paper_law, flat_law, lookahead_law)
 
 
 def tracking_laws(model: ChainModel) -> dict[str, TrackingLaw]:
-    """The laws other than the paper's that ``model`` has, by name."""
-    if model.on_axle:
-        return {"flat": _flat(model)}
-    if model.n_robots == 2:
-        return {"lookahead": _lookahead(model)}
-    return {}
+    """Every law ``model`` has, by name, its default first."""
+    return {m.NAME: m.tracking_law(model) for m in LAW_MODULES if m.holds(model)}
 
 
 def law_names(model: ChainModel) -> tuple[str, ...]:
-    """Every law of ``model``, its default first: the paper's where it holds."""
-    others = ("flat",) if model.on_axle else ("lookahead",) if model.n_robots == 2 else ()
-    return (("paper",) if model.kinematic_law == "paper" else ()) + others
+    """Every law of ``model``, its default first (without deriving them)."""
+    return tuple(m.NAME for m in LAW_MODULES if m.holds(model))
 
 
 def no_law_reason(model: ChainModel) -> str:
@@ -95,4 +52,4 @@ def no_law_reason(model: ChainModel) -> str:
             "needs every hinge on an axle, the look-ahead law is derived for two robots")
 
 
-__all__ = ["TrackingLaw", "tracking_laws", "law_names", "no_law_reason", "reference_symbols"]
+__all__ = ["TrackingLaw", "LAW_MODULES", "tracking_laws", "law_names", "no_law_reason", "reference_symbols"]

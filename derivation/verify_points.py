@@ -106,7 +106,7 @@ def law_inputs(groups: dict, base: dict, rng: np.random.Generator) -> dict[str, 
     """Values for a tracking law's own inputs (``groups``: xi, ref, k symbols of the law) at the
     points of ``base`` (arrays of shape (size,) or (size, n)): ref keeps base's first five signals
     (x_d, y_d, theta_d, v_d, omega_d) and adds random derivatives; xi_1 (= v_N) stays in [0.3, 2]
-    away from 0, where the flat law is regular; the gains are positive."""
+    away from 0, where the flat law is regular; the gains and a shorthand's value are positive."""
     tail = np.asarray(base["q"]).shape[1:]
     out = {}
     n_ref = len(groups["ref"])
@@ -118,6 +118,8 @@ def law_inputs(groups: dict, base: dict, rng: np.random.Generator) -> dict[str, 
         xi[0] = rng.uniform(0.3, 2.0, tail) * rng.choice([-1.0, 1.0], tail)
     out["xi"] = xi
     out["k"] = rng.uniform(0.2, 2.0, (len(groups["k"]), *tail))
+    for name in groups.keys() - base.keys() - out.keys():  # a shorthand's value (poles, ...): positive
+        out[name] = rng.uniform(0.2, 2.0, (len(groups[name]), *tail))
     return out
 
 

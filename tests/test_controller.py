@@ -6,7 +6,8 @@ import pytest
 
 from linkedftc.errors import UsageError
 from linkedftc.model.generated import model_chain
-from linkedftc.model.laws import hurwitz_problem, pole_gains
+from linkedftc.model.law_gains import shorthand_gains
+from linkedftc.model.laws import hurwitz_problem
 from linkedftc.scenarios.scenario import load_scenario, load_scenario_dict
 
 
@@ -22,8 +23,9 @@ def test_every_shipped_model_has_a_tracking_law_and_the_paper_s_stays_the_defaul
 
 
 def test_pole_gains_are_the_coefficients_of_a_repeated_root():
-    assert pole_gains(3, 2.0) == (8.0, 12.0, 6.0)  # (s + 2)^3 = s^3 + 6 s^2 + 12 s + 8
-    assert hurwitz_problem(pole_gains(4, 0.5)) is None
+    flat = model_chain("nominal").law("flat")
+    assert shorthand_gains("nominal", flat, "pole", 2.0) == (8.0, 12.0, 6.0)  # (s + 2)^3 = s^3 + 6 s^2 + 12 s + 8
+    assert hurwitz_problem(shorthand_gains("chain-3", model_chain("chain-3").law("flat"), "pole", 0.5)) is None
     assert "not Hurwitz" in hurwitz_problem((1.0, -1.0, 1.0))  # s^3 + s^2 - s + 1 has a root with Re > 0
     assert "not Hurwitz" in hurwitz_problem((0.0, 1.0))  # s^2 + s: a root at 0
 
@@ -41,7 +43,7 @@ def test_explicit_gains_replace_the_pole_and_both_at_once_are_refused():
     data = sc.to_dict()
     assert data["gains"] == {"pole": 1.0, "k4": 3.0}
     one = sc.with_overrides({"gains.pole": 2.0, "gains.kappa0": 10.0})  # (s + 2)^4, then kappa0
-    assert one.gains.values == (10.0, 32.0, 24.0, 8.0, 3.0) and one.gains.pole is None
+    assert one.gains.values == (10.0, 32.0, 24.0, 8.0, 3.0) and one.gains.shorthand is None
     data["gains"] = {"pole": 2.0, "kappa0": 1.0, "k4": 3.0}
     with pytest.raises(UsageError, match="give either pole or kappa0 .. kappa3, not both"):
         load_scenario_dict(data, "test")

@@ -15,7 +15,7 @@ import pytest
 
 from linkedftc.loop.reference import reference_function, reference_inputs
 from linkedftc.model.generated import load_model, model_chain, model_manifest
-from linkedftc.model.laws import pole_gains
+from linkedftc.model.law_gains import shorthand_gains
 
 FLAT_MODELS = {1: "single", 2: "nominal", 3: "chain-3", 4: "chain-4"}
 EIGHT = ("figure_eight", (9.0, 15.0, 0.075))
@@ -40,7 +40,7 @@ def _ideal(f, law, ref_t, p):
 @pytest.mark.parametrize("N", sorted(FLAT_MODELS))
 def test_the_flat_law_tracks_its_reference_exactly_from_the_ideal_configuration(N):
     law, f, p, ref = _setup(FLAT_MODELS[N])
-    k = np.array(pole_gains(len(law.gains), 1.0))
+    k = np.array(shorthand_gains(FLAT_MODELS[N], law, "pole", 1.0))
     S, eta_c, xi_dot = f["S"], f[law.functions["eta_c"]], f[law.functions["xi_dot"]]
     n = law.n_states
 
@@ -68,7 +68,7 @@ def test_the_flat_law_tracks_its_reference_exactly_from_the_ideal_configuration(
 @pytest.mark.parametrize("N", sorted(FLAT_MODELS))
 def test_eta_c_dot_is_the_derivative_of_eta_c_along_the_motion(N, rng):
     law, f, p, ref = _setup(FLAT_MODELS[N])
-    k = np.array(pole_gains(len(law.gains), 1.5))
+    k = np.array(shorthand_gains(FLAT_MODELS[N], law, "pole", 1.5))
     fn = law.functions
     t0 = 37.0
     q_ideal, xi_ideal = _ideal(f, law, ref(t0), p)
@@ -91,7 +91,7 @@ def test_on_the_reference_the_flat_law_and_the_papers_law_agree():
     law, f, p, ref = _setup("nominal")
     paper = model_chain("nominal").law("paper")
     assert paper.ref_order == 2 and law.ref_order == 3
-    k_flat, k_paper = np.array(pole_gains(3, 1.0)), np.array([1.0, 2.0, 0.5])
+    k_flat, k_paper = np.array(shorthand_gains("nominal", law, "pole", 1.0)), np.array([1.0, 2.0, 0.5])
     for t in (0.0, 12.5, 80.0, 140.0):
         r = ref(t)
         q, xi = _ideal(f, law, r, p)

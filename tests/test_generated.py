@@ -83,6 +83,8 @@ def contract(model: str) -> dict[str, tuple[tuple[tuple[str, int], ...], tuple[i
                            (2, 1)),
         "flat_output": ((("q", n), ("k", N + 1), ("p", n_p)), (2, 1)),
         "flat_ideal": ((("ref", 5 + 2 * (N + 1)), ("p", n_p)), (n + N, 1)),
+        "flat_gains_from_pole": ((("pole", 1),), (N + 1, 1)),  # its shorthands (law_description.py)
+        "flat_gains_from_poles": ((("poles", N + 1),), (N + 1, 1)),
     }
     lookahead = {  # the offset hitch's look-ahead law: no states, the paper's nine signals, k = [kappa0, ell]
         "lookahead_eta_c": ((("q", n), ("xi", 0), ("ref", 9), ("k", 2), ("p", n_p)), (2, 1)),
@@ -418,6 +420,7 @@ def test_c_code_compiles_and_agrees(model, compiler, loaded, tmp_path, rng):
             pt = random_inputs(rng, model)
             if name.startswith(("flat_", "lookahead_")):  # a tracking law's own xi, ref and k
                 pt |= law_inputs({g: range(n) for g, n in groups.items()}, pt, rng)
+            pt |= {n: rng.uniform(0.2, 2.0, f.size1_in(n)) for n in f.name_in() if n not in pt}  # a shorthand's
             args = [pt[n] for n, _ in contract(model)[name][0]]
             worst = max(worst, rel_err(call(ext, *args), call(f, *args)))
     assert worst <= 1e-12
@@ -512,7 +515,8 @@ BAD_CHAINS = {
     "eta-units-short": (lambda m: m["chain"].update(eta_units=["m/s"]), "one unit per name of eta"),
     "points-numbers": (lambda m: m["chain"].update(points=[1, 2]), "'chain' points must be a list"),
     "tracked-point-unknown": (lambda m: m["chain"].update(tracked_point="Q9"), "tracked_point 'Q9'"),
-    "law-unknown": (lambda m: m["chain"].update(kinematic_law="mine"), "kinematic_law must be \"paper\" or null"),
+    "law-unknown": (lambda m: m["chain"].update(kinematic_law="mine"),
+                    "kinematic_law must be one of its kinematic_laws or null"),
     "links-missing": (lambda m: m["chain"].update(links=[]), "'chain' links must hold 1 entries"),
     "robot-parameters-short": (lambda m: m["chain"].update(robot_parameters=[{}]), "one entry per robot (2)"),
     "robot-heading-unknown": (lambda m: m["chain"]["robot_parameters"][0].update(heading="theta9"),
@@ -751,7 +755,7 @@ def test_models_lists_each_model_with_its_parameters(capsys):
     assert main(["models"]) == 0
     text = capsys.readouterr().out
     assert f"models in {GENERATED} (the checkout's generated/)" in text
-    assert "friction  (2 robots, wheels 1r 1l 2r 2l; 25 functions" in text
+    assert "friction  (2 robots, wheels 1r 1l 2r 2l; 27 functions" in text  # 2: the flat law's shorthands
     assert "chain-3  (3 robots" in text and 'simulate: [controller] kinematic = "flat": tracks P3' in text
     assert 'simulate: [controller] kinematic = "paper" (default): tracks P2; gains k1, k2, k3, k4' in text
     lines = text.splitlines()
@@ -767,7 +771,7 @@ def test_models_names_a_damaged_model_and_lists_the_rest(gen_copy, monkeypatch, 
     monkeypatch.setenv("LINKEDFTC_GENERATED", str(gen_copy))
     assert main(["models"]) == 2
     res = capsys.readouterr()
-    assert "nominal  (2 robots, wheels 1r 1l 2r 2l; 25 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
+    assert "nominal  (2 robots, wheels 1r 1l 2r 2l; 27 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
     errors = res.err.strip().splitlines()
     assert len(errors) == 1 and str(gen_copy / "friction" / "manifest.json") in errors[0]
     assert errors[0].startswith("linkedftc models: error: ") and "corrupt manifest" in errors[0]

@@ -30,7 +30,7 @@ HEALTHY = Pattern.none_failed(WHEELS)
 #: Its measured signals (x, y, theta2, theta1, v2, omega1): the keys of [initial] and [noise].
 SIGNALS = model_chain("nominal").measured_signals
 #: The models that run the paper's scenario as it is written (their default law is the paper's (46)).
-WITH_LAW = [m for m in available_models() if model_chain(m).laws and model_chain(m).law().is_paper]
+WITH_LAW = [m for m in available_models() if model_chain(m).laws and model_chain(m).law().cross_term]
 
 
 @pytest.fixture(scope="module")

@@ -28,6 +28,7 @@ import tempfile
 from pathlib import Path
 
 from ..errors import UsageError
+from ..loop.monitors import MONITORS
 from ..scenarios.overrides import parse_override
 from ..scenarios.scenario import load_scenario
 
@@ -98,9 +99,10 @@ def unused_override(part: str, key: str, sc, check: bool = False) -> str | None:
     name = key.partition(".")[2]
     if part == "plant" and table == "parameters" and name in (plant := dict(sc.plant)):
         return f"the scenario's [plant] gives the simulated plant {name} = {plant[name]:g}: set plant.{name}"
-    if table == "noise" and not check and (key == "noise.seed" or sc.monitor.name != "memory"):
-        return NOT_EXPORTED["noise"] + (" (the memory monitor's start takes the noise std, not the seed)"
-                                        if sc.monitor.name == "memory" else "")
+    memory = MONITORS[sc.monitor.name].start is not None  # a monitor whose states start at the noise's level
+    if table == "noise" and not check and (key == "noise.seed" or not memory):
+        return NOT_EXPORTED["noise"] + (f" (the {sc.monitor.name} monitor's start takes the noise std, not the seed)"
+                                        if memory else "")
     return None
 
 

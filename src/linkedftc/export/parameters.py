@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..loop.monitors import MONITORS
 from ..loop.reference import N_REF_PARAMS, REFERENCES
 from ..loop.structure import ALLOCATION_LOG, LoopStructure
 from ..model.generated import model_chain, model_manifest
@@ -118,7 +119,7 @@ def controller_parameters(sc, st: LoopStructure) -> list[Parameter]:
                       L["n_s"].start)]
     if st.n_mu:
         eta_std = sc.noise.std[st.u_layout["n_eta"]]
-        mu0 = sum(s**2 for s in eta_std) / sc.monitor.lam
+        mu0 = MONITORS[sc.monitor.name].start(sum(s**2 for s in eta_std), sc.monitor.lam)
         out.append(Parameter("initial", "mu0", "(" + ")^2 s + (".join(st.chain.eta_units) + ")^2 s",
                              "nonnegative", mu0, "start of the monitor's memory: the eta noises' variances / lambda",
                              None))

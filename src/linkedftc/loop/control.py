@@ -61,27 +61,33 @@ def split(v: ca.SX, n: int, k: int) -> list[ca.SX]:
     return [v[n * j: n * (j + 1)] for j in range(k)]
 
 
+def law_function(f, law: Law, role: str, given: dict[str, ca.SX]) -> ca.SX:
+    """The law's function of ``role`` at ``given`` (input name -> value): its inputs, in its order,
+    as the generated function names them (``q``, ``eta``, ``xi``, ``ref``, ``k``, ``p``)."""
+    fn = f[law.functions[role]]
+    return fn(*(given[fn.name_in(i)] for i in range(fn.n_in())))
+
+
 def kinematic_law(f, law: Law, q_m, eta_m, xi, ref, k, p, dt):
     """(eta_c, eta_c_dot, (T_alpha, f_eta) of (52)'s cross term or None, xi at the next step) of ``law``.
 
-    The paper's law (46) has no states and its cross term; every other law has none of that
-    term.  The flat law's states are N integrators, xi_dot = [xi_2, ..., xi_N, u]
-    (derivation/flat_law.py): with u held over the step, as the torques are, the chain of
-    integrators is advanced exactly, xi_k(t + dt) = sum_j xi_{k+j} dt^j / j! + u dt^(N-k+1) / (N-k+1)!.
+    Each function is called with the inputs it declares (the paper's law has no xi), in the
+    order the anchors' loop has always been built: eta_c, eta_c_dot, the cross term where the
+    law has it (its manifest's ``cross_term``), then the states.  A law's states are N
+    integrators, xi_dot = [xi_2, ..., xi_N, u] (derivation/flat_law.py): with u held over the
+    step, as the torques are, the chain of integrators is advanced exactly,
+    xi_k(t + dt) = sum_j xi_{k+j} dt^j / j! + u dt^(N-k+1) / (N-k+1)!.
     """
-    fn = law.functions
-    if law.is_paper:  # in the order the paper's runs have always built it
-        eta_c, eta_c_dot = f["eta_c"](q_m, ref, k, p), f["eta_c_dot"](q_m, eta_m, ref, k, p)
-        return eta_c, eta_c_dot, (f["T_alpha"](q_m, ref, p), f["f_eta"](q_m, ref, k, p)), ca.SX(0, 1)
-    eta_c = f[fn["eta_c"]](q_m, xi, ref, k, p)
-    eta_c_dot = f[fn["eta_c_dot"]](q_m, eta_m, xi, ref, k, p)
+    given = {"q": q_m, "eta": eta_m, "xi": xi, "ref": ref, "k": k, "p": p}
+    eta_c, eta_c_dot = law_function(f, law, "eta_c", given), law_function(f, law, "eta_c_dot", given)
+    cross = (law_function(f, law, "T_alpha", given), law_function(f, law, "f_eta", given)) if law.cross_term else None
     n = xi.numel()
     if n == 0:
-        return eta_c, eta_c_dot, None, ca.SX(0, 1)
-    u = f[fn["xi_dot"]](q_m, xi, ref, k, p)[n - 1]
+        return eta_c, eta_c_dot, cross, ca.SX(0, 1)
+    u = law_function(f, law, "xi_dot", given)[n - 1]
     chain = [*ca.vertsplit(xi), u]
     xi_next = [sum(chain[i + j] * dt**j / math.factorial(j) for j in range(n - i + 1)) for i in range(n)]
-    return eta_c, eta_c_dot, None, ca.vertcat(*xi_next)
+    return eta_c, eta_c_dot, cross, ca.vertcat(*xi_next)
 
 
 def reference_at(st: LoopStructure, t, P) -> ca.SX:
@@ -157,7 +163,7 @@ def control(st: LoopStructure, f, P, ref, q_m, eta_m, eta_hat, mu, xi, active, s
     if cross is not None:
         T_alpha, f_eta = cross
         v = -k4 * (eta_m - eta_c) - T_alpha.T @ f_eta - F0 + eta_c_dot
-    else:  # an input-output linearising law: no Lyapunov cross term (tracking_laws.py)
+    else:  # a law without the cross term (an input-output linearising one: tracking_laws.py)
         v = -k4 * (eta_m - eta_c) - F0 + eta_c_dot
     laws = [right_inverse(G @ s) @ v for s in sigmas]
     u = select(new_active, laws)

@@ -1,10 +1,10 @@
 """What the reference asks of each failure pattern: the torques along the ideal motion (issue 10, item 2).
 
-Where the chain's configuration along the reference is algebraic (the flat law's ``ideal``
-function: every on-axle chain), the ideal motion is known exactly before any simulation:
-q*(t) and the flat law's states xi*(t) from ``flat_ideal(ref(t), p)``, its quasi-velocities
-eta*(t) = flat_eta_c(q*, xi*, ref) (the law commands exactly the ideal motion there) and their
-derivative eta*_dot = flat_eta_c_dot(q*, eta*, xi*, ref).  The reduced dynamics (17) then give
+Where the chain's configuration along the reference is algebraic (a law with an ``ideal``
+function, the flat law of every on-axle chain), the ideal motion is known exactly before any
+simulation: q*(t) and the law's states xi*(t) from ``ideal(ref(t), p)``, its quasi-velocities
+eta*(t) = eta_c(q*, xi*, ref) (the law commands exactly the ideal motion there) and their
+derivative eta*_dot = eta_c_dot(q*, eta*, xi*, ref).  The reduced dynamics (17) then give
 the torques each pattern sigma needs (inverse dynamics),
 
     Bbar sigma tau = M1bar eta*_dot + M2bar eta* + Ebar,    tau = (Bbar sigma)^+ (...),
@@ -51,11 +51,11 @@ def ideal_torques(sc, n_points: int = 2001) -> tuple[np.ndarray, dict[str, np.nd
     """(times, pattern label -> (torques (n, n_wheels), the largest relative shortfall)) along the
     ideal motion of ``sc``'s reference (with the plant's parameters: the robots as they are)."""
     chain = model_chain(sc.model)
-    if "flat" not in chain.law_names:
-        raise UsageError(f"model '{sc.model}': its configuration along a reference is not algebraic (no flat law: a "
-                         "hinge offset), so the torques the reference asks cannot be computed before a run; "
-                         "simulate it instead")
-    law = chain.law("flat")
+    law = next((law for law in chain.laws if "ideal" in law.functions), None)
+    if law is None:
+        raise UsageError(f"model '{sc.model}': its configuration along a reference is not algebraic (none of its "
+                         "laws has an 'ideal' function: a hinge offset), so the torques the reference asks cannot be "
+                         "computed before a run; simulate it instead")
     f = load_model(sc.model)
     n = max(2, min(n_points, math.ceil(sc.duration / sc.dt) + 1))
     times = np.linspace(0.0, sc.duration, n)

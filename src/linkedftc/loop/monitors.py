@@ -23,6 +23,9 @@ import casadi as ca
 
 @dataclass(frozen=True)
 class MonitorKind:
+    """One monitor of the registry: what the scenario reader, the loop, the notices and the docs
+    know of it (nothing outside this module names a monitor)."""
+
     name: str
     doc: str
     n_states: int
@@ -32,6 +35,11 @@ class MonitorKind:
     #: Scenario defaults of [monitor] when this monitor is named (chosen by measurement for
     #: ``memory``: docs/choices.md).
     defaults: dict = field(default_factory=dict)
+    #: The constants of P = [c1, c2, lambda] its cost and rate read (the others have no effect on it).
+    uses: tuple[str, ...] = ()
+    #: Its states' start from the measured eta's noise variance (sum of the std^2) and lambda: the
+    #: memory's steady level under noise alone (None: a monitor without states).
+    start: Callable[[float, float], float] | None = None
 
 
 def _decayed_integral(lam, kappa, T):
@@ -48,6 +56,9 @@ def _memory_step(a2, ab, b2, gamma, mu, lam, T):
             + 2 * ab * _decayed_integral(lam, gamma, T) + b2 * _decayed_integral(lam, 2 * gamma, T))
 
 
+#: The monitor of a scenario that names none: the paper's (63).
+DEFAULT_MONITOR = "instantaneous"
+
 MONITORS: dict[str, MonitorKind] = {
     m.name: m
     for m in (
@@ -56,13 +67,17 @@ MONITORS: dict[str, MonitorKind] = {
                               "hysteresis_margin": 0.0}),
         MonitorKind(
             "memory",
-            "J = c1 |eta_tilde|^2 + c2 int exp(-lambda (t-s)) |eta_tilde(s)|^2 ds",
+            "Narendra-Balakrishnan (1997): J = c1 |eta_tilde|^2 + c2 int exp(-lambda (t-s)) |eta_tilde(s)|^2 ds",
             1,
             lambda e2, mu, P: P[0] * e2 + P[1] * mu[0],
             lambda e2, mu, P: ca.vertcat(-P[2] * mu[0] + e2),
             lambda a2, ab, b2, gamma, mu, P, T: ca.vertcat(_memory_step(a2, ab, b2, gamma, mu[0], P[2], T)),
             defaults={"c1": 0.0, "c2": 1.0, "lambda": 1.0, "hysteresis_factor": 1.0,
                       "hysteresis_margin": 0.0},
+            uses=("c1", "c2", "lambda"),
+            start=lambda variance, lam: variance / lam,
         ),
     )
 }
+
+__all__ = ["MonitorKind", "MONITORS", "DEFAULT_MONITOR"]

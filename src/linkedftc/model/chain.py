@@ -127,10 +127,11 @@ def chain_problem(m: dict) -> str | None:
         return "'measured_signals' must list the chain's coordinates, then eta"
     if c.get("tracked_point") not in c["points"]:
         return f"'chain' tracked_point {c.get('tracked_point')!r} is not one of its points"
-    if c.get("kinematic_law") not in ("paper", None) or not isinstance(c.get("kinematic_law_reason"), str):
-        return "'chain' kinematic_law must be \"paper\" or null, with a kinematic_law_reason string"
     if (why := laws_problem(m)) is not None:
         return why
+    if c.get("kinematic_law") not in (None, *(e["name"] for e in m["kinematic_laws"])) \
+            or not isinstance(c.get("kinematic_law_reason"), str):
+        return "'chain' kinematic_law must be one of its kinematic_laws or null, with a kinematic_law_reason string"
     if not isinstance(c.get("torque_unit"), str):
         return "'chain' torque_unit must be a string (the unit of tau)"
     robots, links = c.get("robot_parameters"), c.get("links")

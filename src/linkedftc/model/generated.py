@@ -8,7 +8,7 @@ once), else in the copy the wheel installs as package data (``linkedftc/_generat
 contract names (``M``, ``eta_dot``, ``eta_c``, ...) to ``casadi.Function`` objects and whose
 ``chain`` (a :class:`~.chain.Chain`; :func:`model_chain` reads it from the manifest alone) holds every
 size and name the runtime needs: coordinates q, quasi-velocities eta, wheels, torques,
-measured signals, units, points, and whether the paper's kinematic law holds.  Every file is
+measured signals, units, points, and its tracking laws (:mod:`.laws`).  Every file is
 checked against ``manifest.json`` (its SHA-256 and the CasADi version that wrote it) so that
 a missing, corrupt or foreign file is reported with the file name and the command that
 fixes it, never as a CasADi traceback.
@@ -39,6 +39,9 @@ CHECKOUT = HERE.parents[1]
 CHECKOUT_FOLDER = CHECKOUT / "generated"
 #: A parameter's bound in the manifest (``parameter_info``) -> the scenario check it implies.
 PARAMETER_BOUNDS: dict[str, dict[str, float]] = {"positive": {"gt": 0.0}, "nonnegative": {"ge": 0.0}, "real": {}}
+#: The default model: the one a scenario has when it names none, whose files lie at the top of
+#: generated/ (every other model in a folder of its name).  The one place that names it.
+DEFAULT_MODEL = "nominal"
 
 
 def running_from_checkout() -> bool:
@@ -78,7 +81,7 @@ def regenerate_hint(folder: Path) -> str:
 
 def model_folder(model: str, root: Path | None = None) -> Path:
     root = generated_root() if root is None else Path(root)
-    return root if model == "nominal" else root / model
+    return root if model == DEFAULT_MODEL else root / model
 
 
 @dataclass(frozen=True)
@@ -105,7 +108,8 @@ class GeneratedModel:
     measured_signals = property(lambda self: self.chain.measured_signals, doc="q then eta, as measured")
     signal_units = property(lambda self: self.chain.signal_units, doc="measured signal -> unit")
     n_robots = property(lambda self: self.chain.n_robots, doc="N, the robots of the chain")
-    kinematic_law = property(lambda self: self.chain.kinematic_law, doc='"paper", or None: no tracking law')
+    kinematic_law = property(lambda self: self.chain.kinematic_law,
+                             doc="the law the chain's own description names (one of its laws), or None")
     kinematic_law_reason = property(lambda self: self.chain.kinematic_law_reason, doc="why (not)")
     points = property(lambda self: self.chain.points, doc="the columns of the function points(q, p)")
     robot_parameters = property(lambda self: self.chain.robot_parameters, doc="per robot: its parameters' names")
@@ -262,7 +266,7 @@ def _load(model: str, folder: Path) -> GeneratedModel:
     return GeneratedModel(model, folder, manifest, funcs)
 
 
-def load_model(model: str = "nominal", root: Path | None = None) -> GeneratedModel:
+def load_model(model: str = DEFAULT_MODEL, root: Path | None = None) -> GeneratedModel:
     """Load (once per process) the generated functions of ``model``."""
     return _load(model, model_folder(model, root).resolve())
 
@@ -277,9 +281,9 @@ def shadowed_folder() -> Path | None:
 
 
 def available_models(root: Path | None = None) -> list[str]:
-    """The models in ``root`` (``nominal`` first); an error when it holds none at all."""
+    """The models in ``root`` (the default model, :data:`DEFAULT_MODEL`, first); an error when it holds none."""
     root = generated_root() if root is None else Path(root)
-    names = ["nominal"] if (root / "manifest.json").is_file() else []
+    names = [DEFAULT_MODEL] if (root / "manifest.json").is_file() else []
     names += sorted(p.parent.name for p in root.glob("*/manifest.json"))
     if not names:
         where = "$LINKEDFTC_GENERATED" if os.environ.get("LINKEDFTC_GENERATED") and root == generated_root() else ""

@@ -17,6 +17,7 @@ from pathlib import Path
 from ..errors import UsageError
 from . import compare_plots as cp
 from .html_page import Bad, esc, num, page, percent, table, write_report
+from .law_errors import law_of
 from .run_reader import RunRecord, read_run
 from .verdict import judge_saved
 
@@ -126,7 +127,7 @@ def _runs_section(runs, letters, verdicts) -> str:
     for letter, r, v in zip(letters, runs, verdicts, strict=True):
         sc = r.scenario
         why = v["text"].split(" — ", 1)[1] if " — " in v["text"] else v["text"]
-        law = (sc.get("controller") or {}).get("kinematic", "paper")
+        law = law_of(r) or "-"  # the scenario's law, or its model's default
         monitor = (sc.get("monitor") or {}).get("name", "-")
         rows.append([f'<b style="color:{cp.colour(letters.index(letter))}">{letter}</b>',
                      f"<code>{esc(r.path.name)}</code><br><small>scenario {esc(sc.get('name', ''))}</small>",

@@ -2,7 +2,8 @@
 
 What Fig. 5, the animation's error trace and ``linkedftc compare`` draw, from a run in memory
 (:class:`~linkedftc.outputs.result.SimulationResult`) or read back from its folder
-(:class:`~linkedftc.outputs.run_reader.RunRecord`) alike:
+(:class:`~linkedftc.outputs.run_reader.RunRecord`) alike, as each law describes its error in the
+manifest (``kinematic_laws[].error``: where it comes from, whether it has a heading error):
 
 ==========  ===========================================  =====================================
 law         its error coordinates                        where
@@ -25,6 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import GeneratedFilesError
+from ..model.generated import DEFAULT_MODEL, model_chain
+from ..model.laws import Law
+
 #: Moving mean [s] of |e| before the re-convergence test (the sensor noise is averaged out).
 SMOOTH_S = 1.0
 #: The level |e| re-converges to: the largest smoothed |e| in this many seconds before the
@@ -40,13 +45,28 @@ class LawErrors:
     heading: bool
 
 
-#: law name -> its error coordinates (a law not listed: the three of (25) at its tracked point).
-LAW_ERRORS = {
-    "paper": LawErrors("(25)", True),
-    "flat": LawErrors(r"(flat law: $P_N$ and $\theta_N$ against the reference)", True),
-    "lookahead": LawErrors(r"(the look-ahead law's own error $e = y - y_d$, $\dot e = -\kappa_0 e$; no heading error)",
-                           False),
-}
+def _law(run) -> Law | None:
+    """The law of a result (its loop's) or of a run folder's record (its model's, as the manifest
+    describes it now); None where the record's model is not here."""
+    st = getattr(run, "structure", None)
+    if st is not None:
+        return st.tracking_law
+    sc = run.scenario
+    name = (sc.get("controller") or {}).get("kinematic")
+    try:
+        chain = model_chain(str(sc.get("model", DEFAULT_MODEL)))
+        return chain.law(name) if name in chain.law_names or (name is None and chain.laws) else None
+    except GeneratedFilesError:
+        return None
+
+
+def law_errors(run) -> LawErrors:
+    """How the law of ``run`` writes its error (the manifest's ``error`` of the law; a law not
+    known here: the three coordinates of (25) at its tracked point, uncited)."""
+    law = _law(run)
+    return LawErrors(law.error_cite, law.heading_error) if law is not None else LawErrors("", True)
+
+
 #: mathtext of the logged names that appear in error labels.
 _TEX = {"x_tracked": r"x_\ell", "y_tracked": r"y_\ell", "x_d": "x_d", "y_d": "y_d", "theta_d": r"\theta_d"}
 
@@ -76,11 +96,9 @@ def tex(name: str) -> str:
 
 
 def law_of(run) -> str:
-    """The kinematic law of a result or a run folder's record."""
-    st = getattr(run, "structure", None)
-    if st is not None:
-        return st.tracking_law.name
-    return str((run.scenario.get("controller") or {}).get("kinematic") or "paper")
+    """The name of the kinematic law of a result or a run folder's record ("" where unknown)."""
+    law = _law(run)
+    return law.name if law is not None else str((run.scenario.get("controller") or {}).get("kinematic") or "")
 
 
 def _columns(run) -> tuple[Callable[[str], np.ndarray], list[str], dict[str, str]]:
@@ -96,7 +114,7 @@ def error_coordinates(run) -> list[ErrorCoordinate]:
     x, y = ("x_tracked", "y_tracked") if "x_tracked" in names else ("x", "y")
     out = [ErrorCoordinate(f"{x} - x_d", f"{tex(x)} - x_d", units.get(x, "m"), column(x) - column("x_d")),
            ErrorCoordinate(f"{y} - y_d", f"{tex(y)} - y_d", units.get(y, "m"), column(y) - column("y_d"))]
-    if LAW_ERRORS.get(law_of(run), LawErrors("", True)).heading:
+    if law_errors(run).heading:
         st = getattr(run, "structure", None)
         heading = st.tracking_law.tracked_heading if st is not None else names[3]  # t, x, y, theta_N
         out.append(ErrorCoordinate(f"{heading} - theta_d", rf"{tex(heading)} - \theta_d", units.get(heading, "rad"),

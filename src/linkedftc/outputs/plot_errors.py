@@ -17,7 +17,7 @@ import textwrap
 import numpy as np
 
 from . import figure_kit as kit
-from .law_errors import LAW_ERRORS, SMOOTH_S, distance, error_coordinates, law_of, reconvergence, smoothed
+from .law_errors import SMOOTH_S, distance, error_coordinates, law_errors, reconvergence, smoothed
 
 #: The zoom starts this long before each failure and lasts at least ZOOM_AFTER_S after it (longer
 #: when the error takes longer to come back), up to the window's end.
@@ -33,8 +33,7 @@ def _criteria(res) -> dict:
 
 def cite(res) -> str:
     """Where the law's error coordinates come from (Fig. 5's title)."""
-    entry = LAW_ERRORS.get(law_of(res))
-    return entry.cite if entry else ""
+    return law_errors(res).cite
 
 
 def tracking_errors(res, save) -> None:

@@ -16,7 +16,7 @@ from pathlib import Path
 from ..errors import UsageError
 from .html_page import Bad, esc, figure, key_values, media, num, page, percent, size_text, table, write_report
 from .interactive import interactive_section
-from .law_errors import LAW_ERRORS, LawErrors, law_of
+from .law_errors import law_errors
 from .metrics import hold_time
 from .provenance import changed_values, notices_section, parameters_section
 from .run_reader import RunRecord, read_run
@@ -170,7 +170,7 @@ def _windows_section(run: RunRecord, verdict: dict | None = None) -> str:
               "time to hold it [s]", "on true law", "on it after 2 s", "on an admissible law", "max |e_x| [m]",
               "max |e_y| [m]", "max |e_θ| [rad]", "final |e| [m]", "peak |τ| [N m]"]
     judged = {v["window"]: v for v in (verdict or {}).get("windows", [])}
-    heading = LAW_ERRORS.get(law_of(run), LawErrors("", True)).heading  # the look-ahead law has none
+    heading = law_errors(run).heading  # a law may have none (the manifest's error.heading)
     rows = []
     for w in windows:
         v = judged.get(w["window"], {})

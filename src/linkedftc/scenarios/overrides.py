@@ -13,11 +13,12 @@ import re
 import tomllib
 
 from ..errors import UsageError
-from ..loop.monitors import MONITORS
+from ..loop.monitors import DEFAULT_MONITOR, MONITORS
 from ..loop.reference import REFERENCES
-from ..model.generated import available_models, model_chain, model_manifest
-from ..model.laws import pole_gains
-from .controller import LAW_GAIN_DEFAULTS, gain_keys
+from ..model.generated import DEFAULT_MODEL, available_models, model_chain, model_manifest
+from ..model.law_gains import shorthand_gains
+from ..model.laws import Law
+from .controller import gain_keys
 from .tables import suggest
 
 _INDEX = re.compile(r"\[(\d+)\]")
@@ -62,7 +63,7 @@ def schema_keys(data: dict) -> list[str]:
     """The keys a scenario may set whether or not its file wrote them: the fixed ones, the
     model's parameters (and [plant]), its measured signals in [initial], the reference kind's."""
     out = list(FIXED_KEYS)
-    model = data.get("model", "nominal")
+    model = data.get("model", DEFAULT_MODEL)
     if isinstance(model, str) and model in available_models():
         names = model_manifest(model)["parameters"]
         out += [f"parameters.{n}" for n in names] + [f"plant.{n}" for n in names]
@@ -72,19 +73,26 @@ def schema_keys(data: dict) -> list[str]:
     return out
 
 
-def _law_gains(data: dict) -> tuple[str, ...]:
-    """The [gains] keys of the scenario's law (the flat law's kappas also where it has a pole)."""
-    model, law = data.get("model", "nominal"), data.get("controller", {}).get("kinematic")
+def _law(data: dict, law: object = None) -> Law | None:
+    """The scenario's kinematic law (``law``: this one of its model instead), None where unknown."""
+    model = data.get("model", DEFAULT_MODEL)
     if not (isinstance(model, str) and model in available_models()):
-        return ()
+        return None
     chain = model_chain(model)
+    law = data.get("controller", {}).get("kinematic") if law is None else law
     name = law if law in chain.law_names else (chain.law_names[0] if chain.laws else None)
-    return gain_keys(chain.law(name)) if name else ()
+    return chain.law(name) if name else None
+
+
+def _law_gains(data: dict) -> tuple[str, ...]:
+    """The [gains] keys of the scenario's law (its gains also where a shorthand stands for them)."""
+    law = _law(data)
+    return gain_keys(law) if law else ()
 
 
 def _signals(data: dict) -> tuple[str, ...]:
     """The measured signals of the scenario's model (none for a model that does not exist)."""
-    model = data.get("model", "nominal")
+    model = data.get("model", DEFAULT_MODEL)
     return model_chain(model).measured_signals if isinstance(model, str) and model in available_models() else ()
 
 
@@ -99,7 +107,7 @@ def _parts(key: str) -> list[str | int]:
 def current_law(data: dict) -> object:
     """The scenario's kinematic law: [controller] kinematic, else its model's default (None: unknown)."""
     law = data.get("controller", {}).get("kinematic")
-    model = data.get("model", "nominal")
+    model = data.get("model", DEFAULT_MODEL)
     if law is None and isinstance(model, str) and model in available_models() and model_chain(model).laws:
         return model_chain(model).law_names[0]
     return law
@@ -109,12 +117,14 @@ def _set_law(data: dict, law: object) -> None:
     """A new kinematic law starts from its own default gains (k4 of (52) is kept)."""
     k4 = data.get("gains", {}).get("k4")
     data["controller"] = {"kinematic": law}
-    data["gains"] = {**LAW_GAIN_DEFAULTS.get(law, {}), **({"k4": k4} if k4 is not None else {})}
+    described = _law(data, law)
+    defaults = dict(described.defaults) if described is not None and described.name == law else {}
+    data["gains"] = {**defaults, **({"k4": k4} if k4 is not None else {})}
 
 
 def model_change(data: dict, value: object) -> bool:
     """True when the override ``model = value`` names another model than ``data``'s (default nominal)."""
-    return data.get("model", "nominal") != value
+    return data.get("model", DEFAULT_MODEL) != value
 
 
 def apply_override(data: dict, key: str, value: object) -> None:
@@ -156,18 +166,11 @@ def apply_override(data: dict, key: str, value: object) -> None:
         return
     if key == "monitor.name":
         # A new monitor starts from its own defaults (as a new reference kind does).
-        if value != data.get("monitor", {}).get("name", "instantaneous"):
+        if value != data.get("monitor", {}).get("name", DEFAULT_MONITOR):
             kind = MONITORS.get(value) if isinstance(value, str) else None
             data["monitor"] = {"name": value, **(kind.defaults if kind else {})}
         return
-    gains = data.get("gains")
-    if isinstance(gains, dict) and "pole" in gains and key.startswith("gains.") \
-            and key not in ("gains.pole", "gains.k4"):
-        # one kappa of a law given by its pole: the others keep the pole's values
-        names = [g for g in _law_gains(data) if g not in ("pole", "k4")]
-        if key.removeprefix("gains.") in names and isinstance(gains["pole"], (int, float)):
-            data["gains"] = {**dict(zip(names, pole_gains(len(names), gains["pole"]), strict=True)),
-                             **{k: v for k, v in gains.items() if k != "pole"}}
+    _write_out_shorthand(data, key)
     valid = () if _present(data, key) else valid_keys(data)  # a key the data holds is valid (and quick)
     if valid and key not in valid:
         shape = {_INDEX.sub("[0]", k): k.split("[", 1)[0] for k in valid if "[" in k}
@@ -185,6 +188,29 @@ def apply_override(data: dict, key: str, value: object) -> None:
     for p in parts[:-1]:
         node = node.setdefault(p, {}) if isinstance(p, str) else node[p]  # e.g. [limits], absent until set
     node[parts[-1]] = value
+
+
+def _write_out_shorthand(data: dict, key: str) -> None:
+    """Gains and shorthands replace each other.  Before one gain of a law given by a shorthand is
+    set, the shorthand gives way to the gains it stands for (the others keep its values):
+    ``gains.pole = 2`` then ``gains.kappa0 = 10``.  A shorthand set replaces the gains and any
+    other shorthand: ``gains.poles = [1, 2, 3]`` where the file gives kappa0 .. kappa2 or a pole."""
+    gains, law, leaf = data.get("gains"), _law(data), key.removeprefix("gains.")
+    if not (isinstance(gains, dict) and law is not None and key.startswith("gains.")):
+        return
+    if leaf in law.shorthand_names:
+        data["gains"] = {k: v for k, v in gains.items() if k == leaf or k not in (*law.gains, *law.shorthand_names)}
+        return
+    given = [s for s in law.shorthands if s.name in gains]
+    if leaf not in law.gains or not given:
+        return
+    value = gains[given[0].name]
+    try:
+        values = shorthand_gains(data.get("model", DEFAULT_MODEL), law, given[0].name, value)
+    except (TypeError, ValueError, RuntimeError):  # not a valid value: reading the scenario names it
+        return
+    data["gains"] = {**dict(zip(law.gains, values, strict=True)),
+                     **{k: v for k, v in gains.items() if k != given[0].name}}
 
 
 def knows(data: dict, key: str) -> bool:

@@ -18,7 +18,8 @@ import math
 import re
 from collections.abc import Callable, Mapping
 
-from ..model.generated import available_models, model_chain, model_manifest
+from ..loop.monitors import DEFAULT_MONITOR, MONITORS
+from ..model.generated import DEFAULT_MODEL, available_models, model_chain, model_manifest
 from .overrides import STRUCTURAL_KEYS, apply_override, current_law, knows, model_change
 
 #: The label of a value the scenario did not give: a model parameter's, and any other.
@@ -29,7 +30,7 @@ RESETS = {"model": ("parameters", "plant"), "controller.kinematic": ("gains",), 
 #: Units of the values that are not a model parameter or a measured signal.
 UNITS = {"duration": "s", "dt": "s", "switching.gamma": "1/s", "switching.T_min": "s", "monitor.lambda": "1/s",
          "limits.tau_max": "N m", "sampling.period": "s", "sampling.delay": "samples", "logging.interval": "s",
-         "failures.time": "s", "failures.stuck": "N m", "gains.pole": "1/s", "gains.ell": "m",
+         "failures.time": "s", "failures.stuck": "N m",
          "verdict.settle": "s", "verdict.error_settle": "s", "verdict.max_error": "m"}  # [verdict], if present
 #: Keys of a scenario that are text about it, not values it uses.
 NOT_VALUES = ("name", "description")
@@ -92,8 +93,8 @@ def apply_tracked(data: dict, sources: Sources, overrides: Mapping[str, object],
         gone = {k: sources[k] for k in sources
                 if any(_under(k, t) for t in resets) and k != "gains.k4" and not _under(k, key)}
         # only these change other values than their own (apply_override): a model, law, kind or
-        # monitor resets its table, one kappa or signal's std writes out the pole or the one std
-        elsewhere = (key in STRUCTURAL_KEYS or key.startswith("gains.") and "pole" in data.get("gains", {})
+        # monitor resets its table, one gain or signal's std writes out a shorthand or the one std
+        elsewhere = (key in STRUCTURAL_KEYS or key.startswith("gains.")  # a shorthand and the gains replace each other
                      or key.startswith("noise.std.") and not isinstance(data.get("noise", {}).get("std"), dict))
         was = leaves(data) if elsewhere else {}
         apply_override(data, key, value)
@@ -115,12 +116,12 @@ def apply_tracked(data: dict, sources: Sources, overrides: Mapping[str, object],
 
 def _expanded(gone: dict[str, str], was: dict, now: dict, key: str) -> Sources:
     """The labels that values written as one keep when an override of one of them writes them out:
-    ``noise.std = 0.025`` -> ``noise.std.x``, ... (``--set noise.std.x=0``), and a flat law's
-    ``gains.pole`` -> its kappas (``--set gains.kappa0=2``)."""
+    ``noise.std = 0.025`` -> ``noise.std.x``, ... (``--set noise.std.x=0``), and a law's
+    shorthand -> its gains (``gains.pole`` -> ``gains.kappa0``, ... on ``--set gains.kappa0=2``)."""
     out = {}
     for k, label in gone.items():
-        if k == "gains.pole" and key.startswith("gains."):
-            finer = [leaf for leaf in now if leaf.startswith("gains.kappa") and leaf not in was]
+        if k.startswith("gains.") and key.startswith("gains."):
+            finer = [leaf for leaf in now if leaf.startswith("gains.") and leaf not in was and leaf != key]
         else:
             finer = [leaf for leaf in now if _under(leaf, k) and leaf != k]
         out.update({leaf: label for leaf in finer if not _under(leaf, key)})
@@ -147,7 +148,7 @@ def _changes(data: dict, key: str, value: object) -> bool:
         return current_law(data) != value
     if key not in RESETS:
         return False
-    return data.get(table, {}).get(leaf, "instantaneous" if key == "monitor.name" else None) != value
+    return data.get(table, {}).get(leaf, DEFAULT_MONITOR if key == "monitor.name" else None) != value
 
 
 def _copy(data):
@@ -174,7 +175,7 @@ def model_notices(old: dict, old_sources: Sources, new: dict, new_sources: Sourc
     """What a change of model (``old`` -> ``new`` data) dropped and what carried, one line per table:
     the values ``old_sources`` gave the old model's [parameters] and [plant] (with the value and
     source each has now), then every other value the base gave that still applies."""
-    was, now = old.get("model", "nominal"), new.get("model")
+    was, now = old.get("model", DEFAULT_MODEL), new.get("model")
     head = f"model {was} -> {now}:"
     lines = []
     for table in ("parameters", "plant"):
@@ -226,8 +227,12 @@ def now_model(data: dict) -> str:
     return f"model {data.get('model')}" + (f" (law {law})" if law else "")
 
 
-def _unit(key: str, model: str) -> str:
+def _unit(key: str, model: str, law: str | None = None) -> str:
     table, _, name = key.partition(".")
+    if table == "gains" and law is not None and model in available_models():
+        described = model_chain(model).law(law)  # its gains and shorthands, as it describes them
+        units = {g.name: g.unit for g in described.gain_info} | {s.name: s.unit for s in described.shorthands}
+        return units.get(name, "")
     if table in ("parameters", "plant"):
         info = {e["name"]: e["unit"] for e in model_manifest(model)["parameter_info"]}
         return info.get(name, "")
@@ -248,13 +253,18 @@ def parameter_record(sc) -> dict[str, dict]:
         if key.split(".")[0] in NOT_VALUES:
             continue
         source = source_of(key, sources) or (MODEL_DEFAULT if key.startswith("parameters.") else DEFAULT)
-        out[key] = {"value": value, "unit": _unit(key, sc.model), "source": source}
+        out[key] = {"value": value, "unit": _unit(key, sc.model, sc.law), "source": source}
     if sc.plant:
         for name, value in zip(model_manifest(sc.model)["parameters"], sc.plant_parameters, strict=True):
             if f"plant.{name}" not in out:
                 out[f"plant.{name}"] = {"value": value, "unit": _unit(f"plant.{name}", sc.model),
                                         "source": f"parameters.{name} (not in [plant])"}
     return out
+
+
+def _cost(monitor) -> str:
+    """``J = |eta_tilde|^2``: the cost of ``monitor`` from its doc (after its source)."""
+    return monitor.doc.rpartition(": ")[2]
 
 
 def scenario_notices(sc) -> list[str]:
@@ -271,13 +281,15 @@ def scenario_notices(sc) -> list[str]:
                    f"(duration = {sc.duration:g} s) and never happen: {shown}; set duration > "
                    f"{late[-1][1].time:g} s (e.g. {need:g}) to include them")
     sources = dict(sc.sources)
-    if sc.monitor.name == "instantaneous":
-        unused = [k for k in ("c1", "c2", "lambda") if source_of(f"monitor.{k}", sources)]
-        if unused:
-            shown = ", ".join(f"{k} = {_shown(getattr(sc.monitor, 'lam' if k == 'lambda' else k))}"
-                              f" ({source_of(f'monitor.{k}', sources)})" for k in unused)
-            out.append(f"[monitor] {shown}: no effect on the instantaneous monitor (J = |eta_tilde|^2); "
-                       "they weigh the memory monitor's cost (monitor.name = \"memory\")")
+    monitor = MONITORS[sc.monitor.name]
+    unused = [k for k in ("c1", "c2", "lambda") if k not in monitor.uses and source_of(f"monitor.{k}", sources)]
+    if unused:
+        shown = ", ".join(f"{k} = {_shown(getattr(sc.monitor, 'lam' if k == 'lambda' else k))}"
+                          f" ({source_of(f'monitor.{k}', sources)})" for k in unused)
+        users = [m for m in MONITORS.values() if set(unused) & set(m.uses)]
+        out.append(f"[monitor] {shown}: no effect on the {monitor.name} monitor ({_cost(monitor)}); "
+                   + " or ".join(f"they weigh the {m.name} monitor's cost (monitor.name = \"{m.name}\")"
+                                 for m in users))
     label = source_of("noise.seed", sources)
     if not any(s > 0 for s in sc.noise.std) and label and not label.startswith("scenario "):
         # (a seed written in a noise-free file, as the shipped twins keep it, is not asked for now)

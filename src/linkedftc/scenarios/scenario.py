@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
-from ..model.generated import available_models, model_chain, model_manifest
+from ..model.generated import DEFAULT_MODEL, available_models, model_chain, model_manifest
 from ..model.patterns import Pattern
 from ..user_files import read_user_text
 from .controller import Gains, check_feasible, gain_keys, read_controller, read_gains
@@ -77,7 +77,7 @@ class Scenario:
 
     name: str
     description: str
-    model: str = "nominal"
+    model: str = DEFAULT_MODEL
     duration: float
     dt: float
     parameters: tuple[float, ...]
@@ -228,7 +228,7 @@ def load_scenario_dict(data: dict, source: str, *, sources: Mapping[str, str] | 
     name = top.string("name", example='"my-run"')
     _check_name(top, name)
     description = top.string("description", "")
-    model = top.string("model", "nominal", example='"nominal"')
+    model = top.string("model", DEFAULT_MODEL, example=f'"{DEFAULT_MODEL}"')
     if model not in (models := available_models()):
         raise top.fail("model", f"unknown model{suggest(model, models)}; available: {', '.join(models)}", model)
     manifest, chain = model_manifest(model), model_chain(model)
@@ -247,7 +247,7 @@ def load_scenario_dict(data: dict, source: str, *, sources: Mapping[str, str] | 
     slip = read_slip(top.table("slip", ("mu", "load_share")), chain)
     reference = read_reference(top.table("reference", required=True, example=' with kind = "figure_eight"'))
     law = read_controller(top.table("controller", ("kinematic",)), chain)
-    gains = read_gains(top.table("gains", gain_keys(law), required=True), law)
+    gains = read_gains(top.table("gains", gain_keys(law), required=True), law, model)
     switching = read_switching(top.table("switching", ("gamma", "T_min"), required=True))
     if dt > switching.T_min:
         raise top.fail("dt", f"larger than [switching] T_min = {switching.T_min!r}; set dt <= T_min "
@@ -295,7 +295,7 @@ def _check_whole_steps(top: Table, duration: float, dt: float) -> None:
                                    f"durations: {lo * dt:.12g} s or {hi * dt:.12g} s", duration)
 
 
-def parameter_defaults(model: str = "nominal") -> dict[str, float]:
+def parameter_defaults(model: str = DEFAULT_MODEL) -> dict[str, float]:
     """``{"a1": 0.3, ...}``: the default of each parameter of ``model``, from its manifest."""
     return {e["name"]: e["default"] for e in model_manifest(model)["parameter_info"]}
 

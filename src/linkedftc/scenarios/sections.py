@@ -18,18 +18,15 @@ import numpy as np
 
 from ..errors import UsageError
 from ..loop import reference as ref
-from ..loop.monitors import MONITORS
+from ..loop.monitors import DEFAULT_MONITOR, MONITORS
 from ..model.chain import Chain
 from ..model.generated import PARAMETER_BOUNDS
 from ..model.patterns import Pattern, compensability, noncompensable_reason, parse_pattern
 from .faults import read_partial
 from .tables import Table, suggest
 
-#: Cost monitors of the switching logic (64): name -> what it computes.
-MONITOR_NAMES: dict[str, str] = {
-    "instantaneous": "eq. (63): J = |eta_tilde|^2",
-    "memory": "Narendra–Balakrishnan: J = c1|eta_tilde|^2 + c2 ∫ e^{-lambda(t-s)} |eta_tilde|^2 ds",
-}
+#: Cost monitors of the switching logic (64): name -> what it computes (the loop's registry).
+MONITOR_NAMES: dict[str, str] = {name: m.doc for name, m in MONITORS.items()}
 V_D_MIN = 1e-6  # the kinematic law (46) divides by v_d
 _MAX_REF_GRID = 10001
 
@@ -60,7 +57,7 @@ class Monitor:
     """The cost compared by (64); see :data:`MONITOR_NAMES`. Hysteresis: switch only when
     J_new < J_current / (1 + hysteresis_factor) - hysteresis_margin (both 0: plain argmin)."""
 
-    name: str = "instantaneous"
+    name: str = DEFAULT_MONITOR
     c1: float = 1.0
     c2: float = 1.0
     lam: float = 1.0
@@ -178,7 +175,7 @@ def read_reference(t: Table) -> Reference:
 
 
 def read_monitor(t: Table) -> Monitor:
-    name = t.string("name", "instantaneous", example='"instantaneous"')
+    name = t.string("name", DEFAULT_MONITOR, example=f'"{DEFAULT_MONITOR}"')
     if name not in MONITOR_NAMES:
         raise t.fail("name", f"unknown monitor{suggest(name, MONITOR_NAMES)}; available: "
                              f"{', '.join(MONITOR_NAMES)}", name)
