@@ -74,7 +74,7 @@ def kinematic_law(f, law: Law, q_m, eta_m, xi, ref, k, p, dt):
     Each function is called with the inputs it declares (the paper's law has no xi), in the
     order the anchors' loop has always been built: eta_c, eta_c_dot, the cross term where the
     law has it (its manifest's ``cross_term``), then the states.  A law's states are N
-    integrators, xi_dot = [xi_2, ..., xi_N, u] (derivation/flat_law.py): with u held over the
+    integrators, xi_dot = [xi_2, ..., xi_N, u] (derivation/laws/flat_law.py): with u held over the
     step, as the torques are, the chain of integrators is advanced exactly,
     xi_k(t + dt) = sum_j xi_{k+j} dt^j / j! + u dt^(N-k+1) / (N-k+1)!.
     """

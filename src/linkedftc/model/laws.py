@@ -1,7 +1,7 @@
 """The kinematic tracking laws a model has, as its manifest describes them (``kinematic_laws``).
 
 Each law supplies the dynamic laws (52) with eta_c and its exact derivative eta_c_dot
-(derivation/tracking_laws.py), and describes itself: the functions that compute them (by
+(derivation/laws/tracking_laws.py), and describes itself: the functions that compute them (by
 role), its gains with their units, examples and the [gains] a new scenario starts from
 (``defaults``), its shorthands (one value that stands for all its gains, e.g. the flat law's
 ``pole``: an emitted function computes the gains from it), the conditions its gains must meet
