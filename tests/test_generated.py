@@ -26,7 +26,7 @@ from conftest import random_parameters, shipped_models
 from scipy.integrate import solve_ivp
 
 from linkedftc.derivation.checks.chain.points import law_inputs
-from linkedftc.derivation.description.reader.model import MODELS as VARIANTS
+from linkedftc.derivation.description.model import MODELS as VARIANTS
 from linkedftc.derivation.emission import emit, output
 from linkedftc.errors import GeneratedFilesError
 from linkedftc.model.generated import available_models, generated_root, is_installed_copy, load_model, regenerate_hint
@@ -625,8 +625,8 @@ def test_symbols_carry_their_declared_bound():
 
 
 def test_a_declaration_that_breaks_its_bound_is_refused():
-    from linkedftc.derivation.description.reader.chain import ChainModel, Link
-    from linkedftc.derivation.description.reader.model import PAPER_LINK, Parameter, robot
+    from linkedftc.derivation.description.chain import ChainModel, Link
+    from linkedftc.derivation.description.model import PAPER_LINK, Parameter, robot
 
     with pytest.raises(ValueError, match="default -5.0 is not positive"):
         Parameter("m_L", "kg", -5.0, "positive", "link mass")
