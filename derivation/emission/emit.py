@@ -25,7 +25,6 @@ from ..description import model as mdl
 from ..description.chain import ChainModel
 from . import output
 from .functions import (  # noqa: F401 - the contract, re-exported: emit.SPECS, emit.specs_for, ...
-    LAW_FUNCTION_ROLES,
     LAW_FUNCTIONS,
     LAW_ROLES,
     SPECS,

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import figure_kit as kit
-from .law_errors import LAW_ERRORS, SMOOTH_S, distance, error_coordinates, law_of, reconvergence, smoothed
+from .law_errors import SMOOTH_S, distance, error_coordinates, law_errors, reconvergence, smoothed
 
 if TYPE_CHECKING:
     from ..outputs.result import SimulationResult
@@ -37,8 +37,7 @@ def _criteria(res: SimulationResult) -> dict:
 
 def cite(res: SimulationResult) -> str:
     """Where the law's error coordinates come from (Fig. 5's title)."""
-    entry = LAW_ERRORS.get(law_of(res))
-    return entry.cite if entry else ""
+    return law_errors(res).cite
 
 
 def tracking_errors(res: SimulationResult, save) -> None:

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..loop.input_stream import window_at
-from ..model.generated import available_models, model_chain, model_manifest
+from ..model.generated import DEFAULT_MODEL, available_models, model_chain, model_manifest
 from ..model.patterns import Pattern
 from ..user_files import read_user_text
 from .controller import Gains, gain_keys, read_controller, read_gains
@@ -83,7 +83,7 @@ class Scenario:
     #: What the scenario shows, in a sentence or two (shown by `linkedftc scenarios` and the report).
     description: str
     #: The generated model it runs (`linkedftc models` lists them).
-    model: str = "nominal"
+    model: str = DEFAULT_MODEL
     #: The simulated time [s], a whole number of steps ``dt``.
     duration: float
     #: The integration step [s] (at most [switching] T_min).
@@ -247,7 +247,7 @@ def load_scenario_dict(data: dict[str, Any], source: str, *, sources: Mapping[st
     name = top.string("name", example='"my-run"')
     _check_name(top, name)
     description = top.string("description", "")
-    model = top.string("model", "nominal", example='"nominal"')
+    model = top.string("model", DEFAULT_MODEL, example=f'"{DEFAULT_MODEL}"')
     if model not in (models := available_models()):
         raise top.fail("model", f"unknown model{suggest(model, models)}; available: {', '.join(models)}", model)
     manifest, chain = model_manifest(model), model_chain(model)
@@ -266,7 +266,7 @@ def load_scenario_dict(data: dict[str, Any], source: str, *, sources: Mapping[st
     slip = read_slip(top.table("slip", ("mu", "load_share")), chain)
     reference = read_reference(top.table("reference", required=True, example=' with kind = "figure_eight"'))
     law = read_controller(top.table("controller", ("kinematic",)), chain)
-    gains = read_gains(top.table("gains", gain_keys(law), required=True), law)
+    gains = read_gains(top.table("gains", gain_keys(law), required=True), law, model)
     switching = read_switching(top.table("switching", ("gamma", "T_min"), required=True))
     if dt > switching.T_min:
         raise top.fail("dt", f"larger than [switching] T_min = {switching.T_min!r}; set dt <= T_min "
@@ -314,7 +314,7 @@ def _check_whole_steps(top: Table, duration: float, dt: float) -> None:
                                    f"durations: {lo * dt:.12g} s or {hi * dt:.12g} s", duration)
 
 
-def parameter_defaults(model: str = "nominal") -> dict[str, float]:
+def parameter_defaults(model: str = DEFAULT_MODEL) -> dict[str, float]:
     """``{"a1": 0.3, ...}``: the default of each parameter of ``model``, from its manifest."""
     return {e["name"]: e["default"] for e in model_manifest(model)["parameter_info"]}
 
