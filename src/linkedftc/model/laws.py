@@ -132,6 +132,7 @@ class Law:
 
     @property
     def n_states(self) -> int:
+        """The number of the law's own states xi."""
         return len(self.states)
 
     def gain(self, name: str) -> Gain:
@@ -144,6 +145,7 @@ class Law:
 
     @property
     def shorthand_names(self) -> tuple[str, ...]:
+        """The names of the law's gain shorthands (the keys [gains] may hold instead of its gains)."""
         return tuple(s.name for s in self.shorthands)
 
     def bound(self, gain: str) -> dict[str, float]:

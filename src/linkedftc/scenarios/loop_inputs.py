@@ -85,7 +85,8 @@ def initial_state(sc, st: LoopStructure, noise0: np.ndarray) -> np.ndarray:
         # noise on the measured eta, sum of the eta noises' variances / lambda, the same for every
         # model: until the costs have gathered evidence, the ratio test of the switching stays
         # near 1 and the first law is kept (docs/choices.md).  Zero without noise.
-        X[XL["mu"]] = MONITORS[sc.monitor.name].memory_start(sum(s**2 for s in sc.noise.std[UL["n_eta"]]), sc.monitor.lam)
+        variance = sum(s**2 for s in sc.noise.std[UL["n_eta"]])
+        X[XL["mu"]] = MONITORS[sc.monitor.name].memory_start(variance, sc.monitor.lam)
     if st.sampling_delay:  # before the start the robots stood at their first measurement, unactuated
         X[XL["y_delayed"]] = np.tile(start + (noise0 if st.noisy else 0.0), st.sampling_delay)
     X[XL["active"]] = 0
