@@ -180,6 +180,8 @@ class ChainModel:
         if self.n_robots > 2 and not self.on_axle:  # no law at all (tracking_laws.no_law_reason)
             return (f"no tracking law is derived yet for a chain of {self.n_robots} robots with a hinge offset: the "
                     "flat law needs every hinge on an axle, the look-ahead law is derived for two robots")
+        if self.n_robots > 2 and (skipped := _skipped_laws(self)):
+            return skipped[0]["why"]
         if self.n_robots != 2:
             return (f"the paper's kinematic law (25)-(46) is derived for two robots; this chain has "
                     f"{self.n_robots}")
@@ -243,6 +245,11 @@ class ChainModel:
         """Inverse of :meth:`relative`."""
         th = self.theta
         return expr.subs({p: th[i] - th[i + 1] for i, p in enumerate(self.phi)})
+
+
+def _skipped_laws(model: ChainModel) -> list[dict[str, str]]:
+    from .tracking_laws import skipped_laws  # noqa: PLC0415 - tracking_laws imports this module
+    return skipped_laws(model)
 
 
 def heading(theta: sp.Expr) -> sp.Matrix:

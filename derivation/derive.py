@@ -22,8 +22,35 @@ from .lagrange import dynamics
 from .model import MODELS
 from .reduced import along_kinematics, reduced_dynamics
 from .redundancy import redundancy_table
+from .redundancy_structure import structural_table
+from .structured import StructuredModel, structured_dynamics
+from .structured_checks import check_structured
 from .symbolic import simplify_relative
 from .tracking_laws import tracking_laws
+
+#: Chains of at least this many robots are derived by the structured route (structured.py: SX graphs
+#: composed from per-body pieces); shorter ones in closed form (SymPy), as the paper check needs.
+#: Measured in docs/choices.md ("The structured route"): the closed forms cost 9.5 s (N = 2), 27 s
+#: (N = 3), about 60 s (N = 4) and 18.5 min (N = 5); the structured route a few seconds for each.
+STRUCTURED_FROM = 5
+#: The derivation routes (``derive(route=...)``; None: by STRUCTURED_FROM).
+ROUTES = ("closed form", "structured")
+
+
+def route_of(model: ChainModel) -> str:
+    """The route that derives ``model`` by default: closed forms below STRUCTURED_FROM robots."""
+    return "structured" if model.n_robots >= STRUCTURED_FROM else "closed form"
+
+
+def route_info(dv: Derived) -> dict:
+    """The manifest's ``derivation_route``: which route derived the model, and why."""
+    why = (f"chains of {STRUCTURED_FROM} or more robots: M, S, the reduced dynamics and the constraint forces "
+           "are CasADi SX graphs composed from per-body SymPy pieces (derivation/structured.py)"
+           if dv.route == "structured" else
+           f"chains of fewer than {STRUCTURED_FROM} robots: every quantity in closed form (SymPy)")
+    if dv.route != route_of(dv.model):
+        why = f"asked for (the default for {dv.model.n_robots} robots is the {route_of(dv.model)} route)"
+    return {"route": dv.route, "structured_from_robots": STRUCTURED_FROM, "why": why}
 
 
 class DerivationError(RuntimeError):
@@ -40,6 +67,11 @@ class Derived:
     timings: dict[str, float] = field(default_factory=dict, repr=False, compare=False)
     #: The tracking laws other than the paper's (tracking_laws.py), by name.
     laws: dict = field(default_factory=dict, repr=False, compare=False)
+    #: "closed form" (every quantity a SymPy expression) or "structured" (``structured`` holds them).
+    route: str = "closed form"
+    structured: StructuredModel | None = field(default=None, repr=False, compare=False)
+    #: How the redundancy table was obtained (manifest ``redundancy_method``).
+    redundancy_method: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __getitem__(self, name: str) -> sp.Matrix:
         return self.exprs[name]
@@ -50,11 +82,17 @@ class Derived:
 
 
 def derive(model: ChainModel | str = "nominal", check: bool = True,
-           log: Callable[[str], None] | None = None) -> Derived:
+           log: Callable[[str], None] | None = None, route: str | None = None) -> Derived:
     """Derive M, E, B, A, S, the reduced dynamics, the constraint forces, the redundancy table and (where its
-    derivation holds) Section 3.1's kinematic law; ``log`` receives one line per step."""
+    derivation holds) Section 3.1's kinematic law; ``log`` receives one line per step.  ``route``: "closed
+    form" or "structured" (None: :func:`route_of`)."""
     if isinstance(model, str):
         model = MODELS[model]
+    route = route_of(model) if route is None else route
+    if route not in ROUTES:
+        raise ValueError(f"route {route!r}: one of {', '.join(ROUTES)}")
+    if route == "structured":
+        return _derive_structured(model, check, log)
     timings: dict[str, float] = {}
     ex: dict[str, sp.Matrix] = {}
 
@@ -84,10 +122,35 @@ def derive(model: ChainModel | str = "nominal", check: bool = True,
     ex["wheel_speed"] = along_kinematics(ex["B"].T * model.qdot, ex["S"], model)
     ex["points"] = step("points", lambda: point_matrix(model))
     table = step("redundancy (21)", lambda: redundancy_table(ex["Bbar"], model, ex["A"]))
-    derived = Derived(model, ex, table, timings, laws)
+    method = {"method": "every pattern" if model.n_robots > 2 or not model.on_axle else "every pattern, closed form",
+              "patterns": len(table), "doc": "all 2^(2N) patterns, each classified (redundancy.py)"}
+    derived = Derived(model, ex, table, timings, laws, redundancy_method=method)
     if check:
         step("identities", lambda: check_identities(derived))
     return derived
+
+
+def _derive_structured(model: ChainModel, check: bool, log) -> Derived:
+    """The structured route (structured.py): SX graphs, numeric checks, the structural redundancy table."""
+    timings: dict[str, float] = {}
+
+    def step(name: str, fn):
+        t0 = time.perf_counter()
+        out = fn()
+        timings[name] = time.perf_counter() - t0
+        if log:
+            log(f"  {model.name}: {name:<22} {timings[name]:6.2f} s")
+        return out
+
+    st = step("M..lambda (structured)", lambda: structured_dynamics(model))
+    if check:
+        step("checks (numeric)", lambda: check_structured(st))
+    ex: dict[str, sp.Matrix] = {}
+    laws = step("tracking laws (issue 9)", lambda: tracking_laws(model))
+    for law in laws.values():
+        ex.update({f"{law.name}_{role}": e for role, e in law.exprs.items()})
+    table, method = step("redundancy (21)", lambda: structural_table(st))
+    return Derived(model, ex, table, timings, laws, "structured", st, method)
 
 
 def point_matrix(model: ChainModel) -> sp.Matrix:
@@ -118,4 +181,5 @@ def check_identities(dv: Derived) -> None:
         raise DerivationError(f"model {model.name!r}: M1bar is not symmetric")
 
 
-__all__ = ["derive", "Derived", "DerivationError", "DescriptionError", "point_names"]
+__all__ = ["derive", "route_of", "route_info", "STRUCTURED_FROM", "Derived", "DerivationError", "DescriptionError",
+           "point_names"]

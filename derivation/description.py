@@ -49,12 +49,12 @@ from .parameters import BOUNDS, Parameter
 SCALE = (1e-6, 1e6)
 #: A description is a few hundred bytes; anything above this is not one.
 MAX_BYTES = 256 * 1024
-#: The derivation's cost grows steeply with N (issue 19: chain-4 about 1 min, chain-5 18 min on a
-#: 2-core machine); longer chains are refused before any work, with this reason.
-MAX_ROBOTS = 5
-TOO_LONG = (f"at most {MAX_ROBOTS} robots: the closed-form derivation's cost grows steeply with N "
-            "(a chain of 5 takes about 18 min on 2 cores; longer chains wait for the structured derivation "
-            "of issue 19)")
+#: Longest chain derived: the structured route (derive.STRUCTURED_FROM robots on) takes about 4 min
+#: for N = 10 on a 2-core machine (docs/choices.md, "The structured route"); longer chains are
+#: refused before any work, with this reason.
+MAX_ROBOTS = 10
+TOO_LONG = (f"at most {MAX_ROBOTS} robots: longer chains are not derived (the structured derivation and the "
+            "compiled step are measured up to 10 robots); describe a chain of at most 10")
 
 
 @dataclass(frozen=True)

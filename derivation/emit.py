@@ -23,7 +23,7 @@ import sympy as sp
 from . import model as mdl
 from . import output
 from .chain import ChainModel
-from .derive import Derived, derive, point_names  # noqa: F401 - output.write_models derives through emit.derive
+from .derive import Derived, derive, point_names, route_info  # noqa: F401 - output.write_models derives through emit.derive
 from .functions import (  # noqa: F401 - the contract, re-exported: emit.SPECS, emit.specs_for, ...
     LAW_FUNCTION_ROLES,
     LAW_FUNCTIONS,
@@ -38,12 +38,15 @@ from .functions import (  # noqa: F401 - the contract, re-exported: emit.SPECS, 
     specs_for,
 )
 from .to_casadi import to_sx
+from .tracking_laws import skipped_laws
 
 HERE = Path(__file__).resolve().parent
 REGENERATE = "make generate"
 
 
 def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
+    if dv.structured is not None and spec.output in dv.structured.sx:  # the structured route's SX graphs
+        return dv.structured.function(spec.name, spec.output, spec.inputs, spec.solve_with)
     syms = spec_symbols(spec, dv)
     sx_in = {n: ca.SX.sym(n, syms[n].rows) for n in spec.inputs}
     bindings = {s: sx_in[n][i] for n in spec.inputs for i, s in enumerate(syms[n])}
@@ -165,9 +168,16 @@ def emit_model(dv: Derived, folder: Path) -> dict:
         # The tracking laws, the default first (tracking_laws.py): the runtime reads sizes,
         # names and functions from here.
         "kinematic_laws": laws_info(dv),
+        # Laws that would apply but are not derived for this chain, and why (tracking_laws.py).
+        "skipped_laws": skipped_laws(dv.model),
         # The signals a scenario's [initial] and [noise] name: q, then eta.
         "measured_signals": [str(s) for s in (*dv.model.q, *dv.model.eta)],
-        # Actuation redundancy (21) for all 2^(2N) patterns; sigma digits in the order of chain.wheels.
+        # Which route derived the model (derive.py: closed forms, or SX graphs from per-body pieces).
+        "derivation_route": route_info(dv),
+        # How the redundancy rows were obtained (every pattern, or a chain's structure).
+        "redundancy_method": {k: v for k, v in dv.redundancy_method.items() if k != "rule"},
+        # Actuation redundancy (21), sigma digits in the order of chain.wheels: all 2^(2N) patterns, or
+        # (structured route) those of redundancy_method, with redundancy_rule for the others.
         "redundancy": [
             {
                 "sigma": "".join(map(str, r.sigma)),
@@ -182,6 +192,8 @@ def emit_model(dv: Derived, folder: Path) -> dict:
         ],
         "files": {str(p.relative_to(folder)): _sha(p) for p in sorted(files)},
     }
+    if "rule" in dv.redundancy_method:
+        manifest["redundancy_rule"] = dv.redundancy_method["rule"]
     (folder / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     return manifest
 

@@ -75,9 +75,28 @@ def _lookahead(model: ChainModel) -> TrackingLaw:
         equations="lookahead_law.py")
 
 
+#: The flat law is derived for on-axle chains of at most this many robots: its reference order N + 1 and
+#: its closed forms grow steeply (measured in docs/choices.md, "The structured route": 229 s of the 18.5 min
+#: of chain-5); longer chains get the look-ahead law of every chain (issue 19.5) instead.
+FLAT_MAX_ROBOTS = 4
+
+
+def flat_applies(model: ChainModel) -> bool:
+    return model.on_axle and model.n_robots <= FLAT_MAX_ROBOTS
+
+
+def skipped_laws(model: ChainModel) -> list[dict[str, str]]:
+    """The manifest's ``skipped_laws``: laws that would apply to ``model`` but are not derived, and why."""
+    if model.on_axle and model.n_robots > FLAT_MAX_ROBOTS:
+        return [{"name": "flat", "why": f"the flat law is derived for chains of at most {FLAT_MAX_ROBOTS} robots (its "
+                 f"cost grows steeply with N: reference order N + 1 = {model.n_robots + 1}); longer chains "
+                 "need the look-ahead law of every chain (issue 19.5)"}]
+    return []
+
+
 def tracking_laws(model: ChainModel) -> dict[str, TrackingLaw]:
     """The laws other than the paper's that ``model`` has, by name."""
-    if model.on_axle:
+    if flat_applies(model):
         return {"flat": _flat(model)}
     if model.n_robots == 2:
         return {"lookahead": _lookahead(model)}
@@ -86,7 +105,10 @@ def tracking_laws(model: ChainModel) -> dict[str, TrackingLaw]:
 
 def law_names(model: ChainModel) -> tuple[str, ...]:
     """Every law of ``model``, its default first: the paper's where it holds."""
-    others = ("flat",) if model.on_axle else ("lookahead",) if model.n_robots == 2 else ()
+    if model.on_axle:
+        others: tuple[str, ...] = ("flat",) if flat_applies(model) else ()
+    else:
+        others = ("lookahead",) if model.n_robots == 2 else ()
     return (("paper",) if model.kinematic_law == "paper" else ()) + others
 
 
@@ -95,4 +117,5 @@ def no_law_reason(model: ChainModel) -> str:
             "needs every hinge on an axle, the look-ahead law is derived for two robots")
 
 
-__all__ = ["TrackingLaw", "tracking_laws", "law_names", "no_law_reason", "reference_symbols"]
+__all__ = ["TrackingLaw", "tracking_laws", "skipped_laws", "FLAT_MAX_ROBOTS", "law_names", "no_law_reason",
+           "reference_symbols"]

@@ -91,9 +91,9 @@ CASES = {
     "missing robots": ('description = "x"\n', "robots: missing; add robots = [[robots]] tables"),
     "no robot": ("robots = 0\n", "robots = 0: a chain needs at least one robot"),
     "empty robots": ("robots = []\n", "robots = []: is empty"),
-    "too long": ("robots = 9\n", "robots = 9: at most 5 robots"),
-    "too many tables": ("[[robots]]\n" * 6, "robots: 6 robots; at most 5 robots"),
-    "enormous": ("robots = 100000000000\n", "robots = 100000000000: at most 5 robots"),
+    "too long": ("robots = 11\n", "robots = 11: at most 10 robots"),
+    "too many tables": ("[[robots]]\n" * 11, "robots: 11 robots; at most 10 robots"),
+    "enormous": ("robots = 100000000000\n", "robots = 100000000000: at most 10 robots"),
     "robot not a table": ("robots = [1, 2]\n", "[[robots]][1] must be a table of key = value pairs"),
     "links do not match": ("robots = 3\n[[links]]\nd = 1.0\n", "3 robots need 2 links, got 1 [[links]]"),
     "bound not admitted": (ROBOT + 'b = { default = 0.5, bound = "real" }\n', "bound = 'real': a b admits bound"),
@@ -163,7 +163,7 @@ def test_a_file_too_large_is_not_read(tmp_path, capsys):
     assert f"more than a model description's {desc.MAX_BYTES} bytes" in one_line(capsys)
 
 
-@pytest.mark.parametrize("n, want", [("0", "at least one robot"), ("9", "at most 5 robots"),
+@pytest.mark.parametrize("n, want", [("0", "at least one robot"), ("11", "at most 10 robots"),
                                      ("two", "must be a whole number")])
 def test_chain_lengths_out_of_range(tmp_path, capsys, n, want):
     assert main(["derive", "--chain", n, "--out", str(tmp_path / "gen")]) == 2

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from ..errors import GeneratedFilesError, UsageError
 from .chain import Chain
 from .generated import model_folder, regenerate_hint
+from .redundancy_rule import rule_row
 
 
 def _how(wheels: tuple[str, ...]) -> str:
@@ -134,6 +135,8 @@ def compensability(pattern: Pattern, manifest: dict) -> tuple[int, str, str]:
     for row in manifest.get("redundancy", ()):
         if row["sigma"] == pattern.label:
             return int(row["rank"]), str(row["compensable"]), str(row["singular_set"])
+    if "redundancy_rule" in manifest:  # a long chain: every pattern from its structure (redundancy_rule.py)
+        return rule_row(pattern.label, pattern.wheels, manifest["redundancy_rule"])
     model = manifest.get("model", "?")
     raise GeneratedFilesError(
         f"generated manifest of model '{model}' has no redundancy entry for sigma = {pattern.label}; "

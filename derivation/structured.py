@@ -1,0 +1,167 @@
+"""The structured route of the derivation (issue 19.2): a long chain's dynamics as CasADi SX graphs
+composed from per-body pieces, so that time and emitted size grow polynomially with N.
+
+SymPy derives only what is small for every N: the planar position of each named point (P_i, C_i,
+L_i, W_ir, W_il; a sum of at most N link vectors, chain.py).  Everything else is composed in SX,
+with its shared subexpressions kept (never expanded into closed forms):
+
+* M(q) = sum_i m_i J_i^T J_i + I_i e_i e_i^T over the rigid bodies (J_i = d C_i / dq, e_i the
+  row of the body's heading), E = Mdot qdot - dT/dq (+ B diag(c) B^T qdot, the wheels' viscous
+  friction), B[:, j] = J_Wj^T h_i / r_i (virtual work of tau_j), A's row i = n_i^T d P_i / dq;
+* S(q) by the chain's recursion over its links.  Robot i moves at (v_i, omega_i); link i joins
+  robot i+1 to robot i, and P_i's no-slip constraint reads, in robot i's frame
+  (phi_i = theta_i - theta_{i+1}, c_i, s_i its cosine and sine, e_i the hinge offset),
+
+      d_i c_i omega_{i+1} + e_i omega_i = s_i v_{i+1},    v_i = c_i v_{i+1} + d_i s_i omega_{i+1}.
+
+  The boundary values are at both ends (eta = [v_N, omega_1]), so a sweep from the front writes
+  omega_i = f_i v_i + g_i omega_1 (f_1 = 0, g_1 = 1) with the per-link factor
+
+      f_{i+1} = (s_i - e_i f_i c_i) / (d_i (c_i + e_i f_i s_i)),   g_{i+1} = -e_i g_i / (d_i (c_i + e_i f_i s_i)),
+
+  and a sweep from the rear gives every (v_i, omega_i) from v_N and omega_1: qdot = S(q) eta is
+  linear in eta, S is its Jacobian.  c_i + e_i f_i s_i = 0 is the chain's kinematic singularity
+  (constraints.heading_rate_determinant); on-axle (e = 0) f_{i+1} = tan(phi_i) / d_i, g = 0;
+* Sdot along qdot = S eta, M1bar = S^T M S, M2bar = S^T M Sdot, Ebar = S^T E, Bbar = S^T B, the
+  right-hand side of (17), the constraint forces' system, the kinetic energy and wheel speeds,
+  exactly as reduced.py and constraint_forces.py define them.
+
+:func:`structured_dynamics` returns them as SX in the symbols q, qdot, eta, tau, p of
+:class:`StructuredModel`; :mod:`.emit` turns each into a CasADi Function with those inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import sympy as sp
+
+from .chain import ChainModel
+from .to_casadi import to_sx
+
+#: The quantities the structured route gives, by the names of ``Derived`` (emit.SPECS' outputs).
+QUANTITIES = ("M", "E", "B", "A", "S", "Sdot", "M1bar", "M2bar", "Ebar", "Bbar", "rhs", "lambda_rhs", "AAt",
+              "kinetic_energy", "wheel_speed", "points", "wheel_rates")
+
+
+@dataclass(frozen=True)
+class StructuredModel:
+    """One chain's quantities as SX graphs in the inputs ``symbols`` (q, qdot, eta, tau, p)."""
+
+    model: ChainModel
+    symbols: dict[str, ca.SX] = field(repr=False)
+    sx: dict[str, ca.SX] = field(repr=False)
+
+    def function(self, name: str, output: str, inputs: tuple[str, ...], solve_with: str | None = None) -> ca.Function:
+        """``output`` (or solve(``solve_with``, ``output``)) as a CasADi Function of ``inputs``."""
+        out = self.sx[output]
+        if solve_with:
+            out = ca.solve(self.sx[solve_with], out)
+        return ca.Function(name, [self.symbols[n] for n in inputs], [out], list(inputs), [name], {"cse": True})
+
+    def numeric(self, output: str, inputs: tuple[str, ...]) -> ca.Function:
+        """``output`` as a Function of ``inputs`` for numeric checks (redundancy, tests)."""
+        return self.function(output, output, inputs)
+
+
+def _symbols(model: ChainModel) -> dict[str, ca.SX]:
+    N = model.n_robots
+    return {"q": ca.SX.sym("q", N + 2), "qdot": ca.SX.sym("qdot", N + 2), "eta": ca.SX.sym("eta", 2),
+            "tau": ca.SX.sym("tau", 2 * N), "p": ca.SX.sym("p", len(model.parameters))}
+
+
+def _bindings(model: ChainModel, sym: dict[str, ca.SX]) -> dict[sp.Symbol, ca.SX]:
+    out = {s: sym["q"][i] for i, s in enumerate(model.q)}
+    out |= {s: sym["p"][i] for i, s in enumerate(model.parameters)}
+    return out
+
+
+def kinematic_rates(model: ChainModel, q: ca.SX, eta: ca.SX, p: dict[str, ca.SX]) -> ca.SX:
+    """qdot = S(q) eta by the two sweeps over the links (module docstring); ``p``: parameter by name."""
+    N = model.n_robots
+    theta = [q[2 + N - i] for i in range(1, N + 1)]  # theta[i-1] = theta_i (q = [x, y, theta_N..theta_1])
+    vN, om1 = eta[0], eta[1]
+    f, g = [ca.SX(0)], [ca.SX(1)]  # omega_1 = 0 v_1 + 1 omega_1
+    cs = []
+    for i in range(1, N):  # link i: robot i+1 behind robot i
+        lk = model.links[i - 1]
+        phi = theta[i - 1] - theta[i]
+        c, s, d = ca.cos(phi), ca.sin(phi), p[lk.d.name]
+        cs.append((c, s, d))
+        if lk.e is None:
+            f.append(s / (d * c))
+            g.append(ca.SX(0))
+        else:
+            e = p[lk.e.name]
+            den = d * (c + e * f[-1] * s)
+            f.append((s - e * f[-1] * c) / den)
+            g.append(-e * g[-1] / den)
+    v, omega = [None] * N, [None] * N
+    v[N - 1] = vN
+    for i in range(N, 1, -1):  # robot i: omega_i from v_i, then v_{i-1} through link i-1
+        omega[i - 1] = f[i - 1] * v[i - 1] + g[i - 1] * om1
+        c, s, d = cs[i - 2]
+        v[i - 2] = c * v[i - 1] + d * s * omega[i - 1]
+    omega[0] = om1
+    thN = theta[N - 1]
+    return ca.vertcat(vN * ca.cos(thN), vN * ca.sin(thN), *[omega[i - 1] for i in range(N, 0, -1)])
+
+
+def structured_dynamics(model: ChainModel, log=None) -> StructuredModel:
+    """Every quantity of :data:`QUANTITIES` for ``model`` as SX graphs (module docstring)."""
+    sym = _symbols(model)
+    q, qdot, eta, tau = sym["q"], sym["qdot"], sym["eta"], sym["tau"]
+    pts = model.points()
+    names = sorted(pts)
+    sx_pts = dict(zip(names, to_sx([pts[n] for n in names], _bindings(model, sym)), strict=True))
+    par = {p.name: sym["p"][i] for i, p in enumerate(model.declarations)}
+    theta_row = {th: ca.SX(1, model.q.rows) for th in model.theta}
+    for th in model.theta:
+        theta_row[th][list(model.q).index(th)] = 1
+
+    def value(e: sp.Expr) -> ca.SX:
+        return to_sx([sp.Matrix([e])], _bindings(model, sym))[0]
+
+    # M: sum over bodies of the translational and rotational parts
+    M = ca.SX(model.q.rows, model.q.rows)
+    for mass, inertia, centre, th in model.bodies():
+        J = ca.jacobian(sx_pts[centre], q)
+        if mass != 0:
+            M += value(mass) * (J.T @ J)
+        if inertia != 0:
+            M += value(inertia) * (theta_row[th].T @ theta_row[th])
+    T = 0.5 * ca.dot(qdot, M @ qdot)
+    # B: virtual work of each wheel's torque; the wheels' rates phi_dot = B^T qdot
+    cols = []
+    for point, th, r in model.wheel_contacts():
+        h = ca.vertcat(ca.cos(value(th)), ca.sin(value(th)))
+        cols.append(ca.jacobian(sx_pts[point], q).T @ h / value(r))
+    B = ca.horzcat(*cols)
+    w = B.T @ qdot
+    c = ca.vertcat(*[value(cf) for cf in model.friction_coefficients()])
+    E = ca.jacobian(M @ qdot, q) @ qdot - ca.gradient(T, q) + B @ (c * w)
+    # A: the no-slip rows n_i^T dP_i/dq
+    A = ca.vertcat(*[ca.horzcat(ca.sin(value(th)), -ca.cos(value(th))) @ ca.jacobian(sx_pts[f"P{i}"], q)
+                     for i, th in enumerate(model.theta, 1)])
+    S = ca.jacobian(kinematic_rates(model, q, eta, par), eta)
+    along = S @ eta  # qdot along the kinematics (7)
+    Sdot = ca.horzcat(*[ca.jacobian(S[:, k], q) @ along for k in range(2)])
+    E_along = ca.substitute(E, qdot, along)
+    MS = M @ S
+    M1bar, M2bar = S.T @ MS, S.T @ (M @ Sdot)
+    Ebar, Bbar = S.T @ E_along, S.T @ B
+    rhs = Bbar @ tau - M2bar @ eta - Ebar
+    det = M1bar[0, 0] * M1bar[1, 1] - M1bar[0, 1] * M1bar[1, 0]
+    eta_dot = ca.vertcat(M1bar[1, 1] * rhs[0] - M1bar[0, 1] * rhs[1], M1bar[0, 0] * rhs[1] - M1bar[1, 0] * rhs[0]) / det
+    AM = A @ M
+    lambda_rhs = (AM @ S) @ eta_dot + (AM @ Sdot) @ eta + A @ E_along - (A @ B) @ tau
+    from .derive import point_names  # noqa: PLC0415 - derive imports this module
+    sx = {"M": M, "E": E, "B": B, "A": A, "S": S, "Sdot": Sdot, "M1bar": M1bar, "M2bar": M2bar, "Ebar": Ebar,
+          "Bbar": Bbar, "rhs": rhs, "lambda_rhs": lambda_rhs, "AAt": A @ A.T,
+          "kinetic_energy": 0.5 * eta.T @ M1bar @ eta, "wheel_speed": B.T @ along, "wheel_rates": w,
+          "points": ca.horzcat(*[sx_pts[n] for n in point_names(model)])}
+    return StructuredModel(model, sym, sx)
+
+
+__all__ = ["StructuredModel", "structured_dynamics", "kinematic_rates", "QUANTITIES"]
