@@ -108,14 +108,34 @@ def kinematic_rates(model: ChainModel, q: ca.SX, eta: ca.SX, p: dict[str, ca.SX]
     return ca.vertcat(vN * ca.cos(thN), vN * ca.sin(thN), *[omega[i - 1] for i in range(N, 0, -1)])
 
 
+def chain_points(model: ChainModel, q: ca.SX, p: dict[str, ca.SX]) -> dict[str, ca.SX]:
+    """The named points of chain.ChainModel.points, by the same recursion from P_N, each link one step
+    (O(N) nodes; the SymPy forms flatten every P_i into a sum of N terms)."""
+    N = model.n_robots
+    theta = {i: q[2 + N - i] for i in range(1, N + 1)}
+    h = {i: ca.vertcat(ca.cos(theta[i]), ca.sin(theta[i])) for i in theta}
+    n = {i: ca.vertcat(ca.sin(theta[i]), -ca.cos(theta[i])) for i in theta}
+    P = {N: q[:2]}
+    pts = {f"P{N}": P[N]}
+    for i in range(N - 1, 0, -1):
+        lk = model.links[i - 1]
+        H = P[i + 1] + p[lk.d.name] * h[i + 1]
+        P[i] = H if lk.e is None else H + p[lk.e.name] * h[i]
+        pts[f"H{i}"], pts[f"P{i}"] = H, P[i]
+        pts[f"L{i}"] = P[i + 1] + p[lk.d.name] / 2 * h[i + 1]
+    for i, rb in enumerate(model.robots, 1):
+        pts[f"C{i}"] = P[i] + p[rb.a.name] * h[i]
+        pts[f"W{i}r"] = P[i] + p[rb.b.name] * n[i]
+        pts[f"W{i}l"] = P[i] - p[rb.b.name] * n[i]
+    return pts
+
+
 def structured_dynamics(model: ChainModel, log=None) -> StructuredModel:
     """Every quantity of :data:`QUANTITIES` for ``model`` as SX graphs (module docstring)."""
     sym = _symbols(model)
     q, qdot, eta, tau = sym["q"], sym["qdot"], sym["eta"], sym["tau"]
-    pts = model.points()
-    names = sorted(pts)
-    sx_pts = dict(zip(names, to_sx([pts[n] for n in names], _bindings(model, sym)), strict=True))
     par = {p.name: sym["p"][i] for i, p in enumerate(model.declarations)}
+    sx_pts = chain_points(model, q, par)
     theta_row = {th: ca.SX(1, model.q.rows) for th in model.theta}
     for th in model.theta:
         theta_row[th][list(model.q).index(th)] = 1
@@ -144,14 +164,43 @@ def structured_dynamics(model: ChainModel, log=None) -> StructuredModel:
     # A: the no-slip rows n_i^T dP_i/dq
     A = ca.vertcat(*[ca.horzcat(ca.sin(value(th)), -ca.cos(value(th))) @ ca.jacobian(sx_pts[f"P{i}"], q)
                      for i, th in enumerate(model.theta, 1)])
-    S = ca.jacobian(kinematic_rates(model, q, eta, par), eta)
-    along = S @ eta  # qdot along the kinematics (7)
-    Sdot = ca.horzcat(*[ca.jacobian(S[:, k], q) @ along for k in range(2)])
-    E_along = ca.substitute(E, qdot, along)
-    MS = M @ S
-    M1bar, M2bar = S.T @ MS, S.T @ (M @ Sdot)
-    Ebar, Bbar = S.T @ E_along, S.T @ B
+    along = kinematic_rates(model, q, eta, par)  # qdot = S eta (7), linear in eta
+    S = ca.jacobian(along, eta)
+    # The reduced quantities by virtual power over the bodies, each O(N): the velocity of every point for a
+    # rate y of q is one forward derivative of the positions (jtimes), so S^T M x = sum_b m_b V_b^T (J_b x).
+    bodies = [(value(mass), value(inertia), centre, list(model.q).index(th)) for mass, inertia, centre, th in
+              model.bodies()]
+    wheels = [(point, list(model.q).index(th), value(r)) for point, th, r in model.wheel_contacts()]
+    pos = ca.vertcat(*[sx_pts[c] for _, _, c, _ in bodies], *[sx_pts[w] for w, _, _ in wheels])
+    nb = len(bodies)
+
+    def vel(y: ca.SX) -> ca.SX:
+        return ca.jtimes(pos, q, y)
+
+    def power(vs: list[ca.SX], ys: list[ca.SX], acc: ca.SX, ydot: ca.SX) -> ca.SX:
+        """sum_b m_b V_b . a_b + I_b omega_b alpha_b for the columns (vs, ys) of S against (acc, ydot)."""
+        rows = []
+        for v, y in zip(vs, ys, strict=True):
+            terms = [m * ca.dot(v[2 * k:2 * k + 2], acc[2 * k:2 * k + 2]) + inertia * y[th] * ydot[th]
+                     for k, (m, inertia, _, th) in enumerate(bodies)]
+            rows.append(ca.sum1(ca.vertcat(*terms)))
+        return ca.vertcat(*rows)
+
+    cols = [S[:, k] for k in range(2)]
+    V = [vel(c) for c in cols]
+    M1bar = ca.vertcat(*[power(V, cols, V[j], cols[j]).T for j in range(2)])
+    Sdot = ca.horzcat(*[ca.jtimes(c, q, along) for c in cols])
+    M2bar = ca.horzcat(*[power(V, cols, vel(Sdot[:, j]), Sdot[:, j]) for j in range(2)])
+    v_along = vel(along)
+    acc0 = ca.jtimes(v_along, q, along)  # the bodies' accelerations at eta_dot = 0
+    qddot0 = ca.jtimes(along, q, along)
+    wheel_rate = [ca.horzcat(*[(Vk[2 * (nb + j):2 * (nb + j) + 2].T @ ca.vertcat(ca.cos(q[th]), ca.sin(q[th]))) / r
+                               for j, (_, th, r) in enumerate(wheels)]) for Vk in V]
+    Bbar = ca.vertcat(*wheel_rate)  # row k: the wheels' rates for eta = e_k
+    c = ca.vertcat(*[value(cf) for cf in model.friction_coefficients()])
+    Ebar = power(V, cols, acc0, qddot0) - M2bar @ eta + Bbar @ (c * (Bbar.T @ eta))
     rhs = Bbar @ tau - M2bar @ eta - Ebar
+    E_along = ca.substitute(E, qdot, along)
     det = M1bar[0, 0] * M1bar[1, 1] - M1bar[0, 1] * M1bar[1, 0]
     eta_dot = ca.vertcat(M1bar[1, 1] * rhs[0] - M1bar[0, 1] * rhs[1], M1bar[0, 0] * rhs[1] - M1bar[1, 0] * rhs[0]) / det
     AM = A @ M
@@ -159,7 +208,7 @@ def structured_dynamics(model: ChainModel, log=None) -> StructuredModel:
     from .derive import point_names  # noqa: PLC0415 - derive imports this module
     sx = {"M": M, "E": E, "B": B, "A": A, "S": S, "Sdot": Sdot, "M1bar": M1bar, "M2bar": M2bar, "Ebar": Ebar,
           "Bbar": Bbar, "rhs": rhs, "lambda_rhs": lambda_rhs, "AAt": A @ A.T,
-          "kinetic_energy": 0.5 * eta.T @ M1bar @ eta, "wheel_speed": B.T @ along, "wheel_rates": w,
+          "kinetic_energy": 0.5 * eta.T @ M1bar @ eta, "wheel_speed": Bbar.T @ eta, "wheel_rates": w,
           "points": ca.horzcat(*[sx_pts[n] for n in point_names(model)])}
     return StructuredModel(model, sym, sx)
 
