@@ -15,12 +15,12 @@ from linkedftc.derivation import model as mdl
 from linkedftc.derivation.constraint_forces import constraint_forces
 from linkedftc.derivation.constraints import constraint_matrix, kinematic_matrix
 from linkedftc.derivation.derive import STRUCTURED_FROM, derive, route_of
+from linkedftc.derivation.functions import LAW_FUNCTIONS, SPECS
 from linkedftc.derivation.lagrange import dynamics
 from linkedftc.derivation.reduced import reduced_dynamics
 from linkedftc.derivation.redundancy_structure import listed_patterns, on_axle_rule
 from linkedftc.derivation.structured import structured_dynamics
 from linkedftc.derivation.structured_checks import sample_points
-from linkedftc.derivation.functions import LAW_FUNCTIONS, SPECS
 from linkedftc.model.generated import CHECKOUT_FOLDER, load_model
 from linkedftc.model.redundancy_rule import rule_row
 
