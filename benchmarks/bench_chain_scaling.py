@@ -63,8 +63,8 @@ def derive_process(n: int, out: Path) -> tuple[float, float]:
 
 def structured_seconds(n: int) -> float:
     """Seconds of the structured route's derivation (with its checks and redundancy) in this process."""
-    from linkedftc.derivation import model as mdl
     from linkedftc.derivation.derive import derive
+    from linkedftc.derivation.description import model as mdl
 
     t0 = time.perf_counter()
     derive(mdl.uniform_chain(n), route="structured")

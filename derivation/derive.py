@@ -8,25 +8,25 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from .chain import ChainModel, DescriptionError
-from .constraint_forces import constraint_forces
-from .constraints import (
+from .constraints.nonholonomic import (
     check_annihilation,
     check_degrees_of_freedom,
     constraint_matrix,
     kinematic_matrix,
     numerically_zero,
 )
-from .kinematic import kinematic_controller
-from .lagrange import dynamics
-from .model import MODELS
-from .reduced import along_kinematics, reduced_dynamics
-from .redundancy import redundancy_table
-from .redundancy_structure import structural_table
-from .structured import StructuredModel, structured_dynamics
-from .structured_checks import check_structured
+from .description.chain import ChainModel, DescriptionError
+from .description.model import MODELS
+from .laws.kinematic import kinematic_controller
+from .laws.tracking_laws import tracking_laws
+from .mechanics.lagrange import dynamics
+from .reduction.constraint_forces import constraint_forces
+from .reduction.reduced import along_kinematics, reduced_dynamics
+from .reduction.redundancy import redundancy_table
+from .reduction.redundancy_structure import structural_table
+from .reduction.structured import StructuredModel, structured_dynamics
+from .reduction.structured_checks import check_structured
 from .symbolic import simplify_relative
-from .tracking_laws import tracking_laws
 
 #: Chains of at least this many robots are derived by the structured route (structured.py: SX graphs
 #: composed from per-body pieces); shorter ones in closed form (SymPy), as the paper check needs.
@@ -142,9 +142,9 @@ def _derive_structured(model: ChainModel, check: bool, log) -> Derived:
             log(f"  {model.name}: {name:<22} {timings[name]:6.2f} s")
         return out
 
-    st = step("M..lambda (structured)", lambda: structured_dynamics(model))
-    if check:
-        step("checks (numeric)", lambda: check_structured(st))
+    st = step("M..lambda (structured)", lambda: structured_dynamics(model, point_names(model)))
+    if check and (failed := step("checks (numeric)", lambda: check_structured(st))):
+        raise DerivationError(failed[0])
     ex: dict[str, sp.Matrix] = {}
     laws = step("tracking laws (issue 9)", lambda: tracking_laws(model))
     for law in laws.values():

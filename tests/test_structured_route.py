@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from linkedftc.derivation import model as mdl
-from linkedftc.derivation.constraint_forces import constraint_forces
-from linkedftc.derivation.constraints import constraint_matrix, kinematic_matrix
-from linkedftc.derivation.derive import STRUCTURED_FROM, derive, route_of
-from linkedftc.derivation.functions import LAW_FUNCTIONS, SPECS
-from linkedftc.derivation.lagrange import dynamics
-from linkedftc.derivation.reduced import reduced_dynamics
-from linkedftc.derivation.redundancy_structure import listed_patterns, on_axle_rule
-from linkedftc.derivation.structured import structured_dynamics
-from linkedftc.derivation.structured_checks import sample_points
+from linkedftc.derivation.constraints.nonholonomic import constraint_matrix, kinematic_matrix
+from linkedftc.derivation.derive import STRUCTURED_FROM, derive, point_names, route_of
+from linkedftc.derivation.description import model as mdl
+from linkedftc.derivation.emission.functions import LAW_FUNCTIONS, SPECS
+from linkedftc.derivation.mechanics.lagrange import dynamics
+from linkedftc.derivation.reduction.constraint_forces import constraint_forces
+from linkedftc.derivation.reduction.reduced import reduced_dynamics
+from linkedftc.derivation.reduction.redundancy_structure import listed_patterns, on_axle_rule
+from linkedftc.derivation.reduction.structured import structured_dynamics
+from linkedftc.derivation.reduction.structured_checks import sample_points
 from linkedftc.model.generated import CHECKOUT_FOLDER, load_model
 from linkedftc.model.redundancy_rule import rule_row
 
@@ -43,7 +43,7 @@ def closed_forms(model):
 def test_structured_equals_closed_forms_symbolically_derived():
     """chain-3 against the closed-form route itself (SymPy, about 30 s), every quantity."""
     model = mdl.MODELS["chain-3"]
-    ex, st = closed_forms(model), structured_dynamics(model)
+    ex, st = closed_forms(model), structured_dynamics(model, point_names(model))
     syms = {"q": model.q, "qdot": model.qdot, "eta": model.eta, "tau": model.tau, "p": sp.Matrix(model.parameters)}
     rng = np.random.default_rng(19)
     for key in KEYS:
@@ -61,7 +61,7 @@ def test_structured_equals_the_emitted_closed_forms(name):
     """N = 3, 4 (on- and off-axle): every dynamics function the closed-form route emitted into generated/
     equals the structured route's at random points, to 1e-10."""
     model = mdl.MODELS[name]
-    st = structured_dynamics(model)
+    st = structured_dynamics(model, point_names(model))
     gm = load_model(name, root=CHECKOUT_FOLDER)
     rng = np.random.default_rng(4)
     specs = [s for s in SPECS if s.name not in LAW_FUNCTIONS]
@@ -77,7 +77,7 @@ def test_structured_equals_the_emitted_closed_forms(name):
 
 @pytest.mark.parametrize("n", [5, 7])
 def test_mass_matrices_and_annihilation(n):
-    st = structured_dynamics(mdl.uniform_chain(n))
+    st = structured_dynamics(mdl.uniform_chain(n), point_names(mdl.uniform_chain(n)))
     fM, fM1, fA, fS = (st.numeric(k, ("q", "p")) for k in ("M", "M1bar", "A", "S"))
     for q, p in sample_points(st, 6):
         M, M1, A, S = (np.array(f(q, p)) for f in (fM, fM1, fA, fS))
@@ -89,7 +89,7 @@ def test_mass_matrices_and_annihilation(n):
 
 def test_energy_of_the_unforced_chain_is_conserved():
     """tau = 0, no friction: 1/2 eta^T M1bar eta stays constant along an RK4 run of the structured chain-6."""
-    st = structured_dynamics(mdl.uniform_chain(6))
+    st = structured_dynamics(mdl.uniform_chain(6), point_names(mdl.uniform_chain(6)))
     fS, fdot = st.numeric("S", ("q", "p")), st.function("eta_dot", "rhs", ("q", "eta", "tau", "p"), "M1bar")
     fT = st.numeric("kinetic_energy", ("q", "eta", "p"))
     q, p = sample_points(st, 1)[1]
