@@ -11,7 +11,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 export PYTHONHASHSEED ?= 0
 
-.PHONY: help venv demo test test-slow generate check-generated verify lint bench wheel clean
+.PHONY: help venv demo test test-slow generate check-generated verify lint bench bench-chains wheel clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 18
@@ -57,6 +57,10 @@ bench: $(STAMP)  ## speed: compiled loop vs the NumPy baseline, sweeps, animatio
 	$(PY) benchmarks/bench_animate.py
 	$(PY) benchmarks/bench_export.py
 	$(PY) benchmarks/bench_diagnose.py
+	$(PY) benchmarks/bench_chain_scaling.py 2,5,10
+
+bench-chains: $(STAMP)  ## growth with N = 1..10: derive seconds (wall, CPU), step operations, steps/s (minutes)
+	$(PY) benchmarks/bench_chain_scaling.py 10
 
 wheel:  ## build the wheel (runtime, linkedftc.derivation, generated/) into dist/
 	rm -rf build

@@ -115,6 +115,11 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
         raise UsageError(f"unknown model '{name}'{suggest(name, known)}; available models: {', '.join(known)}; "
                          "or check your own with --description FILE")
     derive = import_derivation("derive")
+    if derive.route_of(model.MODELS[name]) == "structured":
+        raise UsageError(f"verify: model '{name}' ({model.MODELS[name].n_robots} robots) is derived by the structured "
+                         "route, whose numeric checks (rank A = N, rank S = 2, S^T A^T = 0, M and M1bar positive "
+                         "definite, the redundancy rule) run in every `linkedftc derive`; verify's checks need the "
+                         f"closed forms, derived for chains of fewer than {derive.STRUCTURED_FROM} robots")
     generic = import_derivation("checks.chain.verify")
     log = None if as_json else (lambda line: print(line, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
