@@ -130,3 +130,15 @@ def test_routes_and_long_chains():
     assert rule_row("10" + "0" * 17 + "1", dv.model.wheels, dv.redundancy_method["rule"])[1] == "generic"
     offset = derive(mdl.MODELS["offset-chain-3"], route="structured")
     assert offset.redundancy_method["method"].startswith("numeric generic rank")
+
+
+def test_runtime_reads_the_rule_for_an_unlisted_pattern():
+    """patterns.compensability falls back to the manifest's redundancy_rule (the runtime, no SymPy)."""
+    from linkedftc.model.patterns import Pattern, compensability
+
+    model = mdl.uniform_chain(6)
+    manifest = {"model": "chain-6", "redundancy": [], "redundancy_rule": on_axle_rule(model)}
+    wheels = model.wheels
+    assert compensability(Pattern.from_label("01" + "0" * 9 + "1", wheels), manifest)[:2] == (2, "generic")
+    assert compensability(Pattern.from_label("00" + "1" * 10, wheels), manifest) == (1, "never", "everywhere")
+    assert compensability(Pattern.from_label("01" + "0" * 8 + "11", wheels), manifest)[1] == "always"
