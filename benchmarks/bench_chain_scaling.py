@@ -148,9 +148,10 @@ def main() -> int:
     from benchmarks.bench_simulate import compiled_steps_per_s
 
     paper, _ = compiled_steps_per_s("paper")
-    base = next((r for r in rows if r["n"] == 2), rows[0])["speed"]
+    ref = next((r for r in rows if r["n"] == 2), rows[0])
+    base = ref["speed"]
     print("\n| N | model | route | derive wall (s) | derive CPU (s) | structured route (s) | step ops | "
-          "steps/s (M) | vs N = 2 | emitted C (kB) |")
+          f"steps/s (M) | vs N = {ref['n']} | emitted C (kB) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['n']} | {model_name(r['n'])} | {r['route']} | {r['wall']:.1f} | {r['cpu']:.1f} | "
@@ -161,7 +162,7 @@ def main() -> int:
         slope = np.polyfit([math.log(r["n"]) for r in fit], [math.log(r["ops"]) for r in fit], 1)[0]
         print(f"\noperation count of the step ~ N^{slope:.2f} (least squares over N = {fit[0]['n']}..{n_max})")
     targets = {5: 0.3, 10: 0.1}
-    for n, want in targets.items():
+    for n, want in targets.items() if ref["n"] == 2 else ():
         r = next((r for r in rows if r["n"] == n), None)
         if r:
             ratio = r["speed"] / base
