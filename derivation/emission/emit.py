@@ -20,9 +20,10 @@ from pathlib import Path
 import casadi as ca
 import sympy as sp
 
-from ..derive import Derived, derive, point_names  # noqa: F401 - output.write_models derives through emit.derive
+from ..derive import Derived, derive, point_names, route_info  # noqa: F401 - output.write_models derives through emit.derive
 from ..description import model as mdl
 from ..description.chain import ChainModel
+from ..laws.tracking_laws import skipped_laws
 from . import output
 from .functions import (  # noqa: F401 - the contract, re-exported: emit.SPECS, emit.specs_for, ...
     LAW_FUNCTIONS,
@@ -43,6 +44,8 @@ REGENERATE = "make generate"
 
 
 def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
+    if dv.structured is not None and spec.output in dv.structured.sx:  # the structured route's SX graphs
+        return dv.structured.function(spec.name, spec.output, spec.inputs, spec.solve_with)
     syms = spec_symbols(spec, dv)
     sx_in = {n: ca.SX.sym(n, syms[n].rows) for n in spec.inputs}
     bindings = {s: sx_in[n][i] for n in spec.inputs for i, s in enumerate(syms[n])}
@@ -173,9 +176,16 @@ def emit_model(dv: Derived, folder: Path) -> dict:
         # The tracking laws, the default first (tracking_laws.py): the runtime reads sizes,
         # names and functions from here.
         "kinematic_laws": laws_info(dv),
+        # Laws that would apply but are not derived for this chain, and why (tracking_laws.py).
+        "skipped_laws": skipped_laws(dv.model),
         # The signals a scenario's [initial] and [noise] name: q, then eta.
         "measured_signals": [str(s) for s in (*dv.model.q, *dv.model.eta)],
-        # Actuation redundancy (21) for all 2^(2N) patterns; sigma digits in the order of chain.wheels.
+        # Which route derived the model (derive.py: closed forms, or SX graphs from per-body pieces).
+        "derivation_route": route_info(dv),
+        # How the redundancy rows were obtained (every pattern, or a chain's structure).
+        "redundancy_method": {k: v for k, v in dv.redundancy_method.items() if k != "rule"},
+        # Actuation redundancy (21), sigma digits in the order of chain.wheels: all 2^(2N) patterns, or
+        # (structured route) those of redundancy_method, with redundancy_rule for the others.
         "redundancy": [
             {
                 "sigma": "".join(map(str, r.sigma)),
@@ -190,6 +200,8 @@ def emit_model(dv: Derived, folder: Path) -> dict:
         ],
         "files": {str(p.relative_to(folder)): _sha(p) for p in sorted(files)},
     }
+    if "rule" in dv.redundancy_method:
+        manifest["redundancy_rule"] = dv.redundancy_method["rule"]
     (folder / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     return manifest
 
@@ -221,8 +233,14 @@ def chain_info(model: ChainModel) -> dict:
         "links": [{"link": i, "front": i, "rear": i + 1, "hinge_point": f"H{i}", "d": lk.d.name, "e": name(lk.e),
                    "mass": name(lk.mass), "inertia": name(lk.inertia)} for i, lk in enumerate(model.links, 1)],
         "kinematic_law": model.kinematic_law,
-        "kinematic_law_reason": model.kinematic_law_reason,
+        "kinematic_law_reason": law_reason(model),
     }
+
+
+def law_reason(model: ChainModel) -> str:
+    """chain.kinematic_law_reason, or why a law that would apply is not derived (tracking_laws.skipped_laws)."""
+    skipped = skipped_laws(model)
+    return skipped[0]["why"] if skipped and not model.kinematic_law else model.kinematic_law_reason
 
 
 def model_folder(out: Path, model: str) -> Path:

@@ -223,9 +223,24 @@ NAME = "flat"
 ROLES: tuple[str, ...] = ("eta_c", "xi_dot", "eta_c_dot", "output", "ideal")
 
 
+#: The flat law is derived for on-axle chains of at most this many robots: its reference order N + 1 and
+#: its closed forms grow steeply (measured in docs/choices.md, "The structured route": 229 s of the 18.5 min
+#: of chain-5); longer chains get the look-ahead law of every chain (issue 19.5) instead.
+FLAT_MAX_ROBOTS = 4
+
+
 def holds(model: ChainModel) -> bool:
-    """Every on-axle chain: P_N is a flat output where every hinge is on an axle."""
-    return model.on_axle
+    """Every on-axle chain of at most FLAT_MAX_ROBOTS robots: P_N is a flat output where every hinge is on an
+    axle."""
+    return model.on_axle and model.n_robots <= FLAT_MAX_ROBOTS
+
+
+def skipped(model: ChainModel) -> str | None:
+    """Why the law is not derived for an on-axle chain it would apply to (None: it is, or it does not apply)."""
+    if model.on_axle and model.n_robots > FLAT_MAX_ROBOTS:
+        return (f"the flat law is derived for chains of at most {FLAT_MAX_ROBOTS} robots (its cost grows steeply "
+                f"with N: reference order N + 1 = {model.n_robots + 1}); longer chains get the look-ahead law")
+    return None
 
 
 def pole_shorthand(N: int) -> Shorthand:
@@ -274,4 +289,5 @@ def tracking_law(model: ChainModel) -> TrackingLaw:
 
 
 __all__ = ["derive_flat_law", "pole_gains", "extension_symbols", "gain_symbols", "output_derivatives", "NAME",
-           "ROLES", "SHORTHANDS", "holds", "tracking_law", "pole_shorthand", "poles_shorthand"]
+           "ROLES", "SHORTHANDS", "FLAT_MAX_ROBOTS", "holds", "skipped", "tracking_law", "pole_shorthand",
+           "poles_shorthand"]

@@ -37,6 +37,7 @@ from .law_description import TrackingLaw
 LAW_MODULES = (paper_law, flat_law, lookahead_law)
 
 
+
 def tracking_laws(model: ChainModel) -> dict[str, TrackingLaw]:
     """Every law ``model`` has, by name, its default first."""
     return {m.NAME: m.tracking_law(model) for m in LAW_MODULES if m.holds(model)}
@@ -47,9 +48,21 @@ def law_names(model: ChainModel) -> tuple[str, ...]:
     return tuple(m.NAME for m in LAW_MODULES if m.holds(model))
 
 
+def skipped_laws(model: ChainModel) -> list[dict[str, str]]:
+    """The manifest's ``skipped_laws``: laws that would apply to ``model`` but are not derived, and why
+    (a law module's optional ``skipped(model)``)."""
+    out = []
+    for m in LAW_MODULES:
+        why = m.skipped(model) if hasattr(m, "skipped") else None
+        if why:
+            out.append({"name": m.NAME, "why": why})
+    return out
+
+
 def no_law_reason(model: ChainModel) -> str:
     return (f"no tracking law is derived for a chain of {model.n_robots} robots with a hinge offset: the flat law "
             "needs every hinge on an axle, the look-ahead law is derived for two robots")
 
 
-__all__ = ["TrackingLaw", "LAW_MODULES", "tracking_laws", "law_names", "no_law_reason", "reference_symbols"]
+__all__ = ["TrackingLaw", "LAW_MODULES", "tracking_laws", "law_names", "skipped_laws", "no_law_reason",
+           "reference_symbols"]
