@@ -177,9 +177,6 @@ class ChainModel:
     def kinematic_law_reason(self) -> str:
         if self.kinematic_law:
             return "the paper's kinematic law (25)-(46): two robots, hinge on robot 1's axle"
-        if self.n_robots > 2 and not self.on_axle:  # no law at all (tracking_laws.no_law_reason)
-            return (f"no tracking law is derived yet for a chain of {self.n_robots} robots with a hinge offset: the "
-                    "flat law needs every hinge on an axle, the look-ahead law is derived for two robots")
         if self.n_robots != 2:
             return (f"the paper's kinematic law (25)-(46) is derived for two robots; this chain has "
                     f"{self.n_robots}")

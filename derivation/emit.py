@@ -38,6 +38,7 @@ from .functions import (  # noqa: F401 - the contract, re-exported: emit.SPECS, 
     specs_for,
 )
 from .to_casadi import to_sx
+from .tracking_laws import law_names, no_law_reason
 
 HERE = Path(__file__).resolve().parent
 REGENERATE = "make generate"
@@ -51,7 +52,8 @@ def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
         out = f_eta_on_z(to_sx([dv["z"]], bindings)[0], sx_in["ref"], sx_in["k"])
     else:
         exprs = [dv[spec.output]] + ([dv[spec.solve_with]] if spec.solve_with else [])
-        sx = to_sx(exprs, bindings)
+        structured = spec.law is not None and getattr(dv.laws.get(spec.law), "structured", False)
+        sx = to_sx(exprs, bindings, sympy_cse=not structured)
         out = ca.solve(sx[1], sx[0]) if spec.solve_with else sx[0]
     return ca.Function(
         spec.name, [sx_in[n] for n in spec.inputs], [out], list(spec.inputs), [spec.name], {"cse": True}
@@ -213,7 +215,8 @@ def chain_info(model: ChainModel) -> dict:
         "links": [{"link": i, "front": i, "rear": i + 1, "hinge_point": f"H{i}", "d": lk.d.name, "e": name(lk.e),
                    "mass": name(lk.mass), "inertia": name(lk.inertia)} for i, lk in enumerate(model.links, 1)],
         "kinematic_law": model.kinematic_law,
-        "kinematic_law_reason": model.kinematic_law_reason,
+        # why not the paper's law; where the model has no law at all, why none (tracking_laws.py)
+        "kinematic_law_reason": model.kinematic_law_reason if law_names(model) else no_law_reason(model),
     }
 
 

@@ -124,5 +124,7 @@ def laws_info(dv: Derived) -> list[dict]:
                     "gains": [str(k) for k in law.gains], "states": [str(x) for x in law.xi],
                     "ref_order": law.ref_order, "tracked_point": law.tracked_point,
                     "tracked_heading": str(law.tracked_heading), "cross_term": False,
-                    "gain_doc": law.gain_doc, "equations": law.equations})
+                    "gain_doc": law.gain_doc, "equations": law.equations}
+                   | ({"zero_dynamics": {"links": list(law.zero_dynamics), "conclusion": law.zero_dynamics_text}}
+                      if law.zero_dynamics_text else {}))
     return out

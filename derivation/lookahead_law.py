@@ -1,34 +1,45 @@
-"""A kinematic tracking law for the look-ahead point of the front robot (issue 9, item 4).
+"""A kinematic tracking law for the look-ahead point of the front robot, for every chain
+(issue 9 item 4 for two robots; issue 19 item 5 for any N, on- or off-axle).
 
-Why.  Tracking P_N = (x, y) of an offset hitch exactly leaves the link angle as zero dynamics
-with eigenvalue v_d / e on a straight line (zero_dynamics.py): unstable for the shipped
-offset-hitch (e = 0.2 m) in forward motion.  This law tracks a point of robot 1 instead,
+Why.  Tracking P_N = (x, y) of a chain with a hinge offset exactly leaves the link angles as
+zero dynamics, unstable in forward motion for e > 0 (zero_dynamics.py: eigenvalue v_d / e for two
+robots); the flat law needs every hinge on an axle and its reference order grows with N.  This
+law tracks a point of robot 1 instead,
 
     y = P_1 + ell h(theta_1),   h(theta) = [cos theta, sin theta],   ell > 0 (a gain input),
 
-with P_1 from the model's own points (chain.py: P_1 = H_1 + e h(theta_1), H_1 = P_2 + d h(theta_2)).
+with P_1 from the model's own points (chain.py: P_i = H_i + e_i h(theta_i), H_i = P_{i+1} + d_i h(theta_{i+1})).
 
-Decoupling.  ydot = A(q) eta with A = dy/dq S(q), S from constraints.py (7); in robot 1's frame
+Robot 1 alone.  P_1 is robot 1's axle midpoint, so ydot = v_1 h(theta_1) + ell omega_1 h'(theta_1)
+(h' = dh/dtheta) whatever trails behind: in robot 1's frame R(theta_1)^T ydot = [v_1, ell omega_1].
+With the point's reference y_d = (x_d, y_d), ydot_d = v_d h(theta_d) (22)-(23), the static law
 
-    R(theta_1)^T A = [[v_1 / v_N, d v_1 / d omega_1], [0, ell]]
-                   = [[1 / cos phi, -e tan phi], [0, ell]]   (N = 2, phi = theta_1 - theta_2),
+    u = (v_1c, omega_1c) = (w_1, w_2 / ell),   w = R(theta_1)^T (ydot_d + kappa0 (y_d - y)),
 
-(the zero is P_1's no-slip constraint (9)), so det A = ell / cos phi: regular while |phi| < pi/2,
-for every e and every speed (no v_d in it, unlike the paper's T_alpha or flat_law's D).
+gives e = y - y_d the dynamics e_dot = -kappa0 e exactly.
 
-Static law.  With the point's reference y_d = (x_d, y_d), ydot_d = v_d h(theta_d) (22)-(23):
+The chain's eta.  eta = [v_N, omega_1] (chain.py).  Link i carries robot i's motion to robot i+1
+(the velocity of the hinge H_i seen from both sides, on h(theta_{i+1}) and on its normal):
 
-    eta_c = A(q)^-1 (ydot_d + kappa0 (y_d - y))   =>   e = y - y_d obeys e_dot = -kappa0 e.
+    v_{i+1} = cos(phi_i) v_i + e_i sin(phi_i) omega_i,
+    omega_{i+1} = (sin(phi_i) v_i - e_i cos(phi_i) omega_i) / d_i,      phi_i = theta_i - theta_{i+1},
 
-eta_c_dot, exact, as the paper's (51)-(52) need it: d eta_c/dq S(q) eta + d eta_c/dref ref_dot,
-with the measured eta and the rates (22)-(24) of ref = reference_symbols(2) (the paper's nine
-signals; eta_c reads x_d, y_d, theta_d, v_d; eta_c_dot also omega_d, v_d_dot).
+a product of per-link 2x2 factors T_i(phi_i), linear in (v_1, omega_1): v_N = a v_1 + b omega_1.
+So eta_c = [v_N(u), omega_1c] (:func:`chain_velocities`), with no inverse: the decoupling
+matrix of y in eta, in robot 1's frame, D = [[1/a, -b/a], [0, ell]], has det D = ell / a, regular
+wherever S(q) is (a = 0 is where v_N no longer determines the chain, constraints.py).
 
-Zero dynamics (:func:`lookahead_zero_dynamics`).  With y on its path (eta = eta_c at e = 0) the
-states left are psi = theta_1 - theta_d and the link angles phi_i.  On a straight line
-(omega_d = 0) psi = phi = 0 is an equilibrium; for N = 2 the linearisation is lower triangular
-with eigenvalues -v_d / ell (robot 1's heading) and -v_d / d (robot 2 trails:
-phi_dot = -(v_d / d) sin phi at psi = 0, v_d = v_1 there): stable for forward motion.
+eta_c_dot, exact, as (51)-(52) need it, along the measured eta: v_1 = (v_N - b omega_1) / a, the
+measured (v_i, omega_i) by the same recursion, phi_i_dot = omega_i - omega_{i+1}; then
+u_dot = du/d(y, theta_1) [ydot; omega_1] + du/dref ref_dot, and the tangent of the recursion
+
+    v_{i+1}_dot = cos(phi_i) v_i_dot + e_i sin(phi_i) omega_i_dot - d_i omega_{i+1} phi_i_dot,
+    omega_{i+1}_dot = (sin(phi_i) v_i_dot - e_i cos(phi_i) omega_i_dot + v_{i+1} phi_i_dot) / d_i
+
+((v_i, omega_i) the commanded ones).  Everything is a chain of per-link pieces: the expressions
+grow linearly with N (shared sub-expressions, never expanded), and nothing here needs S(q), M(q)
+or any closed form of the whole chain: only robot 1's kinematics and the map from (v_1, omega_1)
+to eta.  The zero dynamics of the trailers are in trailer_dynamics.py.
 """
 
 from __future__ import annotations
@@ -38,86 +49,132 @@ import time
 import sympy as sp
 
 from .chain import ChainModel, heading
-from .constraints import kinematic_matrix
-from .flat_reference import ref_derivative, reference_symbols, rotation
-from .model import MODELS, omega_d, theta_d, v_d, x_d, y_d
-from .symbolic import bounded_simplify, simplify_relative
+from .flat_reference import J, ref_derivative, reference_symbols, rotation
+from .model import MODELS, theta_d, v_d, x_d, y_d
 
 #: The law's gain inputs k = [kappa0, ell]: the error's rate (1/s) and the look-ahead distance (m).
 kappa0 = sp.Symbol("kappa0", real=True)
 ell = sp.Symbol("ell", positive=True)
 
+Velocity = tuple[sp.Expr, sp.Expr]  # (v_i, omega_i): robot i's axle speed and heading rate
+
 
 def lookahead_point(model: ChainModel, distance: sp.Expr = ell) -> sp.Matrix:
-    """y = P_1 + ell h(theta_1) from the model's points (P_1 includes the hinge offset)."""
+    """y = P_1 + ell h(theta_1) from the model's points (P_1 includes the hinge offsets)."""
     return model.points()["P1"] + distance * heading(model.theta[0])
 
 
-def decoupling(model: ChainModel, S: sp.Matrix | None = None) -> tuple[sp.Matrix, sp.Matrix]:
-    """(A, R(theta_1)^T A) with ydot = A(q) eta; the second simplified in the relative angles."""
-    S = kinematic_matrix(model=model) if S is None else S
-    A = lookahead_point(model).jacobian(model.q) * S
-    M = simplify_relative(rotation(-model.theta[0]) * A, model)
-    assert M[1, 0] == 0 and sp.simplify(M[1, 1] - ell) == 0, f"unexpected decoupling matrix {M}"
-    return A, M
+def link_factor(model: ChainModel, link: int, phi: sp.Expr | None = None) -> tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr]:
+    """(phi_i, cos phi_i, sin phi_i, e_i) of link ``link`` (1-based; e_i = 0 on the axle); ``phi``
+    replaces theta_i - theta_{i+1} (a symbol of the relative angle, or a number)."""
+    th, lk = model.theta, model.links[link - 1]
+    phi = th[link - 1] - th[link] if phi is None else sp.sympify(phi)
+    return phi, sp.cos(phi), sp.sin(phi), (lk.e.symbol if lk.e is not None else sp.S.Zero)
+
+
+def next_velocity(model: ChainModel, link: int, vel: Velocity, phi: sp.Expr | None = None) -> Velocity:
+    """(v_{i+1}, omega_{i+1}) of the robot behind link ``link`` = i from robot i's (v_i, omega_i)."""
+    _, c, s, e = link_factor(model, link, phi)
+    v, w = vel
+    return c * v + e * s * w, (s * v - e * c * w) / model.links[link - 1].d.symbol
+
+
+def chain_velocities(model: ChainModel, v1: sp.Expr, omega1: sp.Expr, phis=None) -> list[Velocity]:
+    """[(v_1, omega_1), ..., (v_N, omega_N)] of every robot when robot 1 moves at (v1, omega1); the
+    links' angles are theta_i - theta_{i+1}, or ``phis`` where given.  Built link by link: the
+    expressions share each robot's velocity, never expanded (their size grows linearly with N)."""
+    out = [(sp.sympify(v1), sp.sympify(omega1))]
+    for link in range(1, model.n_robots):
+        out.append(next_velocity(model, link, out[-1], None if phis is None else phis[link - 1]))
+    return out
+
+
+def eta_map(model: ChainModel) -> tuple[sp.Expr, sp.Expr]:
+    """(a, b) with v_N = a v_1 + b omega_1 (the recursion is linear in robot 1's motion)."""
+    return chain_velocities(model, sp.S.One, sp.S.Zero)[-1][0], chain_velocities(model, sp.S.Zero, sp.S.One)[-1][0]
+
+
+def measured_velocities(model: ChainModel, eta: sp.Matrix | None = None) -> list[Velocity]:
+    """Every robot's (v_i, omega_i) from the measured eta = [v_N, omega_1]: v_1 = (v_N - b omega_1) / a."""
+    eta = model.eta if eta is None else eta
+    a, b = eta_map(model)
+    return chain_velocities(model, (eta[0] - b * eta[1]) / a, eta[1])
+
+
+def chain_rates(model: ChainModel, vel: list[Velocity], v1_dot: sp.Expr, omega1_dot: sp.Expr,
+                phi_dot: list[sp.Expr]) -> list[Velocity]:
+    """d/dt of ``vel`` (a :func:`chain_velocities` list) by the tangent of the recursion, with robot 1's
+    (v_1_dot, omega_1_dot) and the links' phi_i_dot (module docstring)."""
+    out = [(v1_dot, omega1_dot)]
+    for link in range(1, model.n_robots):
+        _, c, s, e = link_factor(model, link)
+        d = model.links[link - 1].d.symbol
+        vd, wd = out[-1]
+        v_next, w_next = vel[link]
+        out.append((c * vd + e * s * wd - d * w_next * phi_dot[link - 1],
+                    (s * vd - e * c * wd + v_next * phi_dot[link - 1]) / d))
+    return out
+
+
+def free_symbols(exprs) -> set[sp.Symbol]:
+    """The free symbols of ``exprs`` (an expression or a matrix), visiting each shared
+    sub-expression once (``.free_symbols`` walks the tree: exponential in N for the recursion)."""
+    todo, seen, out = list(exprs) if isinstance(exprs, sp.MatrixBase) else [exprs], set(), set()
+    while todo:
+        e = todo.pop()
+        if id(e) in seen:
+            continue
+        seen.add(id(e))
+        if e.is_Symbol:
+            out.add(e)
+        todo.extend(e.args)
+    return out
+
+
+def front_command(model: ChainModel, point: sp.Matrix) -> sp.Matrix:
+    """u = (v_1c, omega_1c) = (w_1, w_2 / ell), w = R(theta_1)^T (ydot_d + kappa0 (y_d - point))."""
+    th1 = model.theta[0]
+    w = v_d * heading(theta_d - th1) + kappa0 * rotation(-th1) * (sp.Matrix([x_d, y_d]) - point)
+    return sp.Matrix([w[0], w[1] / ell])
 
 
 def derive_lookahead_law(model: ChainModel | None = None) -> dict[str, object]:
     """eta_c and eta_c_dot of the look-ahead law for ``model`` (default offset-hitch); the keys of
-    flat_law.derive_flat_law where they apply, plus ``output`` (y in q, ell, p), ``A``, ``D``."""
+    flat_law.derive_flat_law where they apply, plus ``output`` (y in q, ell, p), ``A`` (ydot = A eta),
+    ``D`` = R(theta_1)^T A and ``det`` = det D, ``velocities`` (every robot's commanded (v_i, omega_i))."""
     model = MODELS["offset-hitch"] if model is None else model
     t0 = time.perf_counter()
-    S = kinematic_matrix(model=model)
-    A, M = decoupling(model, S)
-    det = bounded_simplify(simplify_relative(M.det(), model))
-    Minv = sp.Matrix([[1 / M[0, 0], -M[0, 1] / (M[0, 0] * M[1, 1])], [0, 1 / M[1, 1]]])  # M upper triangular
-    Minv = simplify_relative(Minv, model)
+    th1, eta = model.theta[0], model.eta
+    Y = sp.Matrix(sp.symbols("Y_x Y_y", real=True))  # the point, in the small expressions of robot 1
     y = lookahead_point(model)
-    th1 = model.theta[0]
-    # R(theta_1)^T (ydot_d + kappa0 (y_d - y)), ydot_d = v_d h(theta_d) (22)-(23)
-    w = v_d * heading(theta_d - th1) + kappa0 * rotation(-th1) * (sp.Matrix([x_d, y_d]) - y)
-    eta_c = Minv * w
+    u_Y = front_command(model, Y)
+    at_y = dict(zip(Y, y, strict=True))
+    u = u_Y.xreplace(at_y)
+    vel_c = chain_velocities(model, u[0], u[1])
+    a, b = eta_map(model)
+    D = sp.Matrix([[1 / a, -b / a], [0, ell]])
+    eta_c = sp.Matrix([vel_c[-1][0], u[1]])
     t_law = time.perf_counter() - t0
     ref = reference_symbols(2)
-    qd = S * model.eta
-    eta_c_dot = eta_c.jacobian(model.q) * qd + ref_derivative(eta_c, 2)
+    vel_m = measured_velocities(model)
+    phi_dot = [vel_m[i][1] - vel_m[i + 1][1] for i in range(model.n_robots - 1)]
+    y_dot = vel_m[0][0] * heading(th1) + ell * eta[1] * J * heading(th1)
+    u_dot = (u_Y.jacobian([*Y, th1]).xreplace(at_y) * sp.Matrix([*y_dot, eta[1]])
+             + ref_derivative(u_Y, 2).xreplace(at_y))
+    rates = chain_rates(model, vel_c, u_dot[0], u_dot[1], phi_dot)
+    eta_c_dot = sp.Matrix([rates[-1][0], u_dot[1]])
     t_dot = time.perf_counter() - t0
     gains = sp.Matrix([kappa0, ell])
     allowed = set(model.q) | set(ref) | set(gains) | set(model.parameters)
-    assert eta_c.free_symbols <= allowed and y.free_symbols <= set(model.q) | {ell} | set(model.parameters)
-    assert eta_c_dot.free_symbols <= allowed | set(model.eta)
+    assert free_symbols(eta_c) <= allowed and free_symbols(y) <= set(model.q) | {ell} | set(model.parameters)
+    assert free_symbols(eta_c_dot) <= allowed | set(model.eta)
     return {
         "N": model.n_robots, "xi": sp.zeros(0, 1), "gains": gains, "ref": ref, "eta_c": eta_c,
-        "xi_dot": sp.zeros(0, 1), "eta_c_dot": eta_c_dot, "det": det, "order": 1, "output": y,
-        "A": A, "D": M, "seconds": {"law": t_law, "eta_c_dot": t_dot - t_law, "total": time.perf_counter() - t0},
+        "xi_dot": sp.zeros(0, 1), "eta_c_dot": eta_c_dot, "det": ell / a, "order": 1, "output": y,
+        "A": rotation(th1) * D, "D": D, "u": u, "velocities": vel_c,
+        "seconds": {"law": t_law, "eta_c_dot": t_dot - t_law, "total": time.perf_counter() - t0},
     }
 
 
-def lookahead_zero_dynamics(model: ChainModel | None = None, law: dict | None = None) -> dict[str, object]:
-    """The dynamics left when y follows its path exactly: states [psi, phi_1, ..., phi_{N-1}],
-    psi = theta_1 - theta_d; their rates, the straight-line Jacobian and its eigenvalues."""
-    model = MODELS["offset-hitch"] if model is None else model
-    law = derive_lookahead_law(model) if law is None else law
-    N, th = model.n_robots, model.theta
-    psi = sp.Symbol("psi", real=True)
-    phis = list(model.phi)
-    # eta on the path: eta_c with y = y_d (zero error), in (psi, phi_i) through theta_1 = theta_d + psi
-    on_path = law["eta_c"].subs(kappa0, 0)
-    to_rel = {th[0]: theta_d + psi}
-    for i in range(1, N):
-        to_rel[th[i]] = theta_d + psi - sum(phis[:i], sp.S.Zero)
-    S = kinematic_matrix(model=model)
-    th_dot = [(S * on_path)[len(model.q) - 1 - i] for i in range(N)]  # theta_1_dot .. theta_N_dot
-    rates = [th_dot[0] - omega_d] + [th_dot[i] - th_dot[i + 1] for i in range(N - 1)]
-    rates = sp.Matrix([sp.simplify(sp.expand_trig(r.subs(to_rel))) for r in rates])
-    states = sp.Matrix([psi, *phis])
-    straight = {psi: 0, omega_d: 0, **{p: 0 for p in phis}}
-    assert all(sp.simplify(r.subs(straight)) == 0 for r in rates), "the straight line is not an equilibrium"
-    jac = rates.jacobian(states).subs(straight).applyfunc(sp.simplify)
-    out = {"states": states, "rates": rates, "jacobian": jac, "eigenvalues": jac.eigenvals()}
-    if N == 2:
-        out["trailing"] = sp.simplify(rates[1].subs({psi: 0, omega_d: 0}))  # robot 2 on a straight line
-    return out
-
-
-__all__ = ["derive_lookahead_law", "lookahead_zero_dynamics", "lookahead_point", "decoupling", "kappa0", "ell"]
+__all__ = ["derive_lookahead_law", "lookahead_point", "chain_velocities", "next_velocity", "eta_map",
+           "measured_velocities", "chain_rates", "front_command", "free_symbols", "kappa0", "ell"]

@@ -80,10 +80,15 @@ def _prod(items):
     return out
 
 
-def to_sx(outputs: list[sp.Matrix], bindings: dict[sp.Symbol, ca.SX]) -> list[ca.SX]:
-    """Convert matrices of SymPy expressions to SX, sharing subexpressions across all outputs."""
+def to_sx(outputs: list[sp.Matrix], bindings: dict[sp.Symbol, ca.SX], sympy_cse: bool = True) -> list[ca.SX]:
+    """Convert matrices of SymPy expressions to SX, sharing subexpressions across all outputs.
+
+    ``sympy_cse=False`` skips ``sympy.cse`` (the walker's memo still builds each distinct node once):
+    for expressions built as shared graphs (a law's link-by-link recursion) whose trees, written
+    out, grow exponentially with N; ``sympy.cse`` walks the trees (docs/choices.md)."""
     flat = [e for m in outputs for e in m]
-    replacements, reduced = sp.cse(flat, symbols=sp.numbered_symbols("cse"), optimizations=None)
+    replacements, reduced = (sp.cse(flat, symbols=sp.numbered_symbols("cse"), optimizations=None) if sympy_cse
+                             else ([], flat))
     build = SXBuilder(bindings)
     for sym, sub in replacements:
         build.memo[sym] = build(sub)

@@ -8,8 +8,16 @@ law         for                                states xi  ref order K  tracked p
 ==========  =================================  =========  ===========  ======================
 paper       N = 2, hinge on robot 1's axle     none       2            P2 (25)-(46)
 flat        every on-axle chain, N = 1..4      N          N + 1        P_N (flat_law.py)
-lookahead   N = 2 with a hinge offset e != 0   none       2            P1 + ell h(theta_1)
+lookahead   every chain: off-axle (default),   none       2            P1 + ell h(theta_1)
+            on-axle N >= 3 (second law)
 ==========  =================================  =========  ===========  ======================
+
+Which laws a model has is the registry ``LAWS`` (name, whether it applies, how it is derived), in
+the order a model lists them after the paper's: its first applicable law is its default.  The
+look-ahead law is not offered to the on-axle N <= 2 models (they keep the paper's and the flat law,
+their generated/ unchanged); its zero dynamics (trailer_dynamics.py) are written to the manifest,
+and a chain whose trailers would not be stable in forward motion gets no look-ahead law (the
+reason is the manifest's ``kinematic_law_reason`` when it has no law at all).
 
 The paper's law is emitted as before (``eta_c``, ``eta_c_dot``, ``T_alpha``, ``f_eta``, ...:
 the regression anchors stay bit-identical); every other law ``L`` as ``L_eta_c(q, xi, ref, k, p)``,
@@ -22,6 +30,7 @@ linearisations, whose error dynamics need no Lyapunov coupling to the dynamic la
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -30,6 +39,7 @@ from .chain import ChainModel
 from .flat_law import derive_flat_law
 from .flat_reference import ideal_configuration, reference_symbols
 from .lookahead_law import derive_lookahead_law
+from .trailer_dynamics import trailer_zero_dynamics
 
 
 @dataclass(frozen=True)
@@ -47,6 +57,9 @@ class TrackingLaw:
     tracked_heading: sp.Symbol | None = None  # the heading of the robot whose point is tracked
     gain_doc: str = ""
     equations: str = ""
+    zero_dynamics: tuple[dict, ...] = ()  # per link: what trails behind the tracked point (manifest)
+    zero_dynamics_text: str = ""
+    structured: bool = False  # built as shared graphs: emitted without SymPy's cse (to_casadi.py)
 
 
 def _flat(model: ChainModel) -> TrackingLaw:
@@ -66,33 +79,45 @@ def _flat(model: ChainModel) -> TrackingLaw:
 
 def _lookahead(model: ChainModel) -> TrackingLaw:
     law = derive_lookahead_law(model)
+    zd = trailer_zero_dynamics(model)
     exprs = {"eta_c": law["eta_c"], "eta_c_dot": law["eta_c_dot"], "output": law["output"]}
+    N = model.n_robots
+    trail = f"robots 2..{N} trail" if N > 2 else "robot 2 trails" if N == 2 else ""
     return TrackingLaw(
         "lookahead", "static feedback linearisation of the look-ahead point P1 + ell h(theta_1) of the front "
-        "robot: e_dot = -kappa0 e; robot 2 trails (zero_dynamics.py)", law["xi"], law["gains"], law["ref"],
-        2, exprs, tracked_point="P1 + ell h(theta1)", tracked_heading=model.theta[0],
+        f"robot: e_dot = -kappa0 e; {trail} (trailer_dynamics.py)".rstrip("; "), law["xi"], law["gains"],
+        law["ref"], 2, exprs, tracked_point="P1 + ell h(theta1)", tracked_heading=model.theta[0],
         gain_doc="kappa0 > 0: the error's rate; ell > 0 (m): the look-ahead distance ahead of P1",
-        equations="lookahead_law.py")
+        equations="lookahead_law.py", zero_dynamics=tuple(lk.entry(model) for lk in zd.links),
+        zero_dynamics_text=zd.conclusion, structured=model.n_robots > 2)
+
+
+def _lookahead_applies(model: ChainModel) -> bool:
+    return (not model.on_axle or model.n_robots >= 3) and trailer_zero_dynamics(model).valid
+
+
+#: The laws other than the paper's: (name, whether ``model`` has it, its derivation), in the order a
+#: model lists them.
+LAWS: tuple[tuple[str, Callable[[ChainModel], bool], Callable[[ChainModel], TrackingLaw]], ...] = (
+    ("flat", lambda model: model.on_axle, _flat),
+    ("lookahead", _lookahead_applies, _lookahead),
+)
 
 
 def tracking_laws(model: ChainModel) -> dict[str, TrackingLaw]:
     """The laws other than the paper's that ``model`` has, by name."""
-    if model.on_axle:
-        return {"flat": _flat(model)}
-    if model.n_robots == 2:
-        return {"lookahead": _lookahead(model)}
-    return {}
+    return {name: build(model) for name, applies, build in LAWS if applies(model)}
 
 
 def law_names(model: ChainModel) -> tuple[str, ...]:
     """Every law of ``model``, its default first: the paper's where it holds."""
-    others = ("flat",) if model.on_axle else ("lookahead",) if model.n_robots == 2 else ()
+    others = tuple(name for name, applies, _ in LAWS if applies(model))
     return (("paper",) if model.kinematic_law == "paper" else ()) + others
 
 
 def no_law_reason(model: ChainModel) -> str:
-    return (f"no tracking law is derived for a chain of {model.n_robots} robots with a hinge offset: the flat law "
-            "needs every hinge on an axle, the look-ahead law is derived for two robots")
+    """Why ``model`` has no tracking law at all (only when :func:`law_names` is empty)."""
+    return trailer_zero_dynamics(model).conclusion
 
 
 __all__ = ["TrackingLaw", "tracking_laws", "law_names", "no_law_reason", "reference_symbols"]

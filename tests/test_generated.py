@@ -84,12 +84,13 @@ def contract(model: str) -> dict[str, tuple[tuple[tuple[str, int], ...], tuple[i
         "flat_output": ((("q", n), ("k", N + 1), ("p", n_p)), (2, 1)),
         "flat_ideal": ((("ref", 5 + 2 * (N + 1)), ("p", n_p)), (n + N, 1)),
     }
-    lookahead = {  # the offset hitch's look-ahead law: no states, the paper's nine signals, k = [kappa0, ell]
+    lookahead = {  # the look-ahead law (off-axle chains; on-axle N >= 3): no states, nine signals, k = [kappa0, ell]
         "lookahead_eta_c": ((("q", n), ("xi", 0), ("ref", 9), ("k", 2), ("p", n_p)), (2, 1)),
         "lookahead_eta_c_dot": ((("q", n), ("eta", 2), ("xi", 0), ("ref", 9), ("k", 2), ("p", n_p)), (2, 1)),
         "lookahead_output": ((("q", n), ("k", 2), ("p", n_p)), (2, 1)),
     }
-    return base | (law if m.kinematic_law else {}) | (flat if m.on_axle else lookahead if N == 2 else {})
+    return (base | (law if m.kinematic_law else {}) | (flat if m.on_axle else {})
+            | (lookahead if not m.on_axle or N >= 3 else {}))
 
 
 def contract_inputs(name: str, model: str) -> list[tuple[str, int]]:

@@ -15,7 +15,8 @@ import sympy as sp
 from linkedftc.derivation import model as mdl
 from linkedftc.derivation.constraints import kinematic_matrix
 from linkedftc.derivation.flat_reference import reference_rates, unicycle_signals
-from linkedftc.derivation.lookahead_law import derive_lookahead_law, ell, kappa0, lookahead_zero_dynamics
+from linkedftc.derivation.lookahead_law import derive_lookahead_law, ell, kappa0
+from linkedftc.derivation.trailer_dynamics import trailer_zero_dynamics
 from linkedftc.derivation.zero_dynamics import tracking_zero_dynamics
 
 HITCH = mdl.MODELS["offset-hitch"]
@@ -147,11 +148,12 @@ def test_eta_c_dot_equals_a_central_difference_of_eta_c_along_the_motion_and_the
 
 
 def test_the_look_ahead_zero_dynamics_are_stable_forward_with_eigenvalues_minus_v_over_ell_and_d():
-    zd = lookahead_zero_dynamics(HITCH, law())
-    assert zd["eigenvalues"] == {-mdl.v_d / ell: 1, -mdl.v_d / D: 1}
-    assert sp.simplify(zd["trailing"] + mdl.v_d * sp.sin(PHI) / D) == 0  # robot 2 trails on a straight line
-    lam = [complex(x.subs({mdl.v_d: 1.5, ell: 0.5, D: 1.7})) for x in zd["eigenvalues"]]
-    assert all(x.real < 0 for x in lam)
+    zd = trailer_zero_dynamics(HITCH)
+    assert sp.simplify(zd.front + mdl.v_d / ell) == 0 and sp.simplify(zd.links[0].straight + mdl.v_d / D) == 0
+    psi, phi = zd.states
+    assert sp.simplify(zd.rates[1].subs({psi: 0, mdl.omega_d: 0}) + mdl.v_d * sp.sin(phi) / D) == 0  # robot 2 trails
+    lam = [float(x.subs({mdl.v_d: 1.5, ell: 0.5, D: 1.7})) for x in (zd.front, zd.links[0].straight)]
+    assert all(x < 0 for x in lam) and zd.valid
 
 
 # --- closed loop along the paper's figure eight -------------------------------------------
