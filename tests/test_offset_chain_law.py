@@ -204,3 +204,62 @@ def test_the_law_derives_for_ten_robots_in_seconds_without_the_chain_closed_form
         sx = to_sx([L["eta_c"], L["eta_c_dot"]], {s: x[i] for i, s in enumerate(syms)}, sympy_cse=False)
         sizes[n] = ca.Function("f", [x], sx, {"cse": True}).n_instructions()
     assert sizes[10] < 3 * sizes[5], sizes  # linear growth: about twice, where 2^N would be 32 times
+
+
+# --- what is shipped: the manifests, the scenarios -------------------------------------------
+def _manifest(model: str) -> dict:
+    import json
+    from pathlib import Path
+
+    return json.loads((Path(__file__).resolve().parents[1] / "generated" / model / "manifest.json").read_text())
+
+
+def test_the_offset_chain_has_the_look_ahead_law_with_the_zero_dynamics_of_both_links_in_its_manifest():
+    m = _manifest("offset-chain-3")
+    assert [lk["e"] for lk in m["chain"]["links"]] == ["e1", "e2"]  # offsets on both links
+    (law,) = m["kinematic_laws"]
+    assert law["name"] == "lookahead" and law["gains"] == ["kappa0", "ell"] and law["states"] == []
+    zd = law["zero_dynamics"]
+    assert [lk["link"] for lk in zd["links"]] == [1, 2] and "stable in forward motion" in zd["conclusion"]
+    for lk, rear in zip(zd["links"], ("v2", "v3"), strict=True):
+        assert f"stable while robot {lk['link'] + 1} moves forward ({rear} > 0)" in lk["condition"]
+        d = f"d{lk['link']}"
+        assert lk["straight_line_eigenvalue"] == f"-v_d/{d}" and lk["slope"].endswith(f"= -{rear}/{d}")
+    assert zd["links"][1]["min_radius_P1_m"] == pytest.approx(math.sqrt(2 * (1.7**2 - 0.15**2)), abs=1e-6)
+
+
+@pytest.mark.parametrize("model", ["chain-3", "chain-4"])
+def test_on_axle_chains_keep_the_flat_law_as_default_and_gain_the_look_ahead_law(model):
+    laws = [law["name"] for law in _manifest(model)["kinematic_laws"]]
+    assert laws == ["flat", "lookahead"]
+
+
+def test_two_robot_on_axle_models_keep_their_laws():
+    assert [law["name"] for law in _manifest("")["kinematic_laws"]] == ["paper", "flat"]
+    assert [law["name"] for law in _manifest("offset-hitch")["kinematic_laws"]] == ["lookahead"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, overrides", [
+    ("offset-chain-3-noise-free", {}), ("offset-chain-3", {}),
+    ("chain-3-noise-free", {"controller.kinematic": "lookahead", "gains.kappa0": 1.0, "gains.ell": 0.5})])
+def test_the_scenarios_pass_and_the_trailers_stay_bounded_and_moving_forward(name, overrides):
+    """500 s each, five failure windows: the verdict passes, |phi_i| < 0.6 rad, every trailer's v > 0
+    after 5 s (the zero dynamics' condition, trailer_dynamics.py), measured from the logged configuration."""
+    from benchmarks.trailer_results import rows
+
+    out = rows(name, overrides)
+    assert all(r["passed"] for r in out), out
+    assert max(float(r["max_phi"].max()) for r in out) < 0.6
+    assert min(float(r["min_v"].min()) for r in out) > 0.0
+
+
+@pytest.mark.slow
+def test_simulate_offset_chain_3_expects_a_passing_verdict(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "linkedftc", "simulate", "offset-chain-3", "--expect-verdict", "pass",
+                           "--out", str(tmp_path / "run"), "--quiet"], capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "verdict: PASSED" in proc.stdout + proc.stderr
