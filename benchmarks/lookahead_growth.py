@@ -15,10 +15,10 @@ import time
 
 import casadi as ca
 
-from linkedftc.derivation import description
-from linkedftc.derivation.lookahead_law import derive_lookahead_law
-from linkedftc.derivation.to_casadi import to_sx
-from linkedftc.derivation.trailer_dynamics import trailer_zero_dynamics
+from linkedftc.derivation.description import reader as description
+from linkedftc.derivation.emission.to_casadi import to_sx
+from linkedftc.derivation.laws.lookahead_law import derive_lookahead_law
+from linkedftc.derivation.laws.trailer_dynamics import trailer_zero_dynamics
 
 
 def main(n_max: int) -> int:

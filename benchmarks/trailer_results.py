@@ -5,7 +5,7 @@
 For each window of each scenario (default: offset-chain-3-noise-free, offset-chain-3 and
 chain-3-noise-free run with the look-ahead law): the verdict, the largest |phi_i| (link i's angle
 theta_i - theta_{i+1}) and the smallest speed v_{i+1} of each trailer after the first 5 s
-(derivation/trailer_dynamics.py: link i is stable while v_{i+1} > 0).  The speeds are those of
+(derivation/laws/trailer_dynamics.py: link i is stable while v_{i+1} > 0).  The speeds are those of
 the axle midpoints P_i computed from the logged configuration (central differences of the
 points, projected on each robot's heading), not from the law.  Exit 1 if a run does not pass,
 or a trailer stops or reverses (v_{i+1} <= 0) after 5 s.

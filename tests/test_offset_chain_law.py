@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from linkedftc.derivation import model as mdl
-from linkedftc.derivation.chain import right_normal
-from linkedftc.derivation.description import read_description
-from linkedftc.derivation.flat_reference import ref_derivative, reference_rates, rotation
-from linkedftc.derivation.lookahead_law import derive_lookahead_law, ell, kappa0
-from linkedftc.derivation.to_casadi import to_sx
-from linkedftc.derivation.trailer_dynamics import trailer_zero_dynamics
+from linkedftc.derivation.description import model as mdl
+from linkedftc.derivation.description.chain import right_normal
+from linkedftc.derivation.description.reader import read_description
+from linkedftc.derivation.emission.to_casadi import to_sx
+from linkedftc.derivation.laws.flat_reference import ref_derivative, reference_rates, rotation
+from linkedftc.derivation.laws.lookahead_law import derive_lookahead_law, ell, kappa0
+from linkedftc.derivation.laws.trailer_dynamics import trailer_zero_dynamics
 
 #: Chains with offsets of both signs, on-axle chains, one and two robots.
 CHAINS = {
@@ -188,9 +188,9 @@ def test_on_a_circle_the_equilibrium_and_eigenvalues_follow_the_radius_recursion
 def test_the_law_derives_for_ten_robots_in_seconds_without_the_chain_closed_forms(monkeypatch):
     """A chain of 10 with offsets of alternating sign (past today's cap of descriptions, which the
     closed-form dynamics need, not this law): eta_c and eta_c_dot grow with N, not 2^N."""
-    from linkedftc.derivation import description
+    from linkedftc.derivation.description import reader
 
-    monkeypatch.setattr(description, "MAX_ROBOTS", 10)
+    monkeypatch.setattr(reader, "MAX_ROBOTS", 10)
     sizes = {}
     for n in (5, 10):
         m = read_description({"robots": n, "links": [{"e": 0.1 * (-1) ** i} for i in range(n - 1)]}, "test",
