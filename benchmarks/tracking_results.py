@@ -2,7 +2,7 @@
 
     python benchmarks/tracking_results.py [SCENARIO ...]
 
-For each window of each scenario (default: single-, chain-3-, chain-4-, offset-hitch-noise-free):
+For each window of each scenario (default: single-, chain-3-, chain-4-, offset-hitch-, offset-chain-3-noise-free):
 the law that was active most, the time the true law was held from, the time after the failure
 from which the tracked point stays within TOLERANCE of its reference, its largest error over
 the last 10 s of the window and at the window's end.  A window passes when the true law is
@@ -18,7 +18,8 @@ import numpy as np
 from linkedftc import load_scenario, simulate
 
 TOLERANCE = 1e-3  # m
-SCENARIOS = ("single-noise-free", "chain-3-noise-free", "chain-4-noise-free", "offset-hitch-noise-free")
+SCENARIOS = ("single-noise-free", "chain-3-noise-free", "chain-4-noise-free", "offset-hitch-noise-free",
+             "offset-chain-3-noise-free")
 
 
 def window_rows(name: str) -> list[dict]:

@@ -14,7 +14,8 @@ def test_every_shipped_model_has_a_tracking_law_and_the_paper_s_stays_the_defaul
     assert model_chain("nominal").law_names == ("paper", "flat")
     assert model_chain("massive-link").law_names == ("paper", "flat")
     assert model_chain("single").law_names == ("flat",)
-    assert model_chain("chain-3").law_names == ("flat",)
+    assert model_chain("chain-3").law_names == ("flat", "lookahead")  # the flat law stays the default
+    assert model_chain("offset-chain-3").law_names == ("lookahead",)
     assert model_chain("offset-hitch").law_names == ("lookahead",)
     assert load_scenario("paper").law == "paper"
     flat = model_chain("chain-3").law("flat")
