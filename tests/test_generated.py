@@ -753,7 +753,8 @@ def test_models_lists_each_model_with_its_parameters(capsys):
     text = capsys.readouterr().out
     assert f"models in {GENERATED} (the checkout's generated/)" in text
     assert "friction  (2 robots, wheels 1r 1l 2r 2l; 25 functions" in text
-    assert "chain-3  (3 robots" in text and 'simulate: [controller] kinematic = "flat": tracks P3' in text
+    assert "chain-3  (3 robots" in text and 'simulate: [controller] kinematic = "flat" (default): tracks P3' in text
+    assert 'simulate: [controller] kinematic = "lookahead": tracks P1 + ell h(theta1); gains kappa0, ell, k4' in text
     assert 'simulate: [controller] kinematic = "paper" (default): tracks P2; gains k1, k2, k3, k4' in text
     lines = text.splitlines()
     for row in ("c1     = 0        N m s/rad  >= 0  viscous friction", "Im1    = 15.625   kg m^2     > 0   Robot 1",
