@@ -86,12 +86,13 @@ def contract(model: str) -> dict[str, tuple[tuple[tuple[str, int], ...], tuple[i
         "flat_gains_from_pole": ((("pole", 1),), (N + 1, 1)),  # its shorthands (law_description.py)
         "flat_gains_from_poles": ((("poles", N + 1),), (N + 1, 1)),
     }
-    lookahead = {  # the offset hitch's look-ahead law: no states, the paper's nine signals, k = [kappa0, ell]
+    lookahead = {  # the look-ahead law (off-axle chains; on-axle N >= 3): no states, nine signals, k = [kappa0, ell]
         "lookahead_eta_c": ((("q", n), ("xi", 0), ("ref", 9), ("k", 2), ("p", n_p)), (2, 1)),
         "lookahead_eta_c_dot": ((("q", n), ("eta", 2), ("xi", 0), ("ref", 9), ("k", 2), ("p", n_p)), (2, 1)),
         "lookahead_output": ((("q", n), ("k", 2), ("p", n_p)), (2, 1)),
     }
-    return base | (law if m.kinematic_law else {}) | (flat if m.on_axle else lookahead if N == 2 else {})
+    return (base | (law if m.kinematic_law else {}) | (flat if m.on_axle else {})
+            | (lookahead if not m.on_axle or N >= 3 else {}))
 
 
 def contract_inputs(name: str, model: str) -> list[tuple[str, int]]:
@@ -756,7 +757,8 @@ def test_models_lists_each_model_with_its_parameters(capsys):
     text = capsys.readouterr().out
     assert f"models in {GENERATED} (the checkout's generated/)" in text
     assert "friction  (2 robots, wheels 1r 1l 2r 2l; 27 functions" in text  # 2: the flat law's shorthands
-    assert "chain-3  (3 robots" in text and 'simulate: [controller] kinematic = "flat": tracks P3' in text
+    assert "chain-3  (3 robots" in text and 'simulate: [controller] kinematic = "flat" (default): tracks P3' in text
+    assert 'simulate: [controller] kinematic = "lookahead": tracks P1 + ell h(theta1); gains kappa0, ell, k4' in text
     assert 'simulate: [controller] kinematic = "paper" (default): tracks P2; gains k1, k2, k3, k4' in text
     lines = text.splitlines()
     for row in ("c1     = 0        N m s/rad  >= 0  viscous friction", "Im1    = 15.625   kg m^2     > 0   Robot 1",

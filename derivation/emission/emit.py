@@ -23,7 +23,7 @@ import sympy as sp
 from ..derive import Derived, derive, point_names, route_info  # noqa: F401 - output.write_models derives through emit.derive
 from ..description import model as mdl
 from ..description.chain import ChainModel
-from ..laws.tracking_laws import skipped_laws
+from ..laws.tracking_laws import law_names, no_law_reason, skipped_laws
 from . import output
 from .functions import (  # noqa: F401 - the contract, re-exported: emit.SPECS, emit.specs_for, ...
     LAW_FUNCTIONS,
@@ -53,7 +53,8 @@ def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
         out = f_eta_on_z(to_sx([dv["z"]], bindings)[0], sx_in["ref"], sx_in["k"])
     else:
         exprs = [dv[spec.output]] + ([dv[spec.solve_with]] if spec.solve_with else [])
-        sx = to_sx(exprs, bindings)
+        structured = spec.law is not None and getattr(dv.laws.get(spec.law), "structured", False)
+        sx = to_sx(exprs, bindings, sympy_cse=not structured)
         out = ca.solve(sx[1], sx[0]) if spec.solve_with else sx[0]
     return ca.Function(
         spec.name, [sx_in[n] for n in spec.inputs], [out], list(spec.inputs), [spec.name], {"cse": True}
@@ -238,9 +239,12 @@ def chain_info(model: ChainModel) -> dict:
 
 
 def law_reason(model: ChainModel) -> str:
-    """chain.kinematic_law_reason, or why a law that would apply is not derived (tracking_laws.skipped_laws)."""
+    """chain.kinematic_law_reason; where the model has no law at all, why a law that would apply is not
+    derived (tracking_laws.skipped_laws), or why none applies (tracking_laws.no_law_reason)."""
+    if law_names(model):
+        return model.kinematic_law_reason
     skipped = skipped_laws(model)
-    return skipped[0]["why"] if skipped and not model.kinematic_law else model.kinematic_law_reason
+    return skipped[0]["why"] if skipped else no_law_reason(model)
 
 
 def model_folder(out: Path, model: str) -> Path:

@@ -85,6 +85,9 @@ class TrackingLaw:
     applies: str = ""
     #: role -> function name where the law's functions are emitted elsewhere (the paper's: SPECS).
     functions: dict[str, str] | None = None
+    zero_dynamics: tuple[dict, ...] = ()  # per link: what trails behind the tracked point (manifest)
+    zero_dynamics_text: str = ""
+    structured: bool = False  # built as shared graphs: emitted without SymPy's cse (to_casadi.py)
 
     @property
     def roles(self) -> dict[str, sp.Matrix]:
@@ -116,7 +119,8 @@ class TrackingLaw:
                            for s in self.shorthands],
             "conditions": [{"kind": c.kind, "gains": list(c.gains), "hint": c.hint} for c in self.conditions],
             "error": {"cite": self.error_cite, "heading": self.heading_error},
-        }
+        } | ({"zero_dynamics": {"links": list(self.zero_dynamics), "conclusion": self.zero_dynamics_text}}
+             if self.zero_dynamics_text else {})
 
 
 __all__ = ["TrackingLaw", "Gain", "Shorthand", "Condition"]

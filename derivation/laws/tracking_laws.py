@@ -8,7 +8,8 @@ law         for                                states xi  ref order K  tracked p
 ==========  =================================  =========  ===========  ======================
 paper       N = 2, hinge on robot 1's axle     none       2            P2 (25)-(46)
 flat        every on-axle chain, N = 1..4      N          N + 1        P_N (flat_law.py)
-lookahead   N = 2 with a hinge offset e != 0   none       2            P1 + ell h(theta_1)
+lookahead   every chain: off-axle (default),   none       2            P1 + ell h(theta_1)
+            on-axle N >= 3 (second law)
 ==========  =================================  =========  ===========  ======================
 
 Each law module of :data:`LAW_MODULES` supplies itself: ``NAME``, ``holds(model)`` (where it is
@@ -60,8 +61,8 @@ def skipped_laws(model: ChainModel) -> list[dict[str, str]]:
 
 
 def no_law_reason(model: ChainModel) -> str:
-    return (f"no tracking law is derived for a chain of {model.n_robots} robots with a hinge offset: the flat law "
-            "needs every hinge on an axle, the look-ahead law is derived for two robots")
+    """Why ``model`` has no tracking law at all (only when :func:`law_names` is empty)."""
+    return trailer_zero_dynamics(model).conclusion
 
 
 __all__ = ["TrackingLaw", "LAW_MODULES", "tracking_laws", "law_names", "skipped_laws", "no_law_reason",
