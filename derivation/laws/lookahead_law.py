@@ -52,7 +52,6 @@ from ..description.chain import ChainModel, heading
 from ..description.model import MODELS, theta_d, v_d, x_d, y_d
 from .flat_reference import J, ref_derivative, reference_symbols, rotation
 from .law_description import Condition, Gain, TrackingLaw
-from .trailer_dynamics import trailer_zero_dynamics
 
 #: The law's gain inputs k = [kappa0, ell]: the error's rate (1/s) and the look-ahead distance (m).
 kappa0 = sp.Symbol("kappa0", real=True)
@@ -191,11 +190,15 @@ def holds(model: ChainModel) -> bool:
     """Every chain with a hinge offset, and on-axle chains of three robots or more (a second law beside the
     flat law; the on-axle two-robot models keep the paper's and the flat law), where the trailers are
     stable in forward motion (trailer_dynamics.py)."""
+    from .trailer_dynamics import trailer_zero_dynamics  # it builds on this module's recursion
+
     return (not model.on_axle or model.n_robots >= 3) and trailer_zero_dynamics(model).valid
 
 
 def tracking_law(model: ChainModel) -> TrackingLaw:
     """The look-ahead law of ``model`` with what the manifest says of it."""
+    from .trailer_dynamics import trailer_zero_dynamics
+
     law = derive_lookahead_law(model)
     zd = trailer_zero_dynamics(model)
     exprs = {"eta_c": law["eta_c"], "eta_c_dot": law["eta_c_dot"], "output": law["output"]}

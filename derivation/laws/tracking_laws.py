@@ -33,6 +33,7 @@ from ..description.chain import ChainModel
 from . import flat_law, lookahead_law, paper_law
 from .flat_reference import reference_symbols
 from .law_description import TrackingLaw
+from .trailer_dynamics import trailer_zero_dynamics
 
 #: The law modules, in the order of preference: a model's default law is the first that holds.
 LAW_MODULES = (paper_law, flat_law, lookahead_law)
