@@ -132,3 +132,23 @@ def test_a_run_of_a_newer_version_asks_for_an_upgrade(copy):
     summary["versions"]["linkedftc"] = "9.0"
     (copy / "summary.json").write_text(json.dumps(summary))
     _refused(copy, f"format {RUN_FORMAT + 1}, written by linkedftc 9.0", "upgrade linkedftc")
+
+
+@pytest.mark.parametrize("damage", ["cut", "flipped"])
+def test_the_python_api_refuses_a_damaged_npz_in_one_line(copy, damage):
+    """SimulationResult.load reads trajectory.npz as read_run does: a cut or changed file is one
+    usage error naming it and the fix, not zipfile.BadZipFile."""
+    from linkedftc.outputs.result import SimulationResult
+
+    npz = copy / "trajectory.npz"
+    data = npz.read_bytes()
+    if damage == "cut":
+        npz.write_bytes(data[: len(data) // 2])
+    else:  # a byte inside the first member's data: its CRC no longer matches
+        middle = len(data) // 4
+        npz.write_bytes(data[:middle] + bytes([data[middle] ^ 0xFF]) + data[middle + 1:])
+    with pytest.raises(UsageError) as err:
+        SimulationResult.load(copy)
+    text = str(err.value)
+    assert "\n" not in text and str(npz) in text and "damaged or incomplete" in text, text
+    assert "re-run `linkedftc simulate`" in text and "read_run" in text, text

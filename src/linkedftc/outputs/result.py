@@ -28,6 +28,7 @@ from .columns import TRUE_PATTERN_UNIT as TRUE_PATTERN_UNIT
 from .columns import column_units as column_units
 from .columns import csv_columns
 from .metrics import dominant_sequence, law_segments, window_metrics
+from .run_reader import DamagedFile, read_npz_arrays
 from .verdict import judge
 
 if TYPE_CHECKING:
@@ -232,9 +233,21 @@ class SimulationResult:
         """The result saved in ``folder`` (or a ``trajectory.npz`` path), metrics recomputed."""
         path = Path(folder)
         path = path / "trajectory.npz" if path.is_dir() else path
+        if not path.is_file():
+            raise UsageError(f"{path} does not exist; give a folder that `linkedftc simulate` wrote")
         try:
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
+            arrays = read_npz_arrays(path)
+        except DamagedFile as exc:
+            with path.open("rb") as fh:
+                head = fh.read(4)
+            if head and head != b"PK\x03\x04"[:len(head)]:  # not even the start of a zip
+                raise UsageError(f"{path}: not a trajectory.npz written by linkedftc ({exc.why}); "
+                                 "give a folder that `linkedftc simulate` wrote") from None
+            csv = path.with_name("trajectory.csv")
+            hint = (f"; read_run({str(path.parent)!r}) of linkedftc.outputs.run_reader reads the trajectory.csv "
+                    "beside it" if csv.is_file() else "")
+            raise UsageError(f"{exc}{hint}") from None
+        try:
             record = json.loads(str(arrays["_run"]))
             data = json.loads(str(arrays["_scenario"]))
         except (OSError, ValueError, KeyError) as exc:

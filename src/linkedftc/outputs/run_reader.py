@@ -161,12 +161,18 @@ def _why(exc: BaseException) -> str:
     return text if len(text) <= 120 else text[:117] + "..."
 
 
-def _read_npz(path: Path, version: str) -> tuple[dict, dict, np.ndarray, np.ndarray]:
+def read_npz_arrays(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the ``trajectory.npz`` at ``path``, each member read whole (so every CRC is
+    checked); :class:`DamagedFile` (one line naming the file and the fix) when it cannot be."""
     try:
         with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:  # closed even when np.load fails
-            arrays = {k: z[k] for k in z.files}  # every member read, so every CRC checked
+            return {k: z[k] for k in z.files}
     except _ZIP_ERRORS as exc:
         raise DamagedFile(path, _why(exc)) from None
+
+
+def _read_npz(path: Path, version: str) -> tuple[dict, dict, np.ndarray, np.ndarray]:
+    arrays = read_npz_arrays(path)
     try:
         fmt = int(arrays["_format"]) if "_format" in arrays else None
     except (TypeError, ValueError) as exc:
