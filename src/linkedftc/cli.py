@@ -66,11 +66,13 @@ OS_ERROR_FIXES = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The command line's parser: one subcommand per entry of COMMANDS (importing the commands)."""
-    import argparse
+    """The command line's parser: one subcommand per entry of COMMANDS (importing the commands); a
+    single-valued option given twice is refused (:class:`~linkedftc.commands.parsing.OnceParser`)."""
     import importlib
 
-    parser = argparse.ArgumentParser(
+    from .commands.parsing import OnceParser
+
+    parser = OnceParser(
         prog="linkedftc",
         description="Fault-tolerant control of two linked 2WD robots (Ma et al., AMCS 2017).",
     )
