@@ -18,10 +18,19 @@ import numpy as np
 
 from ..errors import UsageError
 from ..outputs.html_page import esc, num, page, percent, table
-from . import report as sweep_report
 from . import rerun as reruns
 from .catalogue import metric as catalogue_metric
 from .metrics import VERDICT_METRICS, cell_number, is_number_text, sweep_verdict
+from .sweep_tables import (
+    check_complete,
+    metric_head,
+    metric_units,
+    metric_value,
+    read_meta,
+    read_table,
+    shown_metrics,
+    verdict_rate,
+)
 
 #: Metric columns of the side-by-side table at most (each takes one column per sweep and a Δ).
 MAX_TABLE_CELLS = 14
@@ -60,10 +69,10 @@ def is_sweep_folder(path: Path) -> bool:
 def read_sweep(path: Path) -> SweepRecord:
     """The sweep in folder ``path``, or a one-line UsageError (not a sweep, damaged, unfinished)."""
     path = Path(path)
-    meta = sweep_report.read_meta(path)
-    cols, rows = sweep_report._read_csv(path / "runs.csv")
-    agg_cols, agg = sweep_report._read_csv(path / "aggregate.csv")
-    sweep_report._check_complete(path, meta, rows, agg)
+    meta = read_meta(path)
+    cols, rows = read_table(path / "runs.csv")
+    agg_cols, agg = read_table(path / "aggregate.csv")
+    check_complete(path, meta, rows, agg)
     if not agg:
         raise UsageError(f"{path} has no aggregate.csv yet (the sweep has not finished); finish it with "
                          f"`linkedftc sweep --resume {path}`")
@@ -131,16 +140,16 @@ def write_sweep_compare(paths: list[Path], out: Path, *, force: bool = False) ->
 
 def compare_sweeps_html(sweeps: list[SweepRecord], letters: list[str]) -> str:
     """The page comparing ``sweeps`` (read by :func:`read_sweeps`)."""
-    units = sweep_report._units(reruns.saved_sweep(sweeps[0].meta))
+    units = metric_units(reruns.saved_sweep(sweeps[0].meta))
     metrics = _table_metrics(sweeps)
     body = [_verdicts_section(sweeps, letters), _differences_section(sweeps, letters),
             _points_section(sweeps, letters, metrics, units)]
     for key in shared_keys(sweeps):
         data = _curve_png(sweeps, letters, key, units)
         if data:
-            from ..outputs.compare import _figure
+            from ..outputs.compare import figure_section
 
-            body.append(_figure(f"Against {key}", data,
+            body.append(figure_section(f"Against {key}", data,
                                 f"Each sweep's mean over the runs of each point against {key}, on the same axes "
                                 "(a sweep that varies other keys: one line style per combination of them, "
                                 f"at most {MAX_LINES})."))
@@ -170,18 +179,18 @@ def _verdicts_section(sweeps, letters) -> str:
 
 
 def _differences_section(sweeps, letters) -> str:
-    from ..outputs.compare import _short
+    from ..outputs.compare import short_value
 
     diffs = spec_differences(sweeps)
     if not diffs:
         return "<h2>What differs</h2><p>The sweeps' specs are the same (apart from their descriptions).</p>"
-    rows = [[f"<code>{esc(k)}</code>", *(_short(v) for v in vals)] for k, vals in diffs]
+    rows = [[f"<code>{esc(k)}</code>", *(short_value(v) for v in vals)] for k, vals in diffs]
     return ("<h2>What differs</h2><p>Every spec key whose value differs between the sweeps.</p>"
             + table(["key", *letters], rows))
 
 
 def _table_metrics(sweeps) -> list[str]:
-    wanted = sweep_report._shown_metrics(sweeps[0].spec, sweeps[0].agg_cols)
+    wanted = shown_metrics(sweeps[0].spec, sweeps[0].agg_cols)
     shown = [m for m in wanted if all(f"{m}_mean" in s.agg_cols for s in sweeps) and _judged(sweeps, m)]
     per = 2 * len(sweeps) - 1
     return shown[:max(1, MAX_TABLE_CELLS // per)]
@@ -195,8 +204,8 @@ def _judged(sweeps, m: str) -> bool:
 
 def _cell(m: str, a: dict) -> str:
     if m in VERDICT_METRICS:
-        return sweep_report._rate(a[f"{m}_mean"])
-    return sweep_report._value(m, a[f"{m}_mean"])
+        return verdict_rate(a[f"{m}_mean"])
+    return metric_value(m, a[f"{m}_mean"])
 
 
 def _delta(m: str, a: dict, b: dict) -> str:
@@ -216,7 +225,7 @@ def _points_section(sweeps, letters, metrics, units) -> str:
                 "values): the figures below set them side by side where they share an axis.</p>")
     header = [esc(k) for k in keys]
     for m in metrics:
-        header += [f"{sweep_report._head(m, units)}<br>{x}" for x in letters]
+        header += [f"{metric_head(m, units)}<br>{x}" for x in letters]
         header += [f"Δ {x} − A" for x in letters[1:]]
     rows = []
     for _point, aggs in matched:
@@ -250,7 +259,7 @@ def _curve_png(sweeps, letters, key: str, units: dict) -> bytes | None:
     """Each sweep's mean of the figure's metrics against ``key``: None when there is nothing to draw."""
     from ..outputs.compare_plots import colour, png
     from ..outputs.plots import new_figure
-    from .plots import _y_scale
+    from .plots import y_scale
 
     metrics = _figure_metrics(sweeps)
     values = sorted({_norm(a[key]) for s in sweeps for a in s.agg}, key=lambda v: (isinstance(v, str), v))
@@ -275,7 +284,7 @@ def _curve_png(sweeps, letters, key: str, units: dict) -> bytes | None:
                 style = LINE_STYLES[j % len(LINE_STYLES)] if numeric else "none"  # no line between categories
                 ax.plot(xs, ys, ls=style, marker="o", ms=5, color=colour(i), label=label)
                 drawn.append(ys)
-        _y_scale(ax, m, np.concatenate(drawn))
+        y_scale(ax, m, np.concatenate(drawn))
         c = catalogue_metric(m)
         unit = units.get(m) or c.unit
         ax.set_ylabel(f"{c.label}" + (f" [{unit}]" if unit and c.kind not in ("share", "rate", "count") else ""))

@@ -155,7 +155,7 @@ def _samples(rows: list[dict], m: str, match: dict) -> np.ndarray:
     return vals[~np.isnan(vals)]
 
 
-def _y_scale(ax, m: str, values: np.ndarray) -> str:
+def y_scale(ax, m: str, values: np.ndarray) -> str:
     """Log (or symlog, with zeros) for a count or any non-share metric spanning decades."""
     kind = CATALOGUE[m].kind if m in CATALOGUE else ""
     finite = values[np.isfinite(values)]
@@ -262,7 +262,7 @@ def curve_figure(spec: SweepSpec, rows: list[dict], f: str):
     fig = new_figure(figsize=(7.5, 2.7 * len(spec.curves) + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(spec.curves), 1, sharex=True))
     for ax, m in zip(axes, spec.curves, strict=True):
-        if _y_scale(ax, m, _draw(ax, ok, m, f, lay)) == "linear":
+        if y_scale(ax, m, _draw(ax, ok, m, f, lay)) == "linear":
             ax.ticklabel_format(axis="y", useOffset=False)  # 1.04515 as itself, not "1e-5 + 1.0451"
             if m in CATALOGUE and CATALOGUE[m].kind == "count":
                 ax.yaxis.set_major_locator(MaxNLocator(integer=True))

@@ -11,20 +11,16 @@ runs and links to the data files.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
 
-from ..errors import UsageError
 from ..outputs.html_page import (
-    Bad,
     esc,
     figure,
     key_values,
     num,
     page,
-    percent,
     size_text,
     table,
     table_row,
@@ -33,13 +29,22 @@ from ..outputs.html_page import (
 from . import rerun as reruns
 from .catalogue import metric as catalogue_metric
 from .metrics import RUN_METRICS, VERDICT_METRICS, cell_number, sweep_verdict
+from .sweep_tables import (
+    check_complete,
+    metric_head,
+    metric_units,
+    metric_value,
+    read_meta,
+    read_table,
+    shown_metrics,
+    verdict_rate,
+    yes_no,
+)
 
 #: Run metrics where more is better (for the rest, less is better).
 HIGHER_IS_BETTER = tuple(m for m in RUN_METRICS if catalogue_metric(m).higher_is_better)
 #: Runs shown at each end of the ranking, and aggregate rows shown at most.
 N_RANKED, MAX_AGGREGATE_ROWS = 5, 200
-#: Metric columns of the aggregate table at most (more would not fit a 1400-px page).
-MAX_TABLE_METRICS = 8
 #: Characters of a dominant switching sequence shown in the ranked tables.
 MAX_SEQUENCE = 32
 DATA_NOTES = {"runs.csv": "one row per run: the varied fields, status, run metrics and per-window metrics",
@@ -53,50 +58,6 @@ def write_sweep_report(sweep_dir) -> Path:
     return write_report(folder, sweep_report_html(folder))
 
 
-def _read_csv(path: Path) -> tuple[list[str], list[dict]]:
-    if not path.is_file():
-        return [], []
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            reader = csv.DictReader(fh)
-            rows = list(reader)
-            return list(reader.fieldnames or []), rows
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise UsageError(f"{path}: cannot read it ({exc}); continue the sweep with `linkedftc sweep --resume "
-                         f"{path.parent}` to write it again") from None
-
-
-def read_meta(folder: Path) -> dict:
-    """sweep.json of the sweep ``folder``, or one usage error line when it is not a sweep folder."""
-    if not folder.is_dir():
-        raise UsageError(f"{folder} is not a folder; give a folder that `linkedftc sweep` wrote")
-    try:
-        meta = json.loads((folder / "sweep.json").read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UsageError(f"{folder} has no sweep.json: it is not a sweep folder; give a folder that "
-                         "`linkedftc sweep` wrote") from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise UsageError(f"{folder / 'sweep.json'}: cannot read it ({exc}); it was edited or belongs to another "
-                         "tool") from None
-    if not isinstance(meta, dict) or not isinstance(meta.get("spec"), dict):
-        raise UsageError(f"{folder / 'sweep.json'} holds no spec: it was not written by `linkedftc sweep`")
-    return meta
-
-
-def _check_complete(folder: Path, meta: dict, rows: list[dict], agg: list[dict]) -> None:
-    """A runs.csv with fewer whole rows than sweep.json counts, or a finished sweep without its
-    aggregate, was cut short (a partial copy): one line, not a report that silently shows less."""
-    done = (meta.get("counts") or {}).get("done")
-    whole = sum(1 for r in rows if None not in r.values() and None not in r)
-    if isinstance(done, int) and whole < done:
-        raise UsageError(f"{folder / 'runs.csv'} is damaged or incomplete ({whole} whole rows where sweep.json "
-                         f"counts {done}); copy the sweep folder again, or run `linkedftc sweep --resume {folder}` "
-                         "to run what is missing")
-    if meta.get("status") == "complete" and rows and not agg:
-        raise UsageError(f"{folder / 'aggregate.csv'} is damaged or missing in a finished sweep; copy the sweep "
-                         f"folder again, or run `linkedftc sweep --resume {folder}` to write it again")
-
-
 def ranking_metric(spec: dict) -> str:
     """The metric the report ranks points by: the heatmap's, else the first curve's, else max_abs_error."""
     analysis = spec.get("analysis") or {}
@@ -108,9 +69,9 @@ def sweep_report_html(folder: Path) -> str:
     """The HTML text of report.html of the finished sweep in ``folder``."""
     meta = read_meta(folder)
     spec = meta["spec"]
-    cols, rows = _read_csv(folder / "runs.csv")
-    agg_cols, agg = _read_csv(folder / "aggregate.csv")
-    _check_complete(folder, meta, rows, agg)
+    cols, rows = read_table(folder / "runs.csv")
+    agg_cols, agg = read_table(folder / "aggregate.csv")
+    check_complete(folder, meta, rows, agg)
     varied = cols[3:cols.index("status")] if "status" in cols else []
     counts = meta.get("counts") or {}
     sub = (f"{esc(spec.get('description', ''))}<br>base scenario <b>{esc(spec.get('base', ''))}</b>; "
@@ -118,8 +79,8 @@ def sweep_report_html(folder: Path) -> str:
            f"({num(counts.get('ok', 0))} ok, {num(counts.get('diverged', 0))} diverged, "
            f"{num(counts.get('failed', 0))} failed); status <b>{esc(meta.get('status', ''))}</b>")
     saved = reruns.saved_sweep(meta)
-    units = _units(saved)
-    shown = _shown_metrics(spec, agg_cols)
+    units = metric_units(saved)
+    shown = shown_metrics(spec, agg_cols)
     body = [_verdict_section(rows), _spec_section(meta), _aggregate_section(agg_cols, agg, varied, shown, units),
             _metrics_section(shown, units), _figures_section(folder),
             _ranked_section(rows, varied, ranking_metric(spec), saved, units), _failed_section(rows, varied),
@@ -151,38 +112,6 @@ def _spec_section(meta: dict) -> str:
             + esc(json.dumps(spec, indent=2)) + "</pre></details>")
 
 
-def _units(saved) -> dict:
-    """Each run metric's unit, read from the base scenario's model (none when the spec is unreadable)."""
-    if saved is None:
-        return {}
-    from .plots import metric_unit
-
-    return {m: metric_unit(saved.base, m) for m in RUN_METRICS}
-
-
-def _shown_metrics(spec: dict, cols: list[str]) -> list[str]:
-    """The aggregate table's metrics: the verdict's rates, then those the spec analyses, then the
-    error: at most MAX_TABLE_METRICS, so that the table fits the page (all are in aggregate.csv)."""
-    analysis = spec.get("analysis") or {}
-    wanted = ["passed", "identified", "compensated", *((analysis.get("heatmap") or {}).get("metric", ()),),
-              *(analysis.get("curves") or ()), "max_abs_error", "n_switches"]
-    out = []
-    for m in wanted:
-        if m and m in RUN_METRICS and f"{m}_mean" in cols and m not in out:
-            out.append(m)
-    return out[:MAX_TABLE_METRICS]
-
-
-def _head(m: str, units: dict, note: str = "") -> str:
-    """A metric's column head: its short label, unit and name (for aggregate.csv)."""
-    c = catalogue_metric(m)
-    unit = units.get(m) or c.unit
-    unit = ("" if c.kind in ("share", "rate", "count") or unit in ("x", "heading", "torque", "")
-            else f" [{esc(unit)}]")
-    return (f'<span title="{esc(c.definition)}">{esc(c.label)}{unit}</span>'
-            f"<br><small><code>{esc(m)}</code>{note}</small>")
-
-
 def _aggregate_section(cols: list[str], agg: list[dict], varied: list[str], metrics: list[str],
                        units: dict) -> str:
     if not agg:
@@ -193,16 +122,16 @@ def _aggregate_section(cols: list[str], agg: list[dict], varied: list[str], metr
     lost = any(cell_number(a.get("n_failed")) or cell_number(a.get("n_diverged")) for a in agg)
     counts = ["runs"] + (["failed", "diverged"] if lost else [])
     header = ([esc(c) for c in point] + counts
-              + [_head(m, units, (" rate" if m in VERDICT_METRICS else " mean (p5–p95)") if replicates else "")
+              + [metric_head(m, units, (" rate" if m in VERDICT_METRICS else " mean (p5–p95)") if replicates else "")
                  for m in metrics])
 
     def cell(a, m):
         if m in VERDICT_METRICS:  # one run: its verdict; several: the rate over them
-            return _rate(a[f"{m}_mean"]) if cell_number(a.get("n_runs")) > 1 else _yes_no(a[f"{m}_mean"])
+            return verdict_rate(a[f"{m}_mean"]) if cell_number(a.get("n_runs")) > 1 else yes_no(a[f"{m}_mean"])
         if cell_number(a.get("n_runs")) > 1:  # replicates: the spread over them
-            return (f"{_value(m, a[f'{m}_mean'])}<br><small>{_value(m, a[f'{m}_p5'], 3)}–"
-                    f"{_value(m, a[f'{m}_p95'], 3)}</small>")
-        return _value(m, a[f"{m}_mean"])
+            return (f"{metric_value(m, a[f'{m}_mean'])}<br><small>{metric_value(m, a[f'{m}_p5'], 3)}–"
+                    f"{metric_value(m, a[f'{m}_p95'], 3)}</small>")
+        return metric_value(m, a[f"{m}_mean"])
 
     body = [[esc(a[c]) for c in point] + [num(a.get(k)) for k in ("n_runs", "n_failed", "n_diverged")[:len(counts)]]
             + [cell(a, m) for m in metrics] for a in shown]
@@ -224,26 +153,6 @@ def _metrics_section(metrics: list[str], units: dict) -> str:
             + table(["metric", "unit", "definition"], rows) + "</details>")
 
 
-def _value(m: str, v, digits: int = 4) -> str:
-    """A metric's cell: a count as a whole number (48,213), the rest to ``digits`` digits."""
-    x = cell_number(v)
-    if catalogue_metric(m).kind == "count" and math.isfinite(x) and x == round(x):
-        return num(int(x))
-    return num(v, digits)
-
-
-def _yes_no(v) -> str:
-    """One run's verdict column: yes, a failing no, or - (not judged)."""
-    x = cell_number(v)
-    return "-" if math.isnan(x) else "yes" if x == 1 else Bad("no")
-
-
-def _rate(mean) -> str:
-    """A verdict column's mean over a point's runs, as a rate (``-``: not judged in any run)."""
-    value = cell_number(mean)
-    return "-" if math.isnan(value) else percent(value)
-
-
 def _figures_section(folder: Path) -> str:
     figs = sorted(folder.glob("heatmap_*.png")) + sorted(folder.glob("curves_*.png"))
     if not figs:
@@ -259,8 +168,8 @@ def _ranked_section(rows: list[dict], varied: list[str], metric: str, saved=None
     ranked.sort(key=lambda r: (-1 if better else 1) * cell_number(r[metric]))
     shown = [m for m in ("passed", "max_abs_error", "rms_error", "n_switches", "peak_torque") if m != metric][:4]
     units = units or {}
-    header = ["run", *map(esc, varied), "status", f"<b>{_head(metric, units)}</b>", "dominant sequence",
-              *(_head(m, units) for m in shown)]
+    header = ["run", *map(esc, varied), "status", f"<b>{metric_head(metric, units)}</b>", "dominant sequence",
+              *(metric_head(m, units) for m in shown)]
     n = min(N_RANKED, (len(ranked) + 1) // 2)
     picked = ranked[:n] + ranked[::-1][:n]
     commands = reruns.rerun_commands(saved, [int(r["run_id"]) for r in picked]) if saved is not None else {}
@@ -271,8 +180,8 @@ def _ranked_section(rows: list[dict], varied: list[str], metric: str, saved=None
 
     def lines(r):
         row = ([esc(r["run_id"])] + [esc(r.get(v, "")) for v in varied] + [esc(r.get("status_text", "")),
-               f"<b>{_value(metric, r[metric])}</b>", f"<code>{seq(r)}</code>"]
-               + [_yes_no(r.get(m)) if m in VERDICT_METRICS else _value(m, r.get(m)) for m in shown])
+               f"<b>{metric_value(metric, r[metric])}</b>", f"<code>{seq(r)}</code>"]
+               + [yes_no(r.get(m)) if m in VERDICT_METRICS else metric_value(m, r.get(m)) for m in shown])
         cmd = commands.get(int(r["run_id"]))
         rerun = ([f'<div class="cmd">rerun: <code>{esc(cmd)}</code></div>'] if cmd else [])
         return row, rerun

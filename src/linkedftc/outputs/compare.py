@@ -80,12 +80,12 @@ def compare_html(runs: list[RunRecord]) -> str:
     verdicts = [judge_saved(r) for r in runs]
     body = [_runs_section(runs, letters, verdicts), _differences_section(runs, letters),
             _windows_section(runs, letters, verdicts),
-            _figure("Identification", cp.identification_figure(runs, letters, verdicts),
+            figure_section("Identification", cp.identification_figure(runs, letters, verdicts),
                     "Per failure window: the share on the true law after settling (the verdict's criterion, its "
                     "threshold dashed) and the switches (log scale); below, each bin of time on the true law."),
-            _figure("Tracking errors", cp.error_figure(runs, letters, verdicts),
+            figure_section("Tracking errors", cp.error_figure(runs, letters, verdicts),
                     "The distance of each run's tracked point to its reference, on the same axes."),
-            _figure("Torques", cp.torque_figure(runs, letters), "Each wheel's torque, one line per run.")]
+            figure_section("Torques", cp.torque_figure(runs, letters), "Each wheel's torque, one line per run.")]
     names = " vs ".join(r.path.name for r in runs)
     sub = (f"{len(runs)} runs of model <b>{esc(runs[0].scenario.get('model', ''))}</b>; A is the baseline of "
            "every difference")
@@ -111,7 +111,8 @@ def write_compare(paths: list[Path], out: Path, *, force: bool = False) -> Path:
     return write_report(out.parent, text, out.name)
 
 
-def _figure(title: str, data: bytes, caption: str) -> str:
+def figure_section(title: str, data: bytes, caption: str) -> str:
+    """A titled section holding the PNG ``data`` inline (the page opens offline), with ``caption``."""
     uri = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
     return (f"<h2>{esc(title)}</h2><figure><img src=\"{uri}\" alt=\"{esc(title)}\">"
             f"<figcaption>{esc(caption)}</figcaption></figure>")
@@ -137,7 +138,8 @@ def _runs_section(runs, letters, verdicts) -> str:
             + table(["run", "folder", "law / monitor", "switches", "status", "verdict"], rows, numeric={3}))
 
 
-def _short(v) -> str:
+def short_value(v) -> str:
+    """A scenario value as an escaped table cell: a float to 6 digits, a list comma-separated, None as <i>absent</i>."""
     if isinstance(v, float):
         return num(v, 6)
     if isinstance(v, list):
@@ -150,7 +152,7 @@ def _differences_section(runs, letters) -> str:
     if not diffs:
         return ("<h2>What differs</h2><p>The runs' scenarios are the same (apart from their names): any "
                 "difference below comes from the runs themselves.</p>")
-    rows = [[f"<code>{esc(k)}</code>", *(_short(v) for v in vals)] for k, vals in diffs]
+    rows = [[f"<code>{esc(k)}</code>", *(short_value(v) for v in vals)] for k, vals in diffs]
     return ("<h2>What differs</h2><p>Every scenario key whose value differs between the runs.</p>"
             + table(["key", *letters], rows))
 
