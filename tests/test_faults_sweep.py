@@ -758,7 +758,7 @@ def test_a_bad_dask_lost_after_is_one_clear_error(text, monkeypatch):
     from linkedftc.batch import cluster
 
     monkeypatch.setenv("LINKEDFTC_DASK_LOST_AFTER", text)
-    with pytest.raises(UsageError, match="LINKEDFTC_DASK_LOST_AFTER=.*positive number of seconds"):
+    with pytest.raises(UsageError, match="LINKEDFTC_DASK_LOST_AFTER = .*positive number of seconds"):
         cluster._lost_after()
     monkeypatch.setenv("LINKEDFTC_DASK_LOST_AFTER", "2.5")
     assert cluster._lost_after() == 2.5

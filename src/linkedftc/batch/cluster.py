@@ -7,11 +7,11 @@ It reports the same outcomes as the local pool; losing every worker or the sched
 from __future__ import annotations
 
 import logging
-import math
 import os
 import time
 
 from ..errors import LinkedFTCError, UsageError
+from ..runs.limits import env_number
 from .runner import execute
 
 
@@ -27,17 +27,8 @@ LOST_AFTER_S = 30.0
 
 def _lost_after() -> float:
     """``LINKEDFTC_DASK_LOST_AFTER`` if set (a positive number of seconds), else LOST_AFTER_S."""
-    text = os.environ.get("LINKEDFTC_DASK_LOST_AFTER")
-    if text is None:
-        return LOST_AFTER_S
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise UsageError(f"LINKEDFTC_DASK_LOST_AFTER={text!r}: give a positive number of seconds "
-                         f"(or unset it for {LOST_AFTER_S:g} s)")
-    return value
+    return env_number("LINKEDFTC_DASK_LOST_AFTER", LOST_AFTER_S,
+                      f"give a positive number of seconds (or unset it for {LOST_AFTER_S:g} s)")
 
 
 class DaskPool:

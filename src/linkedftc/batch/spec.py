@@ -46,7 +46,6 @@ import hashlib
 import itertools
 import json
 import math
-import os
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -56,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
+from ..runs.limits import bytes_text, env_number
 from ..runs.simulation import check_run_size
 from ..scenarios.overrides import STRUCTURAL_KEYS, apply_override, valid_keys
 from ..scenarios.provenance import parameter_record
@@ -282,15 +282,7 @@ def _random_range(rnd: Table, key: str) -> tuple[float, float, bool]:
 
 def max_sweep_bytes() -> int:
     """The memory a sweep's bookkeeping may take: ``LINKEDFTC_MAX_SWEEP_GB`` (GiB) or :data:`MAX_SWEEP_GB`."""
-    text = os.environ.get("LINKEDFTC_MAX_SWEEP_GB")
-    if text is None:
-        return int(MAX_SWEEP_GB * 2**30)
-    try:
-        gb = float(text)
-    except ValueError:
-        gb = math.nan
-    if not gb > 0 or not math.isfinite(gb):
-        raise UsageError(f"LINKEDFTC_MAX_SWEEP_GB = {text!r}: must be a positive number of GiB, e.g. 8")
+    gb = env_number("LINKEDFTC_MAX_SWEEP_GB", MAX_SWEEP_GB, "must be a positive number of GiB, e.g. 8")
     return int(gb * 2**30)
 
 
@@ -310,17 +302,9 @@ def _check_size(top: Table, sizes: dict, n_random: int, n_seeds: int, max_runs: 
     need, limit = sweep_bytes(points, total), max_sweep_bytes()
     if need > limit:  # estimated before any point is built: a huge --max-runs must not spend hours first
         fits = limit // (BYTES_PER_RUN + BYTES_PER_POINT * points / total)
-        raise top.fail_whole(f"{' x '.join(parts)} = {total:,} runs would need about {_bytes_text(need)} of memory "
-                             f"for their points and rows, above the limit of {_bytes_text(limit)} "
+        raise top.fail_whole(f"{' x '.join(parts)} = {total:,} runs would need about {bytes_text(need)} of memory "
+                             f"for their points and rows, above the limit of {bytes_text(limit)} "
                              f"(LINKEDFTC_MAX_SWEEP_GB); split the study into sweeps of at most {int(fits):,} runs")
-
-
-def _bytes_text(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
-        if n < 1024 or unit == "PiB":
-            return f"{n:.3g} {unit}"
-        n /= 1024
-    raise AssertionError  # pragma: no cover
 
 
 def _check_field(t: Table, key: str, value, base_dict: dict) -> None:

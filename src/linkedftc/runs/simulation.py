@@ -13,7 +13,6 @@ the size it would need and how to bring it under the limit (:func:`check_run_siz
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -28,6 +27,7 @@ from ..loop.compiled import get_loop
 from ..outputs.progress import Progress
 from ..outputs.result import SimulationResult
 from ..scenarios.loop_inputs import initial_state, input_stream, loop_structure, pack_parameters
+from .limits import bytes_text, env_number
 
 if TYPE_CHECKING:
     from ..scenarios.scenario import Scenario
@@ -44,15 +44,7 @@ STEPS_PER_S_ESTIMATE = 1.8e6
 
 def max_run_bytes() -> int:
     """The memory limit of one run: ``LINKEDFTC_MAX_RUN_GB`` (GiB) or :data:`MAX_RUN_GB`."""
-    text = os.environ.get("LINKEDFTC_MAX_RUN_GB")
-    if text is None:
-        return int(MAX_RUN_GB * 2**30)
-    try:
-        gb = float(text)
-    except ValueError:
-        gb = float("nan")
-    if not gb > 0 or not math.isfinite(gb):
-        raise UsageError(f"LINKEDFTC_MAX_RUN_GB = {text!r}: must be a positive number of GiB, e.g. 8")
+    gb = env_number("LINKEDFTC_MAX_RUN_GB", MAX_RUN_GB, "must be a positive number of GiB, e.g. 8")
     return int(gb * 2**30)
 
 
@@ -69,16 +61,8 @@ def run_bytes(sc: Scenario) -> int:
 
 def max_run_steps() -> int:
     """The most time steps one run may take: ``LINKEDFTC_MAX_RUN_STEPS`` or :data:`MAX_RUN_STEPS`."""
-    text = os.environ.get("LINKEDFTC_MAX_RUN_STEPS")
-    if text is None:
-        return MAX_RUN_STEPS
-    try:
-        n = float(text)
-    except ValueError:
-        n = float("nan")
-    if not n >= 1 or not math.isfinite(n):
-        raise UsageError(f"LINKEDFTC_MAX_RUN_STEPS = {text!r}: must be a number of steps, e.g. 1e11")
-    return int(n)
+    return int(env_number("LINKEDFTC_MAX_RUN_STEPS", MAX_RUN_STEPS, "must be a number of steps, e.g. 1e11",
+                          at_least=1))
 
 
 def check_run_size(sc: Scenario) -> None:
@@ -95,8 +79,8 @@ def check_run_size(sc: Scenario) -> None:
     if room > 0:
         interval = math.ceil((2 * n_log + 1) * 8 * sc.duration / room / sc.dt) * sc.dt
         fix += f" or log less often (logging.interval = {_short(interval)} s or more)"
-    raise UsageError(f"duration = {sc.duration:g} s would need about {_size(need)} of memory for the logged rows "
-                     f"({n_log} values every {sc.logging.interval:g} s), above the limit of {_size(limit)} "
+    raise UsageError(f"duration = {sc.duration:g} s would need about {bytes_text(need)} of memory for the logged rows "
+                     f"({n_log} values every {sc.logging.interval:g} s), above the limit of {bytes_text(limit)} "
                      f"(LINKEDFTC_MAX_RUN_GB); {fix}")
 
 
@@ -109,14 +93,6 @@ def _check_steps(sc: Scenario) -> None:
                          f"{STEPS_PER_S_ESTIMATE / 1e6:g} M steps/s; LINKEDFTC_MAX_RUN_STEPS); use dt = "
                          f"{_short(sc.duration / most * 1.001)} s or more, or a duration of at most "
                          f"{_short(most * sc.dt)} s")
-
-
-def _size(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
-        if n < 1024 or unit == "PiB":
-            return f"{n:.3g} {unit}"
-        n /= 1024
-    raise AssertionError  # pragma: no cover
 
 
 def _short(x: float) -> str:
