@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from functools import cached_property
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -33,6 +32,7 @@ from ..loop.compiled import get_step_loop
 from ..loop.control import bank_sigmas, filter_terms, monitor_costs, split, switching
 from ..loop.digital import held_filters_step
 from ..loop.monitors import MONITORS
+from ..loop.structure import ChainSizes, layout
 from ..model.generated import load_model, model_chain, model_manifest
 
 if TYPE_CHECKING:
@@ -44,46 +44,14 @@ SOURCES = ("logs/monitor.py", "loop/control.py", "loop/digital.py", "loop/monito
 MANIFEST_KEYS = ("files", "chain", "measured_signals", "parameters")
 
 
-def _layout(sizes: list[tuple[str, int]]) -> dict[str, slice]:
-    out, i = {}, 0
-    for name, n in sizes:
-        out[name] = slice(i, i + n)
-        i += n
-    return out
-
-
 @dataclass(frozen=True)
-class MonitorStructure:
-    """What shapes the offline step: the model, the bank's patterns and the monitor."""
+class MonitorStructure(ChainSizes):
+    """What shapes the offline step: the model, the bank's patterns and the monitor (the chain and
+    its sizes: :class:`~linkedftc.loop.structure.ChainSizes`)."""
 
     model: str
     bank: tuple[tuple[int, ...], ...]
     monitor: str
-
-    @cached_property
-    def chain(self):
-        """The chain of the model (its coordinates, velocities and wheels)."""
-        return model_chain(self.model)
-
-    @property
-    def n_laws(self) -> int:
-        """The number of laws of the bank."""
-        return len(self.bank)
-
-    @property
-    def n_eta(self) -> int:
-        """The number of reduced velocities eta."""
-        return len(self.chain.eta)
-
-    @property
-    def n_q(self) -> int:
-        """The number of coordinates q."""
-        return len(self.chain.coordinates)
-
-    @property
-    def n_wheels(self) -> int:
-        """The number of wheels (motors)."""
-        return len(self.chain.wheels)
 
     @property
     def n_mu(self) -> int:
@@ -93,20 +61,20 @@ class MonitorStructure:
     @property
     def p_layout(self) -> dict[str, slice]:
         """P: the model's p, gamma, T_min, the monitor's (c1, c2, lambda), the hysteresis."""
-        return _layout([("p", len(model_manifest(self.model)["parameters"])), ("gamma", 1), ("T_min", 1),
+        return layout([("p", len(model_manifest(self.model)["parameters"])), ("gamma", 1), ("T_min", 1),
                         ("monitor", 3), ("hysteresis", 2)])
 
     @property
     def u_layout(self) -> dict[str, slice]:
         """U per sample: q_m, eta_m, the commanded u, the time to the next sample."""
-        return _layout([("q", self.n_q), ("eta", self.n_eta), ("u", self.n_wheels), ("T", 1)])
+        return layout([("q", self.n_q), ("eta", self.n_eta), ("u", self.n_wheels), ("T", 1)])
 
     @property
     def x_layout(self) -> dict[str, slice]:
         """X: the filters and memories of every law, then the active law and the time since the
         last switch (last, where loop.c reads the law)."""
         N = self.n_laws
-        return _layout([("eta_hat", self.n_eta * N), ("mu", self.n_mu * N), ("active", 1), ("since", 1)])
+        return layout([("eta_hat", self.n_eta * N), ("mu", self.n_mu * N), ("active", 1), ("since", 1)])
 
     def size(self, layout: dict[str, slice]) -> int:
         """The length of a vector laid out by ``layout`` (the end of its last slice)."""

@@ -29,8 +29,43 @@ ALLOCATION_LOG = ("alloc_residual", "n_saturated")
 STATUS_NON_FINITE, STATUS_JACKKNIFE, STATUS_HEADING = 1, 2, 3
 
 
+class ChainSizes:
+    """The model's chain and the sizes that shape a compiled step on it: the coordinates q, the
+    reduced velocities eta, the wheels and the laws of the bank.  Shared by the closed loop's
+    :class:`LoopStructure` and the offline monitor's (:class:`linkedftc.logs.monitor.MonitorStructure`),
+    frozen dataclasses with the fields ``model`` and ``bank``."""
+
+    model: str
+    bank: tuple[tuple[int, ...], ...]
+
+    @cached_property
+    def chain(self) -> Chain:
+        """The chain of the model (its coordinates, velocities and wheels)."""
+        return model_chain(self.model)
+
+    @property
+    def n_laws(self) -> int:
+        """The number of control laws (52) of the bank."""
+        return len(self.bank)
+
+    @property
+    def n_q(self) -> int:
+        """The number of coordinates q."""
+        return len(self.chain.coordinates)
+
+    @property
+    def n_eta(self) -> int:
+        """The number of reduced velocities eta."""
+        return len(self.chain.eta)
+
+    @property
+    def n_wheels(self) -> int:
+        """The number of wheels (motors)."""
+        return len(self.chain.wheels)
+
+
 @dataclass(frozen=True)
-class LoopStructure:
+class LoopStructure(ChainSizes):
     """What shapes the compiled code (everything else is a numeric input).  Every size and name
     of the state, inputs and log comes from the model's manifest (:attr:`chain`)."""
 
@@ -62,11 +97,6 @@ class LoopStructure:
     log_commanded: bool = False
 
     @cached_property
-    def chain(self) -> Chain:
-        """The chain of the model."""
-        return model_chain(self.model)
-
-    @cached_property
     def tracking_law(self) -> Law:
         """The kinematic tracking law of the run (one of the chain's laws)."""
         return self.chain.law(self.law)
@@ -92,35 +122,15 @@ class LoopStructure:
         return len(ALLOCATION_LOG) if self.allocation else 0
 
     @property
-    def n_laws(self) -> int:
-        """The number of control laws (52) of the bank."""
-        return len(self.bank)
-
-    @property
     def n_p(self) -> int:
         """The number of model parameters p."""
         return len(model_manifest(self.model)["parameters"])
-
-    @property
-    def n_q(self) -> int:
-        """The number of coordinates q."""
-        return len(self.chain.coordinates)
-
-    @property
-    def n_eta(self) -> int:
-        """The number of reduced velocities eta."""
-        return len(self.chain.eta)
-
-    @property
-    def n_wheels(self) -> int:
-        """The number of wheels (motors)."""
-        return len(self.chain.wheels)
 
     # --- the P input ------------------------------------------------------------------
     @property
     def p_layout(self) -> dict[str, slice]:
         """Where each input sits in the parameter vector P of the step (p, gains, gamma, T_min, dt, monitor, ...)."""
-        return _layout([("p", self.n_p), ("k", len(self.tracking_law.gains) + 1), ("gamma", 1), ("T_min", 1), ("dt", 1),
+        return layout([("p", self.n_p), ("k", len(self.tracking_law.gains) + 1), ("gamma", 1), ("T_min", 1), ("dt", 1),
                         ("monitor", 3), ("hysteresis", 2), ("ref", N_REF_INPUTS),
                         ("p_plant", self.n_p if self.plant_mismatch else 0),
                         ("tau_max", self.n_wheels if self.allocation else 0),
@@ -142,7 +152,7 @@ class LoopStructure:
     def u_layout(self) -> dict[str, slice]:
         """U: the noise on each measured signal (q, then eta), then the true sigma (the pattern's
         digits times each wheel's effectiveness), then, with a stuck motor, the stuck torques."""
-        return _layout([("n_q", self.n_q), ("n_eta", self.n_eta), ("sigma", self.n_wheels),
+        return layout([("n_q", self.n_q), ("n_eta", self.n_eta), ("sigma", self.n_wheels),
                         ("tau_stuck", self.n_wheels if self.stuck else 0)])
 
     @property
@@ -172,7 +182,7 @@ class LoopStructure:
         two: loop.c reads them there)."""
         N, n_eta, d = self.n_laws, self.n_eta, self.sampling_delay or 0
         s, n_slip = self.sampled, self.n_robots if self.slip else 0
-        return _layout([("q", self.n_q), ("eta", n_eta), ("eta_hat", n_eta * N), ("mu", self.n_mu * N),
+        return layout([("q", self.n_q), ("eta", n_eta), ("eta_hat", n_eta * N), ("mu", self.n_mu * N),
                         ("xi", self.n_xi),
                         ("held", (self.n_wheels + n_eta + N + self.n_report) if s else 0),
                         ("y_delayed", d * (self.n_q + n_eta)), ("u_delayed", d * self.n_wheels), ("phase", int(s)),
@@ -212,7 +222,7 @@ class LoopStructure:
     @cached_property
     def log_layout(self) -> dict[str, slice]:
         """Where each group of logged columns sits in a logged row."""
-        return _layout([(name, len(cols)) for name, cols in self.log_groups])
+        return layout([(name, len(cols)) for name, cols in self.log_groups])
 
     @cached_property
     def log_names(self) -> list[str]:
@@ -253,8 +263,8 @@ def jackknife_status(link: int) -> int:
     return STATUS_JACKKNIFE if link == 1 else STATUS_HEADING + link - 1
 
 
-def _layout(sizes: list[tuple[str, int]]) -> dict[str, slice]:
-    """Consecutive named slices of a flat vector."""
+def layout(sizes: list[tuple[str, int]]) -> dict[str, slice]:
+    """Consecutive named slices of a flat vector: (name, length) -> name: slice, in order."""
     out, i = {}, 0
     for name, n in sizes:
         out[name] = slice(i, i + n)
