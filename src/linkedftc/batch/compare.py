@@ -19,18 +19,9 @@ import numpy as np
 from ..errors import UsageError
 from ..outputs.html_page import esc, num, page, percent, table
 from . import rerun as reruns
+from . import sweep_tables as tables
 from .catalogue import metric as catalogue_metric
 from .metrics import VERDICT_METRICS, cell_number, is_number_text, sweep_verdict
-from .sweep_tables import (
-    check_complete,
-    metric_head,
-    metric_units,
-    metric_value,
-    read_meta,
-    read_table,
-    shown_metrics,
-    verdict_rate,
-)
 
 #: Metric columns of the side-by-side table at most (each takes one column per sweep and a Δ).
 MAX_TABLE_CELLS = 14
@@ -69,10 +60,10 @@ def is_sweep_folder(path: Path) -> bool:
 def read_sweep(path: Path) -> SweepRecord:
     """The sweep in folder ``path``, or a one-line UsageError (not a sweep, damaged, unfinished)."""
     path = Path(path)
-    meta = read_meta(path)
-    cols, rows = read_table(path / "runs.csv")
-    agg_cols, agg = read_table(path / "aggregate.csv")
-    check_complete(path, meta, rows, agg)
+    meta = tables.read_meta(path)
+    cols, rows = tables.read_table(path / "runs.csv")
+    agg_cols, agg = tables.read_table(path / "aggregate.csv")
+    tables.check_complete(path, meta, rows, agg)
     if not agg:
         raise UsageError(f"{path} has no aggregate.csv yet (the sweep has not finished); finish it with "
                          f"`linkedftc sweep --resume {path}`")
@@ -140,7 +131,7 @@ def write_sweep_compare(paths: list[Path], out: Path, *, force: bool = False) ->
 
 def compare_sweeps_html(sweeps: list[SweepRecord], letters: list[str]) -> str:
     """The page comparing ``sweeps`` (read by :func:`read_sweeps`)."""
-    units = metric_units(reruns.saved_sweep(sweeps[0].meta))
+    units = tables.metric_units(reruns.saved_sweep(sweeps[0].meta))
     metrics = _table_metrics(sweeps)
     body = [_verdicts_section(sweeps, letters), _differences_section(sweeps, letters),
             _points_section(sweeps, letters, metrics, units)]
@@ -190,7 +181,7 @@ def _differences_section(sweeps, letters) -> str:
 
 
 def _table_metrics(sweeps) -> list[str]:
-    wanted = shown_metrics(sweeps[0].spec, sweeps[0].agg_cols)
+    wanted = tables.shown_metrics(sweeps[0].spec, sweeps[0].agg_cols)
     shown = [m for m in wanted if all(f"{m}_mean" in s.agg_cols for s in sweeps) and _judged(sweeps, m)]
     per = 2 * len(sweeps) - 1
     return shown[:max(1, MAX_TABLE_CELLS // per)]
@@ -204,8 +195,8 @@ def _judged(sweeps, m: str) -> bool:
 
 def _cell(m: str, a: dict) -> str:
     if m in VERDICT_METRICS:
-        return verdict_rate(a[f"{m}_mean"])
-    return metric_value(m, a[f"{m}_mean"])
+        return tables.verdict_rate(a[f"{m}_mean"])
+    return tables.metric_value(m, a[f"{m}_mean"])
 
 
 def _delta(m: str, a: dict, b: dict) -> str:
@@ -225,7 +216,7 @@ def _points_section(sweeps, letters, metrics, units) -> str:
                 "values): the figures below set them side by side where they share an axis.</p>")
     header = [esc(k) for k in keys]
     for m in metrics:
-        header += [f"{metric_head(m, units)}<br>{x}" for x in letters]
+        header += [f"{tables.metric_head(m, units)}<br>{x}" for x in letters]
         header += [f"Δ {x} − A" for x in letters[1:]]
     rows = []
     for _point, aggs in matched:
