@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import html
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -119,16 +120,37 @@ def _form_html(expr) -> str:
     return f'<span class="note">{_h(big)}</span>' if big else f'<div class="eq">{rm.mathml(expr)}</div>'
 
 
-def _cell_html(cell) -> str:
+@dataclass(frozen=True)
+class CellFormat:
+    """How one output (HTML, Markdown) writes a table cell of each kind."""
+
+    math: Callable[[sp.Basic], str]  # an expression small enough to typeset
+    code: Callable[[Code], str]
+    unit: Callable[[Unit], str]
+    status: Callable[[Status], str]
+    text: Callable[[str], str]  # anything else, as prose
+
+
+def _cell(cell, fmt: CellFormat) -> str:
+    """A table cell in the output ``fmt``, by its kind."""
     if isinstance(cell, sp.Basic | sp.MatrixBase) and not rm.too_big(cell):
-        return rm.mathml(cell, display=False)
+        return fmt.math(cell)
     if isinstance(cell, Code):
-        return f"<code>{_h(cell)}</code>"
+        return fmt.code(cell)
     if isinstance(cell, Unit):
-        return rt.unit_html(cell)
+        return fmt.unit(cell)
     if isinstance(cell, Status):
-        return f'<span class="status {_h(cell)}">{_h(cell)}</span>'
-    return rt.to_html(str(cell))
+        return fmt.status(cell)
+    return fmt.text(cell)
+
+
+_HTML_CELL = CellFormat(math=lambda c: rm.mathml(c, display=False), code=lambda c: f"<code>{_h(c)}</code>",
+                        unit=rt.unit_html, status=lambda c: f'<span class="status {_h(c)}">{_h(c)}</span>',
+                        text=lambda c: rt.to_html(str(c)))
+
+
+def _cell_html(cell) -> str:
+    return _cell(cell, _HTML_CELL)
 
 
 def _item_html(it: Item) -> str:
@@ -213,16 +235,12 @@ def _form_md(expr) -> list[str]:
     return [f"*{_m(big)}*", ""] if big else ["$$", rm.latex_display(expr), "$$", ""]
 
 
+_MD_CELL = CellFormat(math=lambda c: f"${rm.latex(c)}$".replace("|", "\\vert "), code=lambda c: f"`{c}`",
+                      unit=rt.unit_latex, status=lambda c: f"**{c}**", text=lambda c: _t(c).replace("|", "\\vert "))
+
+
 def _cell_md(cell) -> str:
-    if isinstance(cell, sp.Basic | sp.MatrixBase) and not rm.too_big(cell):
-        return f"${rm.latex(cell)}$".replace("|", "\\vert ")
-    if isinstance(cell, Code):
-        return f"`{cell}`"
-    if isinstance(cell, Unit):
-        return rt.unit_latex(cell)
-    if isinstance(cell, Status):
-        return f"**{cell}**"
-    return _t(cell).replace("|", "\\vert ")
+    return _cell(cell, _MD_CELL)
 
 
 def to_markdown(doc: Doc) -> str:
