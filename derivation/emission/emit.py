@@ -23,7 +23,7 @@ import sympy as sp
 from ..derive import Derived, derive, point_names, route_info  # noqa: F401 - output.write_models derives through emit.derive
 from ..description import model as mdl
 from ..description.chain import ChainModel
-from ..laws.tracking_laws import skipped_laws
+from ..laws.tracking_laws import law_names, no_law_reason, skipped_laws
 from . import output
 from .functions import (  # noqa: F401 - the contract, re-exported: emit.SPECS, emit.specs_for, ...
     LAW_FUNCTION_ROLES,
@@ -54,7 +54,8 @@ def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
         out = f_eta_on_z(to_sx([dv["z"]], bindings)[0], sx_in["ref"], sx_in["k"])
     else:
         exprs = [dv[spec.output]] + ([dv[spec.solve_with]] if spec.solve_with else [])
-        sx = to_sx(exprs, bindings)
+        structured = spec.law is not None and getattr(dv.laws.get(spec.law), "structured", False)
+        sx = to_sx(exprs, bindings, sympy_cse=not structured)
         out = ca.solve(sx[1], sx[0]) if spec.solve_with else sx[0]
     return ca.Function(
         spec.name, [sx_in[n] for n in spec.inputs], [out], list(spec.inputs), [spec.name], {"cse": True}
@@ -234,7 +235,9 @@ def chain_info(model: ChainModel) -> dict:
         "links": [{"link": i, "front": i, "rear": i + 1, "hinge_point": f"H{i}", "d": lk.d.name, "e": name(lk.e),
                    "mass": name(lk.mass), "inertia": name(lk.inertia)} for i, lk in enumerate(model.links, 1)],
         "kinematic_law": model.kinematic_law,
-        "kinematic_law_reason": law_reason(model),
+        # why not the paper's law (or why a law that would apply is not derived); where the model has no
+        # law at all, why none (tracking_laws.py)
+        "kinematic_law_reason": law_reason(model) if law_names(model) else no_law_reason(model),
     }
 
 
