@@ -36,7 +36,7 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
                         "'add your own model'); it is written to DIR/NAME, NAME = its name or the file's stem")
     p.add_argument("--chain", action="append", metavar="N",
                    help="derive a uniform chain of N of the paper's robots, no file needed (repeatable; the "
-                        "model chain-N; N from 1 to 5)")
+                        "model chain-N; N from 1 to 10)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="folder to write (default: $LINKEDFTC_GENERATED, else the checkout's generated/)")
     p.add_argument("--force", action="store_true",
