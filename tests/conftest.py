@@ -16,11 +16,14 @@ SLOW_MODELS = frozenset({"offset-hitch", "chain-3", "chain-4", "massive-link", "
 
 
 def shipped_models(*, fast_only: bool = False) -> list:
-    """Every shipped model as a pytest parameter, the slow-to-derive ones marked slow."""
+    """Every shipped model derived in closed form as a pytest parameter, the slow-to-derive ones marked slow
+    (the structured route's models, e.g. chain-10, have no SymPy closed forms to compare: test_chain10.py and
+    test_structured_route.py check them)."""
+    from linkedftc.derivation.derive import route_of
     from linkedftc.derivation.description.model import MODELS
 
     return [pytest.param(m, marks=pytest.mark.slow) if m in SLOW_MODELS else m
-            for m in MODELS if not (fast_only and m in SLOW_MODELS)]
+            for m in MODELS if not (fast_only and m in SLOW_MODELS) and route_of(MODELS[m]) == "closed form"]
 
 
 _DERIVED: dict = {}

@@ -124,7 +124,7 @@ def test_rule_agrees_with_chain_3s_numeric_table():
 def test_routes_and_long_chains():
     assert route_of(mdl.MODELS["chain-4"]) == "closed form" and STRUCTURED_FROM == 5
     dv = derive(mdl.uniform_chain(10))
-    assert dv.route == "structured" and not dv.laws  # the flat law is derived up to 4 robots
+    assert dv.route == "structured" and list(dv.laws) == ["lookahead"]  # the flat law is derived up to 4 robots
     assert len(dv.redundancy) == len(listed_patterns(20)) == 1 + 20 + 190
     assert dv.redundancy_method["method"] == "structure (on-axle chain)"
     assert rule_row("10" + "0" * 17 + "1", dv.model.wheels, dv.redundancy_method["rule"])[1] == "generic"

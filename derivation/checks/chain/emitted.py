@@ -1,7 +1,8 @@
 """The generated CasADi functions of a model against its SymPy derivation, at random points.
 
 Every function the model's manifest lists is evaluated (mapped over the points) and compared
-with the lambdified derived expression it was emitted from (emit.SPECS: its inputs in the
+with the lambdified derived expression it was emitted from (for a chain of the structured route, with
+its SX graph as derived now: the files are current) (emit.SPECS: its inputs in the
 order of emit.input_symbols; ``eta_dot`` is solve(M1bar, rhs), as emitted).
 """
 
@@ -26,6 +27,9 @@ def _casadi_values(f, inputs: list[np.ndarray], n: int) -> np.ndarray:
 
 
 def _sympy_values(spec: emit.FunctionSpec, dv, inputs: list[np.ndarray]) -> np.ndarray:
+    if dv.structured is not None and spec.output in dv.structured.sx:  # the structured route's graph, built now
+        f = dv.structured.function(spec.name, spec.output, spec.inputs, spec.solve_with)
+        return _casadi_values(f, inputs, np.asarray(inputs[0]).shape[-1])
     syms = emit.spec_symbols(spec, dv)
     groups = [syms[name] for name in spec.inputs]
     value = Numeric(dv[spec.output], groups)(*inputs)
@@ -80,6 +84,8 @@ def casadi_records(dv, pts: Sample, root=None) -> Iterator[Record]:
                          f"shape {ca_val.shape[1:]} generated, {sp_val.shape[1:]} derived")
             continue
         err = rel_err(ca_val, sp_val, floor=1.0)
-        yield Record(f"casadi-{fname}", f"{fname}({', '.join(spec.inputs)}): generated CasADi = derived SymPy",
+        route = ("the structured route's SX derived now" if dv.structured is not None and spec.output in dv.structured.sx
+                 else "derived SymPy")
+        yield Record(f"casadi-{fname}", f"{fname}({', '.join(spec.inputs)}): generated CasADi = {route}",
                      "verified" if err <= RTOL else "failed",
                      f"max rel. error {error_text(err)} at {pts.n} random points (tolerance {RTOL:g})")

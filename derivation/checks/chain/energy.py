@@ -56,10 +56,12 @@ def unforced_flow(dv, model: ChainModel):
 
 
 def energy_balance(dv, rng: np.random.Generator, n: int = N_TRAJECTORIES, dt: float = DT,
-                   duration: float = DURATION) -> Balance:
-    """Integrate the unforced chain from ``n`` random states; the worst drift of T + D."""
-    model = dv.model
-    flow, fM1 = unforced_flow(dv, model)
+                   duration: float = DURATION, flow=None, model: ChainModel | None = None) -> Balance:
+    """Integrate the unforced chain from ``n`` random states; the worst drift of T + D.  ``flow``: (f, M1bar) as
+    :func:`unforced_flow` returns them, for a model without SymPy expressions (structured_verify.py; then
+    ``model`` too)."""
+    model = dv.model if model is None else model
+    flow, fM1 = unforced_flow(dv, model) if flow is None else flow
     q = random_configurations(model, rng, n, START_ANGLE)
     eta = np.vstack([rng.uniform(-1.0, 1.0, n), rng.uniform(-0.5, 0.5, n)])
     p = random_parameters(model, rng, n)

@@ -8,8 +8,12 @@ the rest of the paper; the detail gives the consistent form and the evidence) or
 With --model NAME, the model is derived and checked without the paper: M and M1bar
 symmetric positive definite, S^T A^T = 0 and the ranks of A and S, the energy balance of
 the unforced motion, a second route through Kane's method, the generated CasADi functions
-against SymPy, and the redundancy table against numerical ranks.  Exit 0 when nothing
-failed, 1 otherwise.
+against SymPy, and the redundancy table against numerical ranks.  A chain of the structured
+route (5 or more robots) has no closed forms: the same checks run numerically on its SX graphs,
+with the projection of Lagrange's M and E as the second route against the virtual power of the
+bodies, Kane's method up to five robots, the generated files against the graphs derived now and
+the redundancy rule against numerical ranks (derivation/checks/chain/structured_verify.py).  Exit 0
+when nothing failed, 1 otherwise.
 
 --html FILE and --markdown FILE also write the verification, rendered: every item with the
 printed and the derived form typeset (presentation MathML in one self-contained HTML file;
@@ -118,11 +122,6 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
         raise UsageError(f"unknown model '{name}'{suggest(name, known)}; available models: {', '.join(known)}; "
                          "or check your own with --description FILE")
     derive = import_derivation("derive")
-    if derive.route_of(model.MODELS[name]) == "structured":
-        raise UsageError(f"verify: model '{name}' ({model.MODELS[name].n_robots} robots) is derived by the structured "
-                         "route, whose numeric checks (rank A = N, rank S = 2, S^T A^T = 0, M and M1bar positive "
-                         "definite, the redundancy rule) run in every `linkedftc derive`; verify's checks need the "
-                         f"closed forms, derived for chains of fewer than {derive.STRUCTURED_FROM} robots")
     generic = import_derivation("checks.chain.verify")
     log = None if as_json else (lambda line: print(line, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
@@ -131,7 +130,10 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
     except (derive.DescriptionError, derive.DerivationError) as exc:
         raise UsageError(f"{exc}; fix the description: {model.source_of(name)}") from None
     t1 = time.perf_counter()
-    records = generic.run_model_checks(dv, log=log)
+    if dv.route == "structured":  # numeric checks on the SX graphs (checks/chain/structured_verify.py)
+        records = import_derivation("checks.chain.structured_verify").run_structured_checks(dv, log=log)
+    else:
+        records = generic.run_model_checks(dv, log=log)
     t2 = time.perf_counter()
     if as_json:
         print(json.dumps([r.as_dict() for r in records], indent=2))
