@@ -84,8 +84,8 @@ def casadi_records(dv, pts: Sample, root=None) -> Iterator[Record]:
                          f"shape {ca_val.shape[1:]} generated, {sp_val.shape[1:]} derived")
             continue
         err = rel_err(ca_val, sp_val, floor=1.0)
-        route = ("the structured route's SX derived now" if dv.structured is not None and spec.output in dv.structured.sx
-                 else "derived SymPy")
+        structured = dv.structured is not None and spec.output in dv.structured.sx
+        route = "the structured route's SX derived now" if structured else "derived SymPy"
         yield Record(f"casadi-{fname}", f"{fname}({', '.join(spec.inputs)}): generated CasADi = {route}",
                      "verified" if err <= RTOL else "failed",
                      f"max rel. error {error_text(err)} at {pts.n} random points (tolerance {RTOL:g})")

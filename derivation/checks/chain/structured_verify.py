@@ -143,8 +143,10 @@ def _projection(st: StructuredModel, pts: Sample) -> Iterator[Record]:
     ed_v = np.linalg.solve(M1_v.reshape(2, n, 2).transpose(1, 0, 2), rhs_v.T[..., None])[..., 0]
     err_e = rel_err(ed_l, ed_v, floor=1.0)
     yield Record("route-M1bar", "second route: S^T M S (Lagrange in q, projected) = M1bar (virtual power)",
-                 _ok(err_m <= ROUTE_RTOL), f"max rel. error {err_m:.1e} (tolerance {ROUTE_RTOL:g}) at {n} random points")
-    yield Record("route-eta_dot", "second route: eta_dot = (S^T M S)^-1 S^T (B tau - M Sdot eta - E) = M1bar^-1 rhs (50)",
+                 _ok(err_m <= ROUTE_RTOL),
+                 f"max rel. error {err_m:.1e} (tolerance {ROUTE_RTOL:g}) at {n} random points")
+    yield Record("route-eta_dot",
+                 "second route: eta_dot = (S^T M S)^-1 S^T (B tau - M Sdot eta - E) = M1bar^-1 rhs (50)",
                  _ok(err_e <= ROUTE_RTOL),
                  f"max rel. error {err_e:.1e} (tolerance {ROUTE_RTOL:g}) at {n} random states and torques"
                  + ("" if st.model.n_robots <= KANE_MAX_ROBOTS else f"; Kane's method (kane.py) is not run beyond "
@@ -184,15 +186,16 @@ def _redundancy(dv: Derived, pts: Sample, rng: np.random.Generator) -> Record:
     for _ in range(N_PATTERNS):
         sigma = rng.integers(0, 2, nw)
         label = "".join(map(str, sigma))
-        rank, kind, _ = rule_row(label, tuple(model.wheels), rule)
+        rank, _, _ = rule_row(label, tuple(model.wheels), rule)
         sv = np.linalg.svd(Bb * sigma[None, None, :], compute_uv=False)
         ratio = sv[:, 1] / np.maximum(sv[:, 0], 1e-300)
-        got = 0 if not np.any(sv[:, 0] > 0) else 2 if np.all(ratio > RANK_TOL) else 1 if np.all(ratio <= RANK_TOL) else -1
+        full, low = np.all(ratio > RANK_TOL), np.all(ratio <= RANK_TOL)
+        got = 0 if not np.any(sv[:, 0] > 0) else 2 if full else 1 if low else -1  # -1: mixed
         if got != rank:
             bad.append(label)
     return Record("redundancy", f"(21) the redundancy rule for {N_PATTERNS} random patterns of {2 ** nw}",
-                  _ok(not bad), f"the rule's rank = rank(Bbar sigma) at each of {pts.n} random admissible points (off every "
-                  f"singular set): {N_PATTERNS - len(bad)} of {N_PATTERNS} patterns agree"
+                  _ok(not bad), f"the rule's rank = rank(Bbar sigma) at each of {pts.n} random admissible points "
+                  f"(off every singular set): {N_PATTERNS - len(bad)} of {N_PATTERNS} patterns agree"
                   + (f"; disagree: {', '.join(bad[:5])}" if bad else ""))
 
 
