@@ -42,7 +42,7 @@ ZERO_TOL = 1e-12  # as verify.ZERO_TOL
 ROUTE_RTOL = 1e-9  # projection vs virtual power, Kane vs virtual power, emitted vs derived now
 #: Kane's method (sympy.physics.mechanics) is built for chains of at most this many robots: its
 #: symbolic construction grows steeply (measured in docs/choices.md, "A chain of ten robots").
-KANE_MAX_ROBOTS = 5
+KANE_MAX_ROBOTS = 6
 N_PATTERNS = 200  # random failure patterns the redundancy rule is checked on
 
 

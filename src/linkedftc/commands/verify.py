@@ -11,7 +11,7 @@ the unforced motion, a second route through Kane's method, the generated CasADi 
 against SymPy, and the redundancy table against numerical ranks.  A chain of the structured
 route (5 or more robots) has no closed forms: the same checks run numerically on its SX graphs,
 with the projection of Lagrange's M and E as the second route against the virtual power of the
-bodies, Kane's method up to five robots, the generated files against the graphs derived now and
+bodies, Kane's method up to six robots, the generated files against the graphs derived now and
 the redundancy rule against numerical ranks (derivation/checks/chain/structured_verify.py).  Exit 0
 when nothing failed, 1 otherwise.
 
