@@ -20,11 +20,13 @@ two failed wheels as well.
 
 from __future__ import annotations
 
+from typing import Any
+
 #: The rule's kind this module evaluates (manifest ``redundancy_rule.kind``).
 ON_AXLE = "on-axle chain"
 
 
-def rule_row(label: str, wheels: tuple[str, ...], rule: dict) -> tuple[int, str, str]:
+def rule_row(label: str, wheels: tuple[str, ...], rule: dict[str, Any]) -> tuple[int, str, str]:
     """``(rank, kind, singular_set)`` of the pattern ``label`` (one digit per wheel of ``wheels``)."""
     if rule.get("kind") != ON_AXLE:
         raise ValueError(f"redundancy rule of kind {rule.get('kind')!r}: only {ON_AXLE!r} is known")
