@@ -13,6 +13,12 @@ failed, 1 otherwise.  The derivation checked is the one `linkedftc derive` cache
 exactly this description and derivation code (derivation/emission/derivation_cache.py: keyed
 by both and the SymPy and CasADi versions); without one the model is derived once, saying
 so, and cached; --rederive derives it again whatever the cache holds.
+against SymPy, and the redundancy table against numerical ranks.  A chain of the structured
+route (5 or more robots) has no closed forms: the same checks run numerically on its SX graphs,
+with the projection of Lagrange's M and E as the second route against the virtual power of the
+bodies, Kane's method up to six robots, the generated files against the graphs derived now and
+the redundancy rule against numerical ranks (derivation/checks/chain/structured_verify.py).  Exit 0
+when nothing failed, 1 otherwise.
 
 --html FILE and --markdown FILE also write the verification, rendered: every item with the
 printed and the derived form typeset (presentation MathML in one self-contained HTML file;
@@ -128,11 +134,6 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
         raise UsageError(f"unknown model '{name}'{suggest(name, known)}; available models: {', '.join(known)}; "
                          "or check your own with --description FILE")
     derive = import_derivation("derive")
-    if derive.route_of(model.MODELS[name]) == "structured":
-        raise UsageError(f"verify: model '{name}' ({model.MODELS[name].n_robots} robots) is derived by the structured "
-                         "route, whose numeric checks (rank A = N, rank S = 2, S^T A^T = 0, M and M1bar positive "
-                         "definite, the redundancy rule) run in every `linkedftc derive`; verify's checks need the "
-                         f"closed forms, derived for chains of fewer than {derive.STRUCTURED_FROM} robots")
     generic = import_derivation("checks.chain.verify")
     cache = import_derivation("emission.derivation_cache")
     log = None if as_json else (lambda line: print(line, file=sys.stderr, flush=True))
@@ -144,7 +145,10 @@ def _run_model(name: str, as_json: bool, outputs: dict[str, Path] | None = None,
         raise UsageError(f"{exc}; fix the description: {model.source_of(name)}") from None
     dv = got.derived
     t1 = time.perf_counter()
-    records = generic.run_model_checks(dv, log=log)
+    if dv.route == "structured":  # numeric checks on the SX graphs (checks/chain/structured_verify.py)
+        records = import_derivation("checks.chain.structured_verify").run_structured_checks(dv, log=log)
+    else:
+        records = generic.run_model_checks(dv, log=log)
     t2 = time.perf_counter()
     title = f"model '{name}': {_provenance(got)}, checked in {t2 - t1:.1f} s"
     if as_json:
