@@ -15,7 +15,8 @@ from linkedftc.cli import main
 from linkedftc.derivation.checks.chain.structured_verify import CHECKS, KANE_MAX_ROBOTS, run_structured_checks
 from linkedftc.derivation.derive import derive
 from linkedftc.derivation.description import model as mdl
-from linkedftc.derivation.laws.tracking_laws import FLAT_MAX_ROBOTS, law_names, skipped_laws
+from linkedftc.derivation.laws.flat_law import FLAT_MAX_ROBOTS
+from linkedftc.derivation.laws.tracking_laws import law_names, skipped_laws
 from linkedftc.model.generated import model_manifest
 from linkedftc.model.patterns import compensability
 from linkedftc.scenarios.scenario import load_scenario
@@ -36,7 +37,7 @@ def test_the_shipped_chain_10_is_structured_with_the_look_ahead_law_of_ten_robot
     (law,) = m["kinematic_laws"]
     assert law["name"] == "lookahead" and len(law["zero_dynamics"]["links"]) == 9
     assert "every one of the 9 links is stable in forward motion" in law["zero_dynamics"]["conclusion"]
-    assert m["skipped_laws"][0]["name"] == "flat" and "look-ahead law" in m["chain"]["kinematic_law_reason"]
+    assert m["skipped_laws"][0]["name"] == "flat" and "look-ahead law" in m["skipped_laws"][0]["why"]
 
 
 def test_verify_model_chain_10_checks_the_structured_route_against_its_files(capsys):

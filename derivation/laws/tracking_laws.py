@@ -8,8 +8,9 @@ law         for                                states xi  ref order K  tracked p
 ==========  =================================  =========  ===========  ======================
 paper       N = 2, hinge on robot 1's axle     none       2            P2 (25)-(46)
 flat        every on-axle chain, N = 1..4      N          N + 1        P_N (flat_law.py)
-lookahead   every chain: off-axle (default),   none       2            P1 + ell h(theta_1)
-            on-axle N >= 3 (second law)
+lookahead   off-axle chains (their only law),  none       2            P1 + ell h(theta_1)
+            on-axle N = 3, 4 (second law),
+            on-axle N >= 5 (their only law)
 ==========  =================================  =========  ===========  ======================
 
 Each law module of :data:`LAW_MODULES` supplies itself: ``NAME``, ``holds(model)`` (where it is
