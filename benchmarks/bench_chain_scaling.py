@@ -15,10 +15,17 @@ chains of the paper's robots), on this machine and in this run:
   (steps/s, best of REPEATS runs of STEPS steps).  The closed loop proper needs a tracking law,
   which chains longer than flat_law.FLAT_MAX_ROBOTS get from the look-ahead law of issue 19.5:
   this step is the part of it that grows with N, and it is the same step for every N;
-* for reference, the paper's closed-loop core (bench_simulate.compiled_steps_per_s) in the same run.
+* the closed loop itself (issue 19.3's "core speed": time inside the compiled loop, best of REPEATS),
+  for every N >= 5 of the run: a chain-N scenario built like the shipped chain-10 (the look-ahead law,
+  a bank of five patterns switched every 40 s, the memory monitor, noise 0.025, the figure eight scaled
+  by 3, 200 s), against the paper's at N = 2 in the same run: `paper` with the same monitor (its bank has
+  five patterns too, the noise is the same; its law is the paper's, since the look-ahead law is not
+  derived for the on-axle pair), and plain `paper` for reference; with the step's operation count and
+  the run's verdict.
 
-Prints the growth table, the speed ratios to N = 2 (targets: N = 5 >= 0.3x, N = 10 >= 0.1x) and
-the growth exponent p of the operation count (least squares of log ops on log N, N = 2..N_MAX).
+Prints the growth table, the speed ratios to N = 2 (targets: N = 5 >= 0.3x, N = 10 >= 0.1x, for the
+closed loop and for the plant's step) and the growth exponent p of the operation count (least squares
+of log ops on log N, N = 2..N_MAX).
 """
 
 from __future__ import annotations
@@ -30,13 +37,19 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
+from contextlib import contextmanager
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from linkedftc.loop.compiled import CompiledLoop, compile_step, find_compiler
+from linkedftc.loop.closed_loop import build_step
+from linkedftc.loop.compiled import CompiledLoop, compile_step, find_compiler, get_loop
 from linkedftc.model.generated import load_model
+from linkedftc.runs.simulation import simulate
+from linkedftc.scenarios.loop_inputs import loop_structure
+from linkedftc.scenarios.scenario import SCENARIO_DIR, load_scenario, load_scenario_dict
 
 REPEATS = 3
 STEPS = 100_000
@@ -77,7 +90,7 @@ def plant_step(f: dict, n_q: int, n_p: int, n_tau: int) -> ca.Function:
     q, eta, p = X[:n_q], X[n_q:], P[:n_p]
     eta_c, k = P[n_p:n_p + 2], P[n_p + 2]
     Bb = f["Bbar"](q, p)
-    wrench = f["M1bar"](q, p) @ (k * (eta_c - eta)) + f["M2bar"](q, eta, p) @ eta + f["Ebar"](q, eta, p)
+    wrench = f["M1bar"](q, p) @ (k * (eta_c - eta)) + f["hbar"](q, eta, p)  # hbar = M2bar eta + Ebar (17)
     tau = Bb.T @ ca.solve(Bb @ Bb.T, wrench)
 
     def rate(Z):
@@ -109,6 +122,49 @@ def step_speed(step: ca.Function, x0: np.ndarray, P: np.ndarray, cc: str) -> flo
         return best
 
 
+def chain_scenario(n: int) -> dict:
+    """The TOML dict of a chain-n scenario built like the shipped chain-10 (module docstring): its bank,
+    five patterns every 40 s, is the same sequence for every n >= 5: all working, the rear half failed, then
+    tau1r too, then robot 1's left wheel and the rear robot alone, then robot 1 alone (each compensable by
+    the redundancy rule; successive patterns differ by several robots, which a long chain needs to be
+    identified: docs/choices.md, "A chain of ten robots")."""
+    data = tomllib.loads((SCENARIO_DIR / "chain-10.toml").read_text())
+    half = math.ceil(n / 2)
+    bank = ["11" * n, "11" * half + "00" * (n - half), "01" + "11" * (half - 1) + "00" * (n - half),
+            "01" + "00" * (n - 2) + "11", "11" + "00" * (n - 1)]
+    data |= {"name": f"bench-chain-{n}", "model": model_name(n), "bank": bank,
+             "failures": [{"time": 40.0 * i, "pattern": b} for i, b in enumerate(bank)]}
+    # robot 1's look-ahead point 0.5 m beside the reference's start, the chain straight behind it
+    data["initial"] = {"x": -((n - 1) * 1.7 + data["gains"]["ell"]), "y": 0.5,
+                       **{f"theta{i}": 0.0 for i in range(n, 0, -1)}}
+    return data
+
+
+@contextmanager
+def generated_at(root: Path | None):
+    """``$LINKEDFTC_GENERATED`` = ``root`` for the block (None: the default generated/)."""
+    before = os.environ.pop("LINKEDFTC_GENERATED", None)
+    if root is not None:
+        os.environ["LINKEDFTC_GENERATED"] = str(root)
+    try:
+        yield
+    finally:
+        os.environ.pop("LINKEDFTC_GENERATED", None)
+        if before is not None:
+            os.environ["LINKEDFTC_GENERATED"] = before
+
+
+def closed_loop(sc) -> dict:
+    """The closed loop's core speed (steps/s inside the compiled loop, best of REPEATS), the step's
+    operation count and the run's verdict."""
+    st = loop_structure(sc)
+    loop, best = get_loop(st), None
+    for _ in range(REPEATS):
+        res = simulate(sc, progress=False, loop=loop)
+        best = res if best is None or res.steps_per_second > best.steps_per_second else best
+    return {"speed": best.steps_per_second, "ops": build_step(st).n_instructions(), "verdict": best.verdict["word"]}
+
+
 def measure(n: int, out: Path, cc: str) -> dict:
     wall, cpu = derive_process(n, out)
     gm = load_model(model_name(n), root=out)
@@ -122,9 +178,13 @@ def measure(n: int, out: Path, cc: str) -> dict:
     P = np.concatenate([p, [0.5, 0.1, 2.0]])  # eta_c = [0.5 m/s, 0.1 rad/s], k = 2 /s
     folder = out if n == 2 else out / model_name(n)
     size = sum(f.stat().st_size for f in (folder / "c").iterdir())
-    return {"n": n, "route": m.get("derivation_route", {}).get("route", "?"), "wall": wall, "cpu": cpu,
-            "structured": structured_seconds(n), "ops": step.n_instructions(), "speed": step_speed(step, x0, P, cc),
-            "c_bytes": size}
+    row = {"n": n, "route": m.get("derivation_route", {}).get("route", "?"), "wall": wall, "cpu": cpu,
+           "structured": structured_seconds(n), "ops": step.n_instructions(), "speed": step_speed(step, x0, P, cc),
+           "c_bytes": size}
+    if n >= 5:
+        with generated_at(out):
+            row["loop"] = closed_loop(load_scenario_dict(chain_scenario(n), f"bench chain-{n}"))
+    return row
 
 
 def main() -> int:
@@ -148,6 +208,8 @@ def main() -> int:
     from benchmarks.bench_simulate import compiled_steps_per_s
 
     paper, _ = compiled_steps_per_s("paper")
+    with generated_at(None):
+        paper_memory = closed_loop(load_scenario("paper", {"monitor.name": "memory"}))
     ref = next((r for r in rows if r["n"] == 2), rows[0])
     base = ref["speed"]
     print("\n| N | model | route | derive wall (s) | derive CPU (s) | structured route (s) | step ops | "
@@ -168,6 +230,25 @@ def main() -> int:
             ratio = r["speed"] / base
             print(f"N = {n}: {ratio:.2f}x the N = 2 step (target >= {want}x): {'met' if ratio >= want else 'NOT met'}")
     print(f"paper closed-loop core in this run (bench_simulate): {paper.steps_per_second / 1e6:.2f} M steps/s")
+    loops = [r for r in rows if "loop" in r]
+    if loops:
+        base = paper_memory["speed"]
+        print("\n**The closed loop** (core speed; N = 2: `paper --monitor memory`; N >= 5: the chain-N scenario of "
+              "chain_scenario, same bank size, monitor and noise):\n")
+        print("| N | scenario | step ops | steps/s (M) | vs N = 2 | verdict |")
+        print("|---|---|---|---|---|---|")
+        print(f"| 2 | paper, memory monitor | {paper_memory['ops']} | {base / 1e6:.3f} | 1.00x | "
+              f"{paper_memory['verdict']} |")
+        for r in loops:
+            lp = r["loop"]
+            print(f"| {r['n']} | bench-chain-{r['n']} | {lp['ops']} | {lp['speed'] / 1e6:.3f} | "
+                  f"{lp['speed'] / base:.2f}x | {lp['verdict']} |")
+        for n, want in targets.items():
+            r = next((r for r in loops if r["n"] == n), None)
+            if r:
+                ratio = r["loop"]["speed"] / base
+                print(f"closed loop, N = {n}: {ratio:.2f}x the N = 2 loop (target >= {want}x): "
+                      f"{'met' if ratio >= want else 'NOT met'}")
     return 0
 
 

@@ -115,6 +115,7 @@ def derive(model: ChainModel | str = "nominal", check: bool = True,
     if check:
         step("degrees of freedom", lambda: check_degrees_of_freedom(ex["A"], ex["S"], model))
     ex.update(step("reduced dynamics (18)", lambda: reduced_dynamics(ex["M"], ex["E"], ex["B"], ex["S"], model)))
+    ex["hbar"] = ex["M2bar"] * model.eta + ex["Ebar"]  # (17)'s velocity terms, as functions.velocity_terms emits them
     ex.update(step("constraint forces", lambda: constraint_forces(
         ex["M"], ex["E"], ex["B"], ex["A"], ex["S"], ex["Sdot"], ex["M1bar"], ex["rhs"], model)))
     if model.kinematic_law == "paper":

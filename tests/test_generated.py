@@ -69,6 +69,7 @@ def contract(model: str) -> dict[str, tuple[tuple[tuple[str, int], ...], tuple[i
         "M2bar": ((("q", n), ("eta", 2), ("p", n_p)), (2, 2)),
         "Ebar": ((("q", n), ("eta", 2), ("p", n_p)), (2, 1)),
         "Bbar": ((("q", n), ("p", n_p)), (2, w)),
+        "hbar": ((("q", n), ("eta", 2), ("p", n_p)), (2, 1)),
         "eta_dot": ((("q", n), ("eta", 2), ("tau", w), ("p", n_p)), (2, 1)),
         "constraint_forces": ((("q", n), ("eta", 2), ("tau", w), ("p", n_p)), (m.n_robots, 1)),
         "kinetic_energy": ((("q", n), ("eta", 2), ("p", n_p)), (1, 1)),
@@ -271,6 +272,19 @@ def test_eta_dot_solves_the_reduced_dynamics(loaded, paper_p, rng):
         lhs = call(f["M1bar"], q, paper_p) @ eta_dot + call(f["M2bar"], q, eta, paper_p) @ eta[:, None]
         lhs += call(f["Ebar"], q, eta, paper_p)
         assert rel_err(lhs, call(f["Bbar"], q, paper_p) @ tau[:, None]) < 1e-12
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_hbar_is_M2bar_eta_plus_Ebar(model, loaded, rng):
+    """The velocity terms the loop uses, hbar = M2bar eta + Ebar (17), equal the emitted M2bar and Ebar (a long
+    chain's hbar is built in the robots' frames, its M2bar and Ebar by virtual power over the points)."""
+    f = loaded[model]
+    p = np.array([e["default"] for e in f.manifest["parameter_info"]])
+    for _ in range(10):
+        pt = random_inputs(rng, model)
+        q, eta = pt["q"], pt["eta"]
+        want = call(f["M2bar"], q, eta, p) @ eta[:, None] + call(f["Ebar"], q, eta, p)
+        assert rel_err(call(f["hbar"], q, eta, p), want) < 1e-12
 
 
 # --- eta_c_dot is the time derivative of eta_c --------------------------------------------
@@ -756,7 +770,7 @@ def test_models_lists_each_model_with_its_parameters(capsys):
     assert main(["models"]) == 0
     text = capsys.readouterr().out
     assert f"models in {GENERATED} (the checkout's generated/)" in text
-    assert "friction  (2 robots, wheels 1r 1l 2r 2l; 27 functions" in text  # 2: the flat law's shorthands
+    assert "friction  (2 robots, wheels 1r 1l 2r 2l; 28 functions" in text  # 2: the flat law's shorthands
     assert "chain-3  (3 robots" in text and 'simulate: [controller] kinematic = "flat" (default): tracks P3' in text
     assert 'simulate: [controller] kinematic = "lookahead": tracks P1 + ell h(theta1); gains kappa0, ell, k4' in text
     assert 'simulate: [controller] kinematic = "paper" (default): tracks P2; gains k1, k2, k3, k4' in text
@@ -773,7 +787,7 @@ def test_models_names_a_damaged_model_and_lists_the_rest(gen_copy, monkeypatch, 
     monkeypatch.setenv("LINKEDFTC_GENERATED", str(gen_copy))
     assert main(["models"]) == 2
     res = capsys.readouterr()
-    assert "nominal  (2 robots, wheels 1r 1l 2r 2l; 27 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
+    assert "nominal  (2 robots, wheels 1r 1l 2r 2l; 28 functions" in res.out and "$LINKEDFTC_GENERATED" in res.out
     errors = res.err.strip().splitlines()
     assert len(errors) == 1 and str(gen_copy / "friction" / "manifest.json") in errors[0]
     assert errors[0].startswith("linkedftc models: error: ") and "corrupt manifest" in errors[0]

@@ -108,3 +108,14 @@ def test_the_monitors_are_one_registry_with_one_default():
     unused = [line for line in linkedftc.scenarios.provenance.scenario_notices(sc) if line.startswith("[monitor]")]
     users = [m.name for m in MONITORS.values() if "lambda" in m.uses]
     assert unused and all(f'monitor.name = "{u}"' in unused[0] for u in users)
+
+
+def test_every_law_module_has_the_whole_interface():
+    """Each module of LAW_MODULES defines every name of LAW_INTERFACE (skipped_laws calls ``skipped`` on each)."""
+    from linkedftc.derivation.description import model as mdl
+    from linkedftc.derivation.laws.tracking_laws import LAW_INTERFACE, LAW_MODULES, skipped_laws
+
+    for m in LAW_MODULES:
+        assert [n for n in LAW_INTERFACE if not hasattr(m, n)] == [], m.__name__
+    assert skipped_laws(mdl.MODELS["nominal"]) == []
+    assert [s["name"] for s in skipped_laws(mdl.uniform_chain(5))] == ["flat"]

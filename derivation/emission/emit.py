@@ -43,13 +43,19 @@ HERE = Path(__file__).resolve().parents[1]  # the package root, derivation/
 REGENERATE = "make generate"
 
 
-def build_function(spec: FunctionSpec, dv: Derived) -> ca.Function:
+def build_function(spec: FunctionSpec, dv: Derived, built: dict[str, ca.Function] | None = None) -> ca.Function:
+    """``spec``'s CasADi Function for ``dv``; ``built``: the functions emitted before it (name -> Function),
+    of which a closed form's ``spec.compose`` is made."""
     if dv.structured is not None and spec.output in dv.structured.sx:  # the structured route's SX graphs
         return dv.structured.function(spec.name, spec.output, spec.inputs, spec.solve_with)
     syms = spec_symbols(spec, dv)
     sx_in = {n: ca.SX.sym(n, syms[n].rows) for n in spec.inputs}
     bindings = {s: sx_in[n][i] for n in spec.inputs for i, s in enumerate(syms[n])}
-    if spec.from_z:
+    if spec.compose is not None:
+        if built is None:
+            raise ValueError(f"{spec.name} is composed of functions emitted before it: pass them as built")
+        out = spec.compose(built, *(sx_in[n] for n in spec.inputs))
+    elif spec.from_z:
         out = f_eta_on_z(to_sx([dv["z"]], bindings)[0], sx_in["ref"], sx_in["k"])
     else:
         exprs = [dv[spec.output]] + ([dv[spec.solve_with]] if spec.solve_with else [])
@@ -136,9 +142,9 @@ def emit_model(dv: Derived, folder: Path) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "c").mkdir(exist_ok=True)
     name = dv.model.name
-    functions, files = [], []
+    functions, files, built = [], [], {}
     for spec in specs_for(dv.model):
-        f = build_function(spec, dv)
+        f = built[spec.name] = build_function(spec, dv, built)
         path = folder / f"{spec.name}.casadi"
         f.save(str(path))
         files.append(path)

@@ -7,8 +7,10 @@ runtime, the tests and users rely on (issue 2, section 4); :mod:`linkedftc.deriv
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+import casadi as ca
 import sympy as sp
 
 from ..derive import Derived
@@ -26,6 +28,14 @@ class FunctionSpec:
     solve_with: str | None = None  # emit solve(Derived[solve_with], output) instead
     from_z: bool = False  # build on the z coordinates' SX (see f_eta_on_z)
     law: str | None = None  # a tracking law's function: its xi, ref and k (tracking_laws.py)
+    #: closed forms: composed of the functions already emitted (name -> Function) instead of its own
+    #: expression, so that a loop built on it computes exactly what it computed on them.
+    compose: Callable[..., ca.SX] | None = None
+
+
+def velocity_terms(functions: Mapping[str, ca.Function], q: ca.SX, eta: ca.SX, p: ca.SX) -> ca.SX:
+    """hbar = M2bar eta + Ebar from the emitted M2bar and Ebar (17)."""
+    return functions["M2bar"](q, eta, p) @ eta + functions["Ebar"](q, eta, p)
 
 
 SPECS: tuple[FunctionSpec, ...] = (
@@ -38,6 +48,8 @@ SPECS: tuple[FunctionSpec, ...] = (
     FunctionSpec("M2bar", ("q", "eta", "p"), "M2bar", "S^T M Sdot along qdot = S eta (18)"),
     FunctionSpec("Ebar", ("q", "eta", "p"), "Ebar", "S^T E (18)"),
     FunctionSpec("Bbar", ("q", "p"), "Bbar", "S^T B (18)"),
+    FunctionSpec("hbar", ("q", "eta", "p"), "hbar", "M2bar eta + Ebar: the velocity terms of (17), (50)",
+                 compose=velocity_terms),
     FunctionSpec("eta_dot", ("q", "eta", "tau", "p"), "rhs", "forward dynamics (50), solved numerically", "M1bar"),
     FunctionSpec("constraint_forces", ("q", "eta", "tau", "p"), "lambda_rhs",
                  "constraint forces lambda of (15) along qdot = S eta: lambda_i (N) is the ground's lateral force on "

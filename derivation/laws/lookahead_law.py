@@ -195,6 +195,12 @@ def holds(model: ChainModel) -> bool:
     return (not model.on_axle or model.n_robots >= 3) and trailer_zero_dynamics(model).valid
 
 
+def skipped(model: ChainModel) -> str | None:
+    """Why the law is not derived for ``model`` although it would apply: never (its per-link recursion derives
+    it for any N)."""
+    return None
+
+
 def tracking_law(model: ChainModel) -> TrackingLaw:
     """The look-ahead law of ``model`` with what the manifest says of it."""
     from .trailer_dynamics import trailer_zero_dynamics
@@ -221,4 +227,4 @@ def tracking_law(model: ChainModel) -> TrackingLaw:
 
 __all__ = ["derive_lookahead_law", "lookahead_point", "chain_velocities", "next_velocity", "eta_map",
            "measured_velocities", "chain_rates", "front_command", "free_symbols", "kappa0", "ell",
-           "NAME", "ROLES", "SHORTHANDS", "holds", "tracking_law"]
+           "NAME", "ROLES", "SHORTHANDS", "holds", "skipped", "tracking_law"]

@@ -27,6 +27,12 @@ def holds(model: ChainModel) -> bool:
     return model.kinematic_law == NAME
 
 
+def skipped(model: ChainModel) -> str | None:
+    """Why the law is not derived for ``model`` although it would apply: never (where it holds, two robots,
+    its closed forms are small)."""
+    return None
+
+
 def tracking_law(model: ChainModel) -> TrackingLaw:
     """The description of the paper's law for ``model`` (its expressions: derive.py, kinematic.py)."""
     gains = {"k1": Gain("", "k1 > 0 of (44): the rate of alpha_c1", 1.0),
@@ -42,4 +48,4 @@ def tracking_law(model: ChainModel) -> TrackingLaw:
         functions={"eta_c": "eta_c", "eta_c_dot": "eta_c_dot", "T_alpha": "T_alpha", "f_eta": "f_eta"})
 
 
-__all__ = ["ROLES", "SHORTHANDS", "NAME", "holds", "tracking_law"]
+__all__ = ["ROLES", "SHORTHANDS", "NAME", "holds", "skipped", "tracking_law"]

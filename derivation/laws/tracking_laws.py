@@ -14,7 +14,8 @@ lookahead   off-axle chains (their only law),  none       2            P1 + ell 
 ==========  =================================  =========  ===========  ======================
 
 Each law module of :data:`LAW_MODULES` supplies itself: ``NAME``, ``holds(model)`` (where it is
-derived) and ``tracking_law(model)``, a :class:`~.law_description.TrackingLaw` with its
+derived), ``skipped(model)`` (why not, where it would apply but is not derived; else None) and
+``tracking_law(model)``, a :class:`~.law_description.TrackingLaw` with its
 expressions and its description for the runtime (gains, defaults, shorthands, conditions, cross
 term: law_description.py).  A new law is a new module in this tuple; nothing else names it.
 
@@ -39,6 +40,8 @@ from .trailer_dynamics import trailer_zero_dynamics
 #: The law modules, in the order of preference: a model's default law is the first that holds.
 LAW_MODULES = (paper_law, flat_law, lookahead_law)
 
+#: What every module of LAW_MODULES defines (tests/test_tracking_laws.py checks it).
+LAW_INTERFACE = ("NAME", "ROLES", "SHORTHANDS", "holds", "skipped", "tracking_law")
 
 
 def tracking_laws(model: ChainModel) -> dict[str, TrackingLaw]:
@@ -53,11 +56,10 @@ def law_names(model: ChainModel) -> tuple[str, ...]:
 
 def skipped_laws(model: ChainModel) -> list[dict[str, str]]:
     """The manifest's ``skipped_laws``: laws that would apply to ``model`` but are not derived, and why
-    (a law module's optional ``skipped(model)``)."""
+    (each law module's ``skipped(model)``)."""
     out = []
     for m in LAW_MODULES:
-        why = m.skipped(model) if hasattr(m, "skipped") else None
-        if why:
+        if why := m.skipped(model):
             out.append({"name": m.NAME, "why": why})
     return out
 
@@ -67,5 +69,5 @@ def no_law_reason(model: ChainModel) -> str:
     return trailer_zero_dynamics(model).conclusion
 
 
-__all__ = ["TrackingLaw", "LAW_MODULES", "tracking_laws", "law_names", "skipped_laws", "no_law_reason",
+__all__ = ["TrackingLaw", "LAW_MODULES", "LAW_INTERFACE", "tracking_laws", "law_names", "skipped_laws", "no_law_reason",
            "reference_symbols"]

@@ -22,9 +22,13 @@ with its shared subexpressions kept (never expanded into closed forms):
   and a sweep from the rear gives every (v_i, omega_i) from v_N and omega_1: qdot = S(q) eta is
   linear in eta, S is its Jacobian.  c_i + e_i f_i s_i = 0 is the chain's kinematic singularity
   (constraints.heading_rate_determinant); on-axle (e = 0) f_{i+1} = tan(phi_i) / d_i, g = 0;
-* Sdot along qdot = S eta, M1bar = S^T M S, M2bar = S^T M Sdot, Ebar = S^T E, Bbar = S^T B, the
+* by virtual power over the bodies' points in the world frame: Sdot along qdot = S eta, M1bar = S^T M S,
+  M2bar = S^T M Sdot, Ebar = S^T E, Bbar = S^T B and the velocity terms hbar = M2bar eta + Ebar, the
   right-hand side of (17), the constraint forces' system, the kinetic energy and wheel speeds,
-  exactly as reduced.py and constraint_forces.py define them.
+  exactly as reduced.py and constraint_forces.py define them;
+* M1bar, Bbar and hbar once more in the robots' own frames (body_frames.py), at about 2/3 of the
+  operations: those are emitted (the step evaluates them at every RK4 stage), the world frame's are kept
+  as ``*_points`` for structured_checks to compare.
 
 :func:`structured_dynamics` returns them as SX in the symbols q, qdot, eta, tau, p of
 :class:`StructuredModel`; :mod:`.emit` turns each into a CasADi Function with those inputs.
@@ -38,10 +42,12 @@ import casadi as ca
 import sympy as sp
 
 from ..description.chain import ChainModel
+from .body_frames import body_frame_dynamics
 
 #: The quantities the structured route gives, by the names of ``Derived`` (emit.SPECS' outputs).
-QUANTITIES = ("M", "E", "B", "A", "S", "Sdot", "M1bar", "M2bar", "Ebar", "Bbar", "rhs", "lambda_rhs", "AAt",
-              "kinetic_energy", "wheel_speed", "points", "wheel_rates")
+QUANTITIES = ("M", "E", "B", "A", "S", "Sdot", "M1bar", "M2bar", "Ebar", "hbar", "Bbar", "rhs", "lambda_rhs",
+              "AAt", "kinetic_energy", "wheel_speed", "points", "wheel_rates",
+              "M1bar_points", "Bbar_points", "hbar_points")  # the last three: the world frame's, for the checks
 
 
 @dataclass(frozen=True)
@@ -87,33 +93,7 @@ def _value(e: sp.Expr, bindings: dict[sp.Symbol, ca.SX]) -> ca.SX:
 
 def kinematic_rates(model: ChainModel, q: ca.SX, eta: ca.SX, p: dict[str, ca.SX]) -> ca.SX:
     """qdot = S(q) eta by the two sweeps over the links (module docstring); ``p``: parameter by name."""
-    N = model.n_robots
-    theta = [q[2 + N - i] for i in range(1, N + 1)]  # theta[i-1] = theta_i (q = [x, y, theta_N..theta_1])
-    vN, om1 = eta[0], eta[1]
-    f, g = [ca.SX(0)], [ca.SX(1)]  # omega_1 = 0 v_1 + 1 omega_1
-    cs = []
-    for i in range(1, N):  # link i: robot i+1 behind robot i
-        lk = model.links[i - 1]
-        phi = theta[i - 1] - theta[i]
-        c, s, d = ca.cos(phi), ca.sin(phi), p[lk.d.name]
-        cs.append((c, s, d))
-        if lk.e is None:
-            f.append(s / (d * c))
-            g.append(ca.SX(0))
-        else:
-            e = p[lk.e.name]
-            den = d * (c + e * f[-1] * s)
-            f.append((s - e * f[-1] * c) / den)
-            g.append(-e * g[-1] / den)
-    v, omega = [None] * N, [None] * N
-    v[N - 1] = vN
-    for i in range(N, 1, -1):  # robot i: omega_i from v_i, then v_{i-1} through link i-1
-        omega[i - 1] = f[i - 1] * v[i - 1] + g[i - 1] * om1
-        c, s, d = cs[i - 2]
-        v[i - 2] = c * v[i - 1] + d * s * omega[i - 1]
-    omega[0] = om1
-    thN = theta[N - 1]
-    return ca.vertcat(vN * ca.cos(thN), vN * ca.sin(thN), *[omega[i - 1] for i in range(N, 0, -1)])
+    return body_frame_dynamics(model, q, eta, p)["along"]
 
 
 def chain_points(model: ChainModel, q: ca.SX, p: dict[str, ca.SX]) -> dict[str, ca.SX]:
@@ -175,7 +155,10 @@ def structured_dynamics(model: ChainModel, point_names: list[str]) -> Structured
     # A: the no-slip rows n_i^T dP_i/dq
     A = ca.vertcat(*[ca.horzcat(ca.sin(value(th)), -ca.cos(value(th))) @ ca.jacobian(sx_pts[f"P{i}"], q)
                      for i, th in enumerate(model.theta, 1)])
-    along = kinematic_rates(model, q, eta, par)  # qdot = S eta (7), linear in eta
+    # What the step computes, M1bar, Bbar and hbar, in the robots' own frames (body_frames.py), with
+    # qdot = S eta (7) by the sweeps over the links (linear in eta).
+    frames = body_frame_dynamics(model, q, eta, par)
+    along = frames["along"]
     S = ca.jacobian(along, eta)
     # The reduced quantities by virtual power over the bodies, each O(N): the velocity of every point for a
     # rate y of q is one forward derivative of the positions (jtimes), so S^T M x = sum_b m_b V_b^T (J_b x).
@@ -199,7 +182,7 @@ def structured_dynamics(model: ChainModel, point_names: list[str]) -> Structured
 
     cols = [S[:, k] for k in range(2)]
     V = [vel(c) for c in cols]
-    M1bar = ca.vertcat(*[power(V, cols, V[j], cols[j]).T for j in range(2)])
+    M1bar_points = ca.vertcat(*[power(V, cols, V[j], cols[j]).T for j in range(2)])
     Sdot = ca.horzcat(*[ca.jtimes(c, q, along) for c in cols])
     M2bar = ca.horzcat(*[power(V, cols, vel(Sdot[:, j]), Sdot[:, j]) for j in range(2)])
     v_along = vel(along)
@@ -207,17 +190,27 @@ def structured_dynamics(model: ChainModel, point_names: list[str]) -> Structured
     qddot0 = ca.jtimes(along, q, along)
     wheel_rate = [ca.horzcat(*[(Vk[2 * (nb + j):2 * (nb + j) + 2].T @ ca.vertcat(ca.cos(q[th]), ca.sin(q[th]))) / r
                                for j, (_, th, r) in enumerate(wheels)]) for Vk in V]
-    Bbar = ca.vertcat(*wheel_rate)  # row k: the wheels' rates for eta = e_k
+    Bbar_points = ca.vertcat(*wheel_rate)  # row k: the wheels' rates for eta = e_k
     c = ca.vertcat(*[value(cf) for cf in model.friction_coefficients()])
-    Ebar = power(V, cols, acc0, qddot0) - M2bar @ eta + Bbar @ (c * (Bbar.T @ eta))
-    rhs = Bbar @ tau - M2bar @ eta - Ebar
+    friction = Bbar_points @ (c * (Bbar_points.T @ eta))
+    # (17)'s velocity terms by virtual power along eta_dot = 0, where qddot = Sdot eta and the bodies'
+    # accelerations are acc0: M2bar eta + Ebar in one sum over the bodies.
+    hbar_points = power(V, cols, acc0, qddot0) + friction
+    # Ebar = S^T E alone: E's Coriolis part acts on the bodies' accelerations at qddot = 0 (acc0 less the
+    # part qddot0 gives), and a body's rotation has none (T = I theta_dot^2 / 2).
+    Ebar = power(V, cols, acc0 - vel(qddot0), ca.SX(qddot0.shape[0], 1)) + friction
+    # The body frames give the same M1bar, Bbar and hbar at about 2/3 of the operations (structured_checks
+    # compares the two): they are what is emitted.
+    M1bar, Bbar, hbar = frames["M1bar"], frames["Bbar"], frames["hbar"]
+    rhs = Bbar @ tau - hbar
     E_along = ca.substitute(E, qdot, along)
     det = M1bar[0, 0] * M1bar[1, 1] - M1bar[0, 1] * M1bar[1, 0]
     eta_dot = ca.vertcat(M1bar[1, 1] * rhs[0] - M1bar[0, 1] * rhs[1], M1bar[0, 0] * rhs[1] - M1bar[1, 0] * rhs[0]) / det
     AM = A @ M
     lambda_rhs = (AM @ S) @ eta_dot + (AM @ Sdot) @ eta + A @ E_along - (A @ B) @ tau
     sx = {"M": M, "E": E, "B": B, "A": A, "S": S, "Sdot": Sdot, "M1bar": M1bar, "M2bar": M2bar, "Ebar": Ebar,
-          "Bbar": Bbar, "rhs": rhs, "lambda_rhs": lambda_rhs, "AAt": A @ A.T,
+          "hbar": hbar, "Bbar": Bbar, "M1bar_points": M1bar_points, "Bbar_points": Bbar_points,
+          "hbar_points": hbar_points, "rhs": rhs, "lambda_rhs": lambda_rhs, "AAt": A @ A.T,
           "kinetic_energy": 0.5 * eta.T @ M1bar @ eta, "wheel_speed": Bbar.T @ eta, "wheel_rates": w,
           "points": ca.horzcat(*[sx_pts[n] for n in point_names])}
     return StructuredModel(model, sym, sx)

@@ -96,9 +96,10 @@ def reference_at(st: LoopStructure, t, P) -> ca.SX:
 
 
 def filter_terms(f, p, q, eta):
-    """(M1bar^-1, F0 = -M1bar^-1 (M2bar eta + Ebar), G = M1bar^-1 Bbar) of (50), (59) at (q, eta)."""
+    """(M1bar^-1, F0 = -M1bar^-1 hbar, G = M1bar^-1 Bbar) of (50), (59) at (q, eta), with the velocity
+    terms hbar = M2bar eta + Ebar of (17) as the derivation emits them."""
     M1inv = inverse(f["M1bar"](q, p))
-    return M1inv, -M1inv @ (f["M2bar"](q, eta, p) @ eta + f["Ebar"](q, eta, p)), M1inv @ f["Bbar"](q, p)
+    return M1inv, -M1inv @ f["hbar"](q, eta, p), M1inv @ f["Bbar"](q, p)
 
 
 def bank_sigmas(st: LoopStructure) -> list[ca.SX]:
