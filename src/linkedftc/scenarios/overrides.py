@@ -53,7 +53,8 @@ def valid_keys(data: dict) -> list[str]:
 
 
 #: The keys of the tables whose keys do not depend on the model (those left out of a file too).
-FIXED_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank", "failures",
+FIXED_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "allow_tight_turns", "bank",
+              "failures",
               "controller.kinematic", "switching.gamma", "switching.T_min", "noise.std", "noise.seed",
               "logging.interval", "reference.kind",
               *(f"monitor.{k}" for k in ("name", "c1", "c2", "lambda", "hysteresis_factor", "hysteresis_margin")))

@@ -2,7 +2,8 @@
 :func:`~.scenario.load_scenario_dict` once every table is read and the ``Scenario`` built).
 
 The physics is the loop layer's: whether the chain can follow the reference with bounded link
-angles (:func:`linkedftc.loop.feasibility.link_angle_problem`) and whether, under torque limits,
+angles (:func:`linkedftc.loop.feasibility.link_angle_problem`), whether the trailers a law leaves
+free can follow its turns (:mod:`linkedftc.loop.turning`) and whether, under torque limits,
 the working wheels can hold the robots at rest against stuck motors
 (:func:`linkedftc.loop.holding.unholdable_window`).  This module asks it and words a refusal in
 the scenario's keys (a :class:`~linkedftc.errors.UsageError`: one line, exit 2).
@@ -10,11 +11,13 @@ the scenario's keys (a :class:`~linkedftc.errors.UsageError`: one line, exit 2).
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 from ..errors import UsageError
 from ..loop.feasibility import LINK_ANGLE_LIMIT, link_angle_problem
 from ..loop.holding import unholdable_window
+from ..loop.turning import has_trailer_bound, kinematic_jackknife, steady_turn_bound, tightest_turn
 from ..model.generated import model_chain
 from .loop_inputs import failure_schedule
 
@@ -24,9 +27,10 @@ if TYPE_CHECKING:  # for annotations: scenario.py calls this module (tests/test_
 
 def check_physics(sc: Scenario, origin: str) -> None:
     """Refuse a scenario that reads well but that no run could honour: a reference the chain
-    cannot follow (:func:`check_feasible`), or stuck motors the limited wheels cannot hold
-    (:func:`check_holdable`).  ``origin`` names the scenario in the message ("scenario paper.toml")."""
+    cannot follow (:func:`check_feasible`, :func:`check_turns`), or stuck motors the limited wheels
+    cannot hold (:func:`check_holdable`).  ``origin`` names the scenario in the message ("scenario paper.toml")."""
     check_feasible(sc, origin)
+    check_turns(sc, origin)
     check_holdable(sc, origin)
 
 
@@ -50,6 +54,33 @@ def check_feasible(sc: Scenario, origin: str) -> None:
                      "or shorter links")
 
 
+def check_turns(sc: Scenario, origin: str) -> None:
+    """Refuse a reference that turns tighter than the trailers of a law that leaves them free (its
+    manifest's ``zero_dynamics``: the look-ahead law) can follow: where its tightest turn is below
+    the steady bound (:func:`~linkedftc.loop.turning.steady_turn_bound`, the plant's geometry) and
+    the kinematic closed loop from the scenario's start jack-knifes a link within the run
+    (:func:`~linkedftc.loop.turning.kinematic_jackknife`).  ``allow_tight_turns = true`` lets it run."""
+    if sc.allow_tight_turns or not has_trailer_bound(sc.model, sc.law):
+        return
+    gains = sc.gains.law_values
+    bound = steady_turn_bound(sc.model, sc.law, gains, sc.plant_parameters)
+    at, radius = tightest_turn(sc.reference.kind, sc.reference.params, sc.duration, sc.dt)
+    if radius >= bound.radius:
+        return
+    q0 = tuple(sc.initial.values[:len(model_chain(sc.model).coordinates)])
+    found = kinematic_jackknife(sc.model, sc.law, sc.reference.kind, tuple(sc.reference.params), tuple(gains),
+                                tuple(sc.parameters), tuple(sc.plant_parameters), q0, sc.duration)
+    if found is None:  # a turn too tight for a steady circle, but too short to fold the chain
+        return
+    t, link = found
+    scale = math.ceil(bound.radius / radius * 1000) / 1000  # rounded up: the scaled reference passes
+    raise UsageError(f"{origin}: [reference] kind = {sc.reference.kind!r} turns at radius {radius:.4g} m "
+                     f"(t = {at:g} s), tighter than the {sc.law} law's trailers can follow: a steady turn needs "
+                     f">= {bound.radius:.4g} m (link {bound.link}, ell = {bound.ell:g} m), and link {link} would "
+                     f"jack-knife at t = {t:.3g} s; scale the reference up (its radii x {scale:g}), "
+                     "use shorter links, or set allow_tight_turns = true to simulate it anyway")
+
+
 def check_holdable(sc: Scenario, origin: str) -> None:
     """Refuse [limits] with which the working wheels of a window cannot hold the robots at rest
     against its stuck motors (at the initial configuration)."""
@@ -68,4 +99,4 @@ def check_holdable(sc: Scenario, origin: str) -> None:
                      "hold them at rest; raise tau_max or lower the stuck torque")
 
 
-__all__ = ["check_physics", "check_feasible", "check_holdable"]
+__all__ = ["check_physics", "check_feasible", "check_turns", "check_holdable"]

@@ -63,7 +63,7 @@ from .tables import Table, suggest
 #: The shipped scenarios: the *.toml files of this package's folder.
 SCENARIO_DIR = Path(__file__).parent
 #: The keys of a scenario file's top level (its tables included).
-TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "bank",
+TOP_KEYS = ("name", "description", "model", "duration", "dt", "allow_noncompensable", "allow_tight_turns", "bank",
             "parameters", "plant", "limits", "sampling", "slip", "reference", "controller", "gains", "switching",
             "monitor", "initial", "noise", "logging", "failures", "verdict")
 #: A scenario name: it names the run folder, so only characters safe in any file name.
@@ -117,6 +117,8 @@ class Scenario:
     failures: tuple[Failure, ...]
     #: Whether a true pattern no law of the bank can compensate is allowed (else refused).
     allow_noncompensable: bool = False
+    #: Whether a reference that turns tighter than the trailers can follow is allowed (else refused: physics.py).
+    allow_tight_turns: bool = False
     #: [noise]: the standard deviation of each measured signal's noise and the seed.
     noise: Noise
     #: [logging]: the interval between logged rows and whether the commanded torques are logged.
@@ -154,6 +156,7 @@ class Scenario:
             "bank": [p.label for p in self.bank],
             "parameters": self.parameter_dict(),
             "plant": dict(self.plant),
+            **({"allow_tight_turns": True} if self.allow_tight_turns else {}),
             **({"limits": self.limits.to_dict(model_chain(self.model).wheels)} if self.limits else {}),
             **({"sampling": self.sampling.to_dict()} if self.sampling else {}),
             **({"slip": self.slip.to_dict()} if self.slip else {}),
@@ -258,6 +261,7 @@ def load_scenario_dict(data: dict[str, Any], source: str, *, sources: Mapping[st
     dt = top.number("dt", gt=0, example=0.001, unit="s")
     _check_whole_steps(top, duration, dt)
     allow = top.boolean("allow_noncompensable", False)
+    tight = top.boolean("allow_tight_turns", False)
 
     parameters = read_parameters(top.table("parameters", manifest["parameters"]), manifest["parameter_info"])
     plant = read_plant(top.table("plant", manifest["parameters"]), manifest["parameter_info"], parameters)
@@ -288,7 +292,7 @@ def load_scenario_dict(data: dict[str, Any], source: str, *, sources: Mapping[st
                   slip=slip, reference=reference,
                   law=law.name, gains=gains, switching=switching,
                   monitor=monitor, initial=initial, bank=bank, failures=failures,
-                  allow_noncompensable=allow, noise=noise, logging=logging, verdict=verdict,
+                  allow_noncompensable=allow, allow_tight_turns=tight, noise=noise, logging=logging, verdict=verdict,
                   sources=tuple(sources.items()), change_notices=tuple(change_notices))
     check_physics(sc, top.origin)  # read: now the physics (loop/feasibility.py, loop/holding.py)
     return sc

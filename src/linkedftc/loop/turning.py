@@ -1,0 +1,159 @@
+"""The reference against the smallest turn the trailers can follow (issue 19, item 5).
+
+A law whose manifest entry carries ``zero_dynamics`` (the look-ahead law of every chain,
+derivation/laws/trailer_dynamics.py) leaves the trailers free: on a steady circle of radius R of
+the tracked point (the point ell ahead of P1), robot i's axle point P_i runs on a circle of radius
+R_i with
+
+    R_1^2 = R^2 - ell^2,    R_{i+1}^2 = R_i^2 + e_i^2 - d_i^2,
+
+and link i settles at phi_i = atan2(d_i, R_{i+1}) + atan2(e_i, R_i).  The run stops ("jackknife")
+where |phi_i| reaches pi/2.  So a steady turn is held only while, for every link,
+
+    R_{i+1}^2 > 0         (the trailer has a steady circle and moves forward: stable), and
+    R_i > d_i if e_i > 0  (phi_i < pi/2: with the hinge behind P_i, phi_i passes pi/2 at R_i = d_i,
+                           before R_{i+1} reaches 0),
+
+i.e. R_i^2 > d_i^2 - min(e_i, 0)^2 (:func:`steady_turn_bound`).  A reference that turns tighter
+than that only briefly (the figure eight's tightest part) is followed anyway: the trailers lag
+and never reach their steady angle.  :func:`kinematic_jackknife` decides those cases by
+integrating the kinematic closed loop q_dot = S(q) eta_c(q, ref(t)) (the dynamic laws (52)
+holding eta = eta_c) from the scenario's start, with the model's emitted functions only.
+docs/choices.md, "The reference against the trailers' smallest turn", has the measurements.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from ..model.generated import load_model, model_chain, model_manifest
+from . import reference as ref
+
+#: The link angle at which a run stops (the loop's jackknife stop, LoopStructure.status_texts).
+JACKKNIFE_ANGLE = math.pi / 2
+#: The step of the kinematic integration (RK4), s: time constants are ell / v_d, d_i / v_i, 1 / kappa0.
+KINEMATIC_STEP = 0.02
+#: The most grid points of the reference's radius and of the kinematic integration.
+MAX_POINTS = 25001
+
+
+@dataclass(frozen=True)
+class TurnBound:
+    """The tightest steady turn of the tracked point the trailers can follow."""
+
+    radius: float  # m, of the tracked point's path
+    link: int  # the link that sets it
+    ell: float  # m, the tracked point's distance ahead of P1
+
+
+def has_trailer_bound(model: str, law: str) -> bool:
+    """Whether ``law`` of ``model`` describes trailers left free (its manifest entry has ``zero_dynamics``)."""
+    entry = next(e for e in model_manifest(model)["kinematic_laws"] if e["name"] == law)
+    return bool(entry.get("zero_dynamics", {}).get("links"))
+
+
+def lookahead_distance(model: str, law: str, gains: tuple[float, ...], parameters: tuple[float, ...]) -> float:
+    """The tracked point's distance ahead of P1, from the law's ``output`` function at the straight
+    configuration (every heading 0): y - P1 = (ell, 0)."""
+    chain, f = model_chain(model), load_model(model)
+    n_q = len(chain.coordinates)
+    q, p = np.zeros(n_q), np.asarray(parameters, dtype=float)
+    y = np.array(f[chain.law(law).functions["output"]](q, gains, p)).ravel()
+    points = np.array(f["points"](q, p))
+    p1 = points[:, chain.points.index("P1")]
+    ahead, side = y - p1
+    if abs(side) > 1e-9 * max(1.0, abs(ahead)):
+        raise ValueError(f"law {law!r}: its tracked point is not on robot 1's heading ({ahead:g}, {side:g})")
+    return float(ahead)
+
+
+def steady_turn_bound(model: str, law: str, gains: tuple[float, ...], parameters: tuple[float, ...]) -> TurnBound:
+    """The smallest radius of a steady turn of the tracked point for which every trailer has a
+    steady circle with |phi_i| < pi/2 (module docstring), at the plant's ``parameters``."""
+    chain = model_chain(model)
+    values = dict(zip(model_manifest(model)["parameters"], parameters, strict=True))
+    ell = lookahead_distance(model, law, gains, parameters)
+    shrink, worst, link = 0.0, 0.0, 0  # shrink = R_1^2 - R_i^2 = sum_{j<i} (d_j^2 - e_j^2)
+    for lk in chain.links:
+        d, e = values[lk["d"]], (values[lk["e"]] if lk["e"] else 0.0)
+        need = shrink + d * d - min(e, 0.0) ** 2  # on R_1^2
+        if need > worst:
+            worst, link = need, int(lk["link"])
+        shrink += d * d - e * e
+    return TurnBound(math.sqrt(ell * ell + worst), link, ell)
+
+
+def tightest_turn(kind: str, params: tuple[float, ...], duration: float, dt: float) -> tuple[float, float]:
+    """(time, radius) of the reference's tightest turn |v_d / omega_d| on a grid of the run (10 dt
+    apart, at most :data:`MAX_POINTS` points): the first time within 1e-9 of the smallest radius
+    (t = 0 on a circle); radius inf for a straight line."""
+    n = max(min(math.ceil(duration / (10 * dt)) + 1, MAX_POINTS), 2)
+    times = np.linspace(0.0, duration, n)
+    r = ref.evaluate(kind, params, times)
+    with np.errstate(divide="ignore"):
+        radius = np.abs(r[:, 3]) / np.abs(r[:, 4])
+    smallest = float(np.min(radius))
+    k = int(np.argmax(radius <= smallest * (1 + 1e-9)))
+    return float(times[k]), float(radius[k])
+
+
+@lru_cache(maxsize=16)
+def _kinematic_steps(model: str, law: str, kind: str, n: int) -> ca.Function:
+    """n RK4 steps of q_dot = S(q, p_plant) eta_c(q, ref(t), k, p): (q0, t [1 x n], h, P, k, p, p_plant) -> q."""
+    chain, f = model_chain(model), load_model(model)
+    lw = chain.law(law)
+    n_q = len(chain.coordinates)
+    q, t, h = ca.SX.sym("q", n_q), ca.SX.sym("t"), ca.SX.sym("h")
+    P = ca.SX.sym("P", ref.N_REF_INPUTS)
+    k, p, pp = ca.SX.sym("k", len(lw.gains)), ca.SX.sym("p", len(chain_parameters(model))), \
+        ca.SX.sym("pp", len(chain_parameters(model)))
+    signals = ref.reference_function(kind, lw.ref_order)
+    eta_c, S = f[lw.functions["eta_c"]], f["S"]
+
+    def rate(tt, qq):
+        return ca.mtimes(S(qq, pp), eta_c(qq, ca.SX(0, 1), signals(tt, P), k, p))
+
+    k1 = rate(t, q)
+    k2 = rate(t + h / 2, q + h / 2 * k1)
+    k3 = rate(t + h / 2, q + h / 2 * k2)
+    k4 = rate(t + h, q + h * k3)
+    step = ca.Function("kinematic_step", [q, t, h, P, k, p, pp], [q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    return step.mapaccum("kinematic_steps", n)
+
+
+def chain_parameters(model: str) -> tuple[str, ...]:
+    """The names of ``model``'s parameters p, in the order of its manifest."""
+    return tuple(model_manifest(model)["parameters"])
+
+
+@lru_cache(maxsize=64)
+def kinematic_jackknife(model: str, law: str, kind: str, params: tuple, gains: tuple, parameters: tuple,
+                        plant: tuple, q0: tuple, duration: float) -> tuple[float, int] | None:
+    """(time, link) of the first time a link angle |theta_i - theta_{i+1}| of the kinematic closed
+    loop (module docstring) reaches :data:`JACKKNIFE_ANGLE` or stops being finite, within
+    ``duration`` from the configuration ``q0``; None when no link does.  ``gains`` are the law's
+    (k4 aside), ``parameters`` the controller's p, ``plant`` the plant's."""
+    n = max(min(math.ceil(duration / KINEMATIC_STEP), MAX_POINTS - 1), 1)
+    h = duration / n
+    times = np.arange(n) * h
+    steps = _kinematic_steps(model, law, kind, n)
+    P = ref.reference_inputs(kind, params)
+    rows = np.array(steps(np.asarray(q0, dtype=float), times[None, :], h, P, np.asarray(gains, dtype=float),
+                          np.asarray(parameters, dtype=float), np.asarray(plant, dtype=float))).T  # (n, n_q)
+    N = rows.shape[1] - 2
+    theta = rows[:, 2:][:, ::-1]  # theta_1 .. theta_N
+    angles = np.abs(theta[:, :-1] - theta[:, 1:])
+    bad = ~(angles < JACKKNIFE_ANGLE)
+    if N < 2 or not bad.any():
+        return None
+    i = int(bad.any(axis=1).argmax())
+    return float(times[i] + h), int(bad[i].argmax()) + 1
+
+
+__all__ = ["TurnBound", "JACKKNIFE_ANGLE", "has_trailer_bound", "lookahead_distance", "steady_turn_bound",
+           "tightest_turn", "kinematic_jackknife", "chain_parameters"]
