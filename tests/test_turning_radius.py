@@ -71,7 +71,8 @@ def test_the_tightest_turn_of_a_reference():
 
 
 def test_the_kinematic_loop_settles_on_the_steady_circle_and_its_link_angle():
-    # offset-hitch on a circle of 3 m: R_1^2 = R^2 - ell^2, R_2^2 = R_1^2 + e^2 - d^2, phi = atan2(d, R_2) + atan2(e, R_1)
+    # offset-hitch on a circle of 3 m: R_1^2 = R^2 - ell^2, R_2^2 = R_1^2 + e^2 - d^2,
+    # phi = atan2(d, R_2) + atan2(e, R_1)
     p, n = _p("offset-hitch"), 3000
     steps = _kinematic_steps("offset-hitch", "lookahead", "circle", n)
     q = np.array(steps(HITCH_Q0, (np.arange(n) * 0.02)[None, :], 0.02, ref.reference_inputs("circle", (3.0, 1.0)),
