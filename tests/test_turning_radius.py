@@ -13,12 +13,12 @@ from linkedftc.cli import main
 from linkedftc.errors import UsageError
 from linkedftc.loop import reference as ref
 from linkedftc.loop.turning import (
-    _kinematic_steps,
+    _kinematic_functions,
     has_trailer_bound,
-    kinematic_jackknife,
     lookahead_distance,
     steady_turn_bound,
     tightest_turn,
+    trailer_problem,
 )
 from linkedftc.model.generated import model_manifest
 from linkedftc.scenarios.scenario import parameter_defaults
@@ -74,7 +74,7 @@ def test_the_kinematic_loop_settles_on_the_steady_circle_and_its_link_angle():
     # offset-hitch on a circle of 3 m: R_1^2 = R^2 - ell^2, R_2^2 = R_1^2 + e^2 - d^2,
     # phi = atan2(d, R_2) + atan2(e, R_1)
     p, n = _p("offset-hitch"), 3000
-    steps = _kinematic_steps("offset-hitch", "lookahead", "circle", n)
+    steps, _ = _kinematic_functions("offset-hitch", "lookahead", "circle", n)
     q = np.array(steps(HITCH_Q0, (np.arange(n) * 0.02)[None, :], 0.02, ref.reference_inputs("circle", (3.0, 1.0)),
                        (1.0, ELL), p, p))
     R1 = math.sqrt(9.0 - ELL**2)
@@ -89,9 +89,9 @@ def test_the_kinematic_loop_settles_on_the_steady_circle_and_its_link_angle():
 def test_a_circle_just_below_the_bound_jack_knifes_and_just_above_it_does_not(model, q0, edits, link):
     p = _p(model, **edits)
     bound = steady_turn_bound(model, "lookahead", (1.0, ELL), p).radius
-    below = kinematic_jackknife(model, "lookahead", "circle", (0.99 * bound, 1.0), (1.0, ELL), p, p, q0, 120.0)
-    assert below is not None and below[1] == link
-    assert kinematic_jackknife(model, "lookahead", "circle", (1.01 * bound, 1.0), (1.0, ELL), p, p, q0, 120.0) is None
+    below = trailer_problem(model, "lookahead", "circle", (0.99 * bound, 1.0), (1.0, ELL), p, p, q0, 120.0)
+    assert below is not None and below.link == link
+    assert trailer_problem(model, "lookahead", "circle", (1.01 * bound, 1.0), (1.0, ELL), p, p, q0, 120.0) is None
 
 
 def test_a_scenario_below_the_bound_is_refused_in_one_line_naming_the_radius_the_bound_and_the_fix():
@@ -104,6 +104,15 @@ def test_a_scenario_below_the_bound_is_refused_in_one_line_naming_the_radius_the
                  "allow_tight_turns = true"):
         assert part in text, text
     load_scenario("offset-chain-3", _circle(2.4 * 1.022))  # the fix it names
+
+
+def test_a_trailer_that_would_back_before_the_run_ends_is_refused_too():
+    # hinge ahead of the axle (e < 0) just below the bound: robot 2 backs from 66 s, jack-knifes at 109 s
+    # (benchmarks/turning_results.py); a 100 s run would end first, drifting
+    p = _p("offset-hitch", e=-0.2)
+    R = 0.997 * steady_turn_bound("offset-hitch", "lookahead", (1.0, ELL), p).radius
+    with pytest.raises(UsageError, match=r"robot 2 would move backward from t = 66\.4 s \(link 1 then unstable"):
+        load_scenario("offset-hitch", _circle(R, duration=100.0, **{"parameters.e": -0.2}))
 
 
 def test_allow_tight_turns_runs_it_anyway_and_survives_the_round_trip():

@@ -16,9 +16,11 @@ where |phi_i| reaches pi/2.  So a steady turn is held only while, for every link
 
 i.e. R_i^2 > d_i^2 - min(e_i, 0)^2 (:func:`steady_turn_bound`).  A reference that turns tighter
 than that only briefly (the figure eight's tightest part) is followed anyway: the trailers lag
-and never reach their steady angle.  :func:`kinematic_jackknife` decides those cases by
-integrating the kinematic closed loop q_dot = S(q) eta_c(q, ref(t)) (the dynamic laws (52)
-holding eta = eta_c) from the scenario's start, with the model's emitted functions only.
+and never reach their steady angle.  :func:`trailer_problem` decides those cases by integrating
+the kinematic closed loop q_dot = S(q) eta_c(q, ref(t)) (the dynamic laws (52) holding
+eta = eta_c) from the scenario's start, with the model's emitted functions only: whether a link
+reaches pi/2 or a trailer moves backward (below the bound its link angle is then unstable, and it
+drifts towards the jackknife) within the run.
 docs/choices.md, "The reference against the trailers' smallest turn", has the measurements.
 """
 
@@ -103,15 +105,16 @@ def tightest_turn(kind: str, params: tuple[float, ...], duration: float, dt: flo
 
 
 @lru_cache(maxsize=16)
-def _kinematic_steps(model: str, law: str, kind: str, n: int) -> ca.Function:
-    """n RK4 steps of q_dot = S(q, p_plant) eta_c(q, ref(t), k, p): (q0, t [1 x n], h, P, k, p, p_plant) -> q."""
+def _kinematic_functions(model: str, law: str, kind: str, n: int) -> tuple[ca.Function, ca.Function]:
+    """n RK4 steps of q_dot = S(q, p_plant) eta_c(q, ref(t), k, p), (q0, t [1 x n], h, P, k, p, p_plant) -> q
+    [n_q x n], and, mapped over n, the speeds v_2 .. v_N of the trailers' axle points P_i along their
+    headings (the ``points`` function's Jacobian times q_dot), (q, t, P, k, p, p_plant) -> [N-1 x n]."""
     chain, f = model_chain(model), load_model(model)
     lw = chain.law(law)
-    n_q = len(chain.coordinates)
-    q, t, h = ca.SX.sym("q", n_q), ca.SX.sym("t"), ca.SX.sym("h")
-    P = ca.SX.sym("P", ref.N_REF_INPUTS)
-    k, p, pp = ca.SX.sym("k", len(lw.gains)), ca.SX.sym("p", len(chain_parameters(model))), \
-        ca.SX.sym("pp", len(chain_parameters(model)))
+    n_p = len(model_manifest(model)["parameters"])
+    q, t, h = ca.SX.sym("q", len(chain.coordinates)), ca.SX.sym("t"), ca.SX.sym("h")
+    P, k = ca.SX.sym("P", ref.N_REF_INPUTS), ca.SX.sym("k", len(lw.gains))
+    p, pp = ca.SX.sym("p", n_p), ca.SX.sym("pp", n_p)
     signals = ref.reference_function(kind, lw.ref_order)
     eta_c, S = f[lw.functions["eta_c"]], f["S"]
 
@@ -123,37 +126,52 @@ def _kinematic_steps(model: str, law: str, kind: str, n: int) -> ca.Function:
     k3 = rate(t + h / 2, q + h / 2 * k2)
     k4 = rate(t + h, q + h * k3)
     step = ca.Function("kinematic_step", [q, t, h, P, k, p, pp], [q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-    return step.mapaccum("kinematic_steps", n)
+    points, q_dot, speeds = f["points"](q, pp), rate(t, q), []
+    for i in range(2, chain.n_robots + 1):
+        velocity = ca.mtimes(ca.jacobian(points[:, chain.points.index(f"P{i}")], q), q_dot)
+        heading = q[chain.coordinates.index(chain.heading(i))]
+        speeds.append(ca.cos(heading) * velocity[0] + ca.sin(heading) * velocity[1])
+    speed = ca.Function("trailer_speeds", [q, t, P, k, p, pp], [ca.vertcat(*speeds)])
+    return step.mapaccum("kinematic_steps", n), speed.map(n)
 
 
-def chain_parameters(model: str) -> tuple[str, ...]:
-    """The names of ``model``'s parameters p, in the order of its manifest."""
-    return tuple(model_manifest(model)["parameters"])
+@dataclass(frozen=True)
+class TrailerProblem:
+    """What the kinematic closed loop does first to a trailer: link ``link`` reaches the jackknife
+    angle, or robot ``link + 1`` moves backward (its link angle then unstable: it drifts towards one)."""
+
+    time: float  # s
+    link: int
+    reverses: bool  # True: robot link + 1 moves backward; False: |phi_link| reached pi/2
 
 
 @lru_cache(maxsize=64)
-def kinematic_jackknife(model: str, law: str, kind: str, params: tuple, gains: tuple, parameters: tuple,
-                        plant: tuple, q0: tuple, duration: float) -> tuple[float, int] | None:
-    """(time, link) of the first time a link angle |theta_i - theta_{i+1}| of the kinematic closed
-    loop (module docstring) reaches :data:`JACKKNIFE_ANGLE` or stops being finite, within
-    ``duration`` from the configuration ``q0``; None when no link does.  ``gains`` are the law's
-    (k4 aside), ``parameters`` the controller's p, ``plant`` the plant's."""
+def trailer_problem(model: str, law: str, kind: str, params: tuple, gains: tuple, parameters: tuple,
+                    plant: tuple, q0: tuple, duration: float) -> TrailerProblem | None:
+    """The first :class:`TrailerProblem` of the kinematic closed loop (module docstring) within
+    ``duration`` from the configuration ``q0`` (a non-finite state counts as a jackknife); None
+    when every trailer moves forward with |theta_i - theta_{i+1}| < :data:`JACKKNIFE_ANGLE`.
+    ``gains`` are the law's (k4 aside), ``parameters`` the controller's p, ``plant`` the plant's."""
+    if model_chain(model).n_robots < 2:
+        return None
     n = max(min(math.ceil(duration / KINEMATIC_STEP), MAX_POINTS - 1), 1)
     h = duration / n
-    times = np.arange(n) * h
-    steps = _kinematic_steps(model, law, kind, n)
+    times = np.arange(1, n + 1) * h  # the time of each row: the end of its step
+    steps, speeds = _kinematic_functions(model, law, kind, n)
     P = ref.reference_inputs(kind, params)
-    rows = np.array(steps(np.asarray(q0, dtype=float), times[None, :], h, P, np.asarray(gains, dtype=float),
-                          np.asarray(parameters, dtype=float), np.asarray(plant, dtype=float))).T  # (n, n_q)
-    N = rows.shape[1] - 2
-    theta = rows[:, 2:][:, ::-1]  # theta_1 .. theta_N
-    angles = np.abs(theta[:, :-1] - theta[:, 1:])
-    bad = ~(angles < JACKKNIFE_ANGLE)
-    if N < 2 or not bad.any():
-        return None
-    i = int(bad.any(axis=1).argmax())
-    return float(times[i] + h), int(bad[i].argmax()) + 1
+    k, p, pp = (np.asarray(v, dtype=float) for v in (gains, parameters, plant))
+    q = np.array(steps(np.asarray(q0, dtype=float), (times - h)[None, :], h, P, k, p, pp))  # (n_q, n)
+    v = np.array(speeds(q, times[None, :], np.tile(P[:, None], (1, n)), k, p, pp))  # (N - 1, n)
+    theta = q[2:][::-1]  # theta_1 .. theta_N
+    folded = ~(np.abs(theta[:-1] - theta[1:]) < JACKKNIFE_ANGLE)  # (N - 1, n); NaN counts
+    backward = v < 0
+    found = []
+    for bad, reverses in ((folded, False), (backward, True)):
+        if bad.any():
+            j = int(bad.any(axis=0).argmax())
+            found.append(TrailerProblem(float(times[j]), int(bad[:, j].argmax()) + 1, reverses))
+    return min(found, key=lambda f: f.time) if found else None
 
 
-__all__ = ["TurnBound", "JACKKNIFE_ANGLE", "has_trailer_bound", "lookahead_distance", "steady_turn_bound",
-           "tightest_turn", "kinematic_jackknife", "chain_parameters"]
+__all__ = ["TurnBound", "TrailerProblem", "JACKKNIFE_ANGLE", "has_trailer_bound", "lookahead_distance",
+           "steady_turn_bound", "tightest_turn", "trailer_problem"]

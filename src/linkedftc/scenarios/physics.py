@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from ..errors import UsageError
 from ..loop.feasibility import LINK_ANGLE_LIMIT, link_angle_problem
 from ..loop.holding import unholdable_window
-from ..loop.turning import has_trailer_bound, kinematic_jackknife, steady_turn_bound, tightest_turn
+from ..loop.turning import has_trailer_bound, steady_turn_bound, tightest_turn, trailer_problem
 from ..model.generated import model_chain
 from .loop_inputs import failure_schedule
 
@@ -58,8 +58,8 @@ def check_turns(sc: Scenario, origin: str) -> None:
     """Refuse a reference that turns tighter than the trailers of a law that leaves them free (its
     manifest's ``zero_dynamics``: the look-ahead law) can follow: where its tightest turn is below
     the steady bound (:func:`~linkedftc.loop.turning.steady_turn_bound`, the plant's geometry) and
-    the kinematic closed loop from the scenario's start jack-knifes a link within the run
-    (:func:`~linkedftc.loop.turning.kinematic_jackknife`).  ``allow_tight_turns = true`` lets it run."""
+    the kinematic closed loop from the scenario's start jack-knifes a link or backs a trailer within
+    the run (:func:`~linkedftc.loop.turning.trailer_problem`).  ``allow_tight_turns = true`` lets it run."""
     if sc.allow_tight_turns or not has_trailer_bound(sc.model, sc.law):
         return
     gains = sc.gains.law_values
@@ -68,17 +68,19 @@ def check_turns(sc: Scenario, origin: str) -> None:
     if radius >= bound.radius:
         return
     q0 = tuple(sc.initial.values[:len(model_chain(sc.model).coordinates)])
-    found = kinematic_jackknife(sc.model, sc.law, sc.reference.kind, tuple(sc.reference.params), tuple(gains),
-                                tuple(sc.parameters), tuple(sc.plant_parameters), q0, sc.duration)
-    if found is None:  # a turn too tight for a steady circle, but too short to fold the chain
+    found = trailer_problem(sc.model, sc.law, sc.reference.kind, tuple(sc.reference.params), tuple(gains),
+                            tuple(sc.parameters), tuple(sc.plant_parameters), q0, sc.duration)
+    if found is None:  # tighter than a steady turn allows, but too briefly to fold or back a trailer
         return
-    t, link = found
-    scale = math.ceil(bound.radius / radius * 1000) / 1000  # rounded up: the scaled reference passes
+    what = (f"robot {found.link + 1} would move backward from t = {found.time:.3g} s (link {found.link} then "
+            "unstable: it drifts towards a jackknife)" if found.reverses else
+            f"link {found.link} would jack-knife at t = {found.time:.3g} s")
+    scale = math.ceil(bound.radius / radius * 1000) / 1000  # rounded up: the scaled reference clears the bound
     raise UsageError(f"{origin}: [reference] kind = {sc.reference.kind!r} turns at radius {radius:.4g} m "
                      f"(t = {at:g} s), tighter than the {sc.law} law's trailers can follow: a steady turn needs "
-                     f">= {bound.radius:.4g} m (link {bound.link}, ell = {bound.ell:g} m), and link {link} would "
-                     f"jack-knife at t = {t:.3g} s; scale the reference up (its radii x {scale:g}), "
-                     "use shorter links, or set allow_tight_turns = true to simulate it anyway")
+                     f">= {bound.radius:.4g} m (link {bound.link}, ell = {bound.ell:g} m), and {what}; scale "
+                     f"the reference up (its radii x {scale:g}), use shorter links, or set allow_tight_turns = true "
+                     "to simulate it anyway")
 
 
 def check_holdable(sc: Scenario, origin: str) -> None:
