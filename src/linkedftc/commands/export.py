@@ -68,11 +68,11 @@ def setup_arguments(p: argparse.ArgumentParser) -> None:
 #: The scenario's tables (and top-level keys) each exported part is made of; a --set of another one
 #: has no effect on it -> why, said in one notice.
 PART_USES = {
-    "controller": frozenset({"name", "description", "model", "dt", "allow_noncompensable", "bank", "parameters",
-                             "reference", "controller", "gains", "switching", "monitor", "limits", "sampling",
-                             "initial", "noise"}),
+    "controller": frozenset({"name", "description", "model", "dt", "allow_noncompensable", "allow_tight_turns",
+                             "bank", "parameters", "reference", "controller", "gains", "switching", "monitor",
+                             "limits", "sampling", "initial", "noise"}),
     "plant": frozenset({"name", "description", "model", "dt", "duration", "parameters", "plant", "initial",
-                        "failures"}),
+                        "failures", "allow_tight_turns"}),
 }
 #: What --check adds to the controller's: the run in the loop it compares with `linkedftc simulate`.
 CHECK_USES = frozenset({"duration", "failures", "noise", "logging", "plant"})
