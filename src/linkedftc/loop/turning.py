@@ -40,8 +40,9 @@ from . import reference as ref
 JACKKNIFE_ANGLE = math.pi / 2
 #: The step of the kinematic integration (RK4), s: time constants are ell / v_d, d_i / v_i, 1 / kappa0.
 KINEMATIC_STEP = 0.02
-#: The most grid points of the reference's radius and of the kinematic integration.
-MAX_POINTS = 25001
+#: The most points of the reference's radius grid (as loop/feasibility.py's link angles) and of the
+#: kinematic integration (500 s at KINEMATIC_STEP).
+GRID_POINTS, MAX_POINTS = 10001, 25001
 
 
 @dataclass(frozen=True)
@@ -90,18 +91,25 @@ def steady_turn_bound(model: str, law: str, gains: tuple[float, ...], parameters
     return TurnBound(math.sqrt(ell * ell + worst), link, ell)
 
 
+@lru_cache(maxsize=16)
+def _signals(kind: str, n: int) -> ca.Function:
+    """ref(2) of ``kind`` mapped over n times: (t [1 x n], P) -> [9 x n] (built once per kind and size)."""
+    return ref.reference_function(kind, 2).map(n)
+
+
+@lru_cache(maxsize=64)
 def tightest_turn(kind: str, params: tuple[float, ...], duration: float, dt: float) -> tuple[float, float]:
     """(time, radius) of the reference's tightest turn |v_d / omega_d| on a grid of the run (10 dt
-    apart, at most :data:`MAX_POINTS` points): the first time within 1e-9 of the smallest radius
+    apart, at most :data:`GRID_POINTS` points): the first time within 1e-9 of the smallest radius
     (t = 0 on a circle); radius inf for a straight line."""
-    n = max(min(math.ceil(duration / (10 * dt)) + 1, MAX_POINTS), 2)
+    n = max(min(math.ceil(duration / (10 * dt)) + 1, GRID_POINTS), 2)
     times = np.linspace(0.0, duration, n)
-    r = ref.evaluate(kind, params, times)
+    r = np.array(_signals(kind, n)(times[None, :], ref.reference_inputs(kind, params)))
     with np.errstate(divide="ignore"):
-        radius = np.abs(r[:, 3]) / np.abs(r[:, 4])
+        radius = np.abs(r[3]) / np.abs(r[4])
     smallest = float(np.min(radius))
     k = int(np.argmax(radius <= smallest * (1 + 1e-9)))
-    return float(times[k]), float(radius[k])
+    return float(times[k]), smallest
 
 
 @lru_cache(maxsize=16)

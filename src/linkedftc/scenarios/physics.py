@@ -64,7 +64,7 @@ def check_turns(sc: Scenario, origin: str) -> None:
         return
     gains = sc.gains.law_values
     bound = steady_turn_bound(sc.model, sc.law, gains, sc.plant_parameters)
-    at, radius = tightest_turn(sc.reference.kind, sc.reference.params, sc.duration, sc.dt)
+    at, radius = tightest_turn(sc.reference.kind, tuple(sc.reference.params), sc.duration, sc.dt)
     if radius >= bound.radius:
         return
     q0 = tuple(sc.initial.values[:len(model_chain(sc.model).coordinates)])
