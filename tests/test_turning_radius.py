@@ -122,6 +122,12 @@ def test_allow_tight_turns_runs_it_anyway_and_survives_the_round_trip():
     assert "allow_tight_turns" not in load_scenario("offset-chain-3").to_dict()  # unchanged where not set
 
 
+def test_allow_tight_turns_without_a_trailer_bound_says_it_has_no_effect():
+    notices = load_scenario("paper", {"allow_tight_turns": True}).notices
+    assert any(n.startswith("allow_tight_turns = true (override): no effect, the paper law") for n in notices), notices
+    assert not any("allow_tight_turns" in n for n in load_scenario("offset-hitch", {"allow_tight_turns": True}).notices)
+
+
 def test_a_tight_turn_too_short_to_fold_the_chain_is_not_refused():
     load_scenario("offset-chain-3", _circle(2.4, duration=20.0))  # the jackknife would come at 23.3 s
     # the paper's figure eight on ten robots: 2.75 m against a steady bound of 5.12 m, but only briefly

@@ -20,6 +20,7 @@ from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING
 
 from ..loop.monitors import DEFAULT_MONITOR, MONITORS
+from ..loop.turning import has_trailer_bound
 from ..model.generated import DEFAULT_MODEL, available_models, model_chain, model_manifest
 from .overrides import STRUCTURAL_KEYS, apply_override, current_law, knows, model_change
 
@@ -299,6 +300,9 @@ def scenario_notices(sc: Scenario) -> list[str]:
         # (a seed written in a noise-free file, as the shipped twins keep it, is not asked for now)
         out.append(f"noise.seed = {sc.noise.seed} ({label}): no effect, every noise std is 0 "
                    "(set noise.std to draw noise)")
+    if sc.allow_tight_turns and not has_trailer_bound(sc.model, sc.law):
+        out.append(f"allow_tight_turns = true ({source_of('allow_tight_turns', sources)}): no effect, the "
+                   f"{sc.law} law leaves no trailer free (no zero_dynamics in its manifest), so no turn is checked")
     return out
 
 
