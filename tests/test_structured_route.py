@@ -129,7 +129,7 @@ def test_routes_and_long_chains():
     assert dv.redundancy_method["method"] == "structure (on-axle chain)"
     assert rule_row("10" + "0" * 17 + "1", dv.model.wheels, dv.redundancy_method["rule"])[1] == "generic"
     offset = derive(mdl.MODELS["offset-chain-3"], route="structured")
-    assert offset.redundancy_method["method"].startswith("numeric generic rank")
+    assert offset.redundancy_method["method"] == "structure (hinge offsets)"
 
 
 def test_runtime_reads_the_rule_for_an_unlisted_pattern():

@@ -9,9 +9,9 @@ not by enumerating 2^(2N) patterns (issue 19.2).
   at a point of a 'generic' row's singular set (default parameters, the other angles random)
   Bbar sigma must lose rank.  The rows of the patterns with at most ROWS_FAILED failed wheels are
   listed in the manifest as well.
-* With a hinge offset: the same patterns, each with its generic rank at random points (method
-  "numeric generic rank"); its singular set is not searched, and patterns with more failed wheels
-  are not analysed (the runtime refuses them as missing from the table).
+* With a hinge offset: the rule of :mod:`linkedftc.model.redundancy_offsets` (kind ``OFF_AXLE``, built by
+  :mod:`.offset_redundancy`), checked the same way: the generic ranks at random points, and at points
+  built on each generic row's singular sets A and B, Bbar sigma must lose rank.
 """
 
 from __future__ import annotations
@@ -22,9 +22,11 @@ import random
 
 import numpy as np
 
+from linkedftc.model.redundancy_offsets import offset_row
 from linkedftc.model.redundancy_rule import ON_AXLE, rule_row
 
 from ..description.chain import ChainModel
+from .offset_redundancy import offset_rule, singular_configurations
 from .redundancy import PatternRank, all_patterns
 from .structured import StructuredModel
 from .structured_checks import sample_points
@@ -33,6 +35,7 @@ from .structured_checks import sample_points
 ROWS_FAILED = 2
 #: Further random patterns the on-axle rule is checked on.
 CHECKED_RANDOM = 200
+TRIES = 5  # points drawn on a singular set before giving up on it (each must keep S regular)
 RANK_TOL = 1e-8  # sigma_2 / sigma_1 below this: rank < 2 (as redundancy.RANK_TOL)
 
 
@@ -78,15 +81,7 @@ def structural_table(st: StructuredModel) -> tuple[list[PatternRank], dict]:
         return max(_rank(B[:, cols]) if cols else 0 for B in bbars)
 
     if not model.on_axle:
-        rows = []
-        for sigma in listed:
-            rank = generic_rank(sigma)
-            rows.append(PatternRank(sigma, rank, "generic" if rank == 2 else "never",
-                                    "not searched (structured route, hinge offsets)" if rank == 2 else "everywhere",
-                                    model.wheels, "numeric generic rank (random points)"))
-        return rows, {"method": "numeric generic rank (random points)", "patterns": len(rows),
-                      "doc": f"patterns with at most {ROWS_FAILED} failed wheels: the generic rank of Bbar sigma at "
-                             f"{len(bbars)} random points; singular sets not searched, other patterns not analysed"}
+        return _offset_table(st, fB, generic_rank, listed, len(bbars))
     rule = on_axle_rule(model)
     rng = random.Random(19)
     n = len(model.wheels)
@@ -108,6 +103,63 @@ def structural_table(st: StructuredModel) -> tuple[list[PatternRank], dict]:
     return rows, {"method": "structure (on-axle chain)", "patterns": f"all 2^{n} by the rule; {len(rows)} rows listed "
                   f"(at most {ROWS_FAILED} failed wheels)", "checked": f"{len(checked)} patterns against the numeric "
                   "rank of Bbar sigma at random points and on their singular sets", "rule": rule}
+
+
+def _offset_table(st: StructuredModel, fB, generic_rank, listed, n_points: int) -> tuple[list[PatternRank], dict]:
+    """The rows and ``redundancy_method`` of a chain with hinge offsets: the rule of offset_redundancy.py, checked
+    against the generic rank at random points and against the rank at points of each generic row's sets A, B."""
+    model = st.model
+    rule = offset_rule(model)
+    rng = random.Random(19)
+    n = len(model.wheels)
+    checked = list(listed) + [tuple(rng.randint(0, 1) for _ in range(n)) for _ in range(CHECKED_RANDOM)]
+    params = [sample_points(st, 0)[0][1], sample_points(st, 1)[1][1]]  # the defaults, then random values
+    names = [p.name for p in model.declarations]
+    pars = [(p, dict(zip(names, map(float, p), strict=True))) for p in params]
+    on_sets = 0
+    for sigma in checked:
+        label = "".join(map(str, sigma))
+        rank, kind, _ = offset_row(label, model.wheels, rule)
+        if generic_rank(sigma) != rank:
+            raise RuntimeError(f"model {model.name!r}: the structural redundancy rule gives rank {rank} for sigma = "
+                               f"{label}, Bbar sigma has rank {generic_rank(sigma)} at {n_points} random points")
+        for p, par in pars if kind == "generic" else ():
+            for which in "AB":
+                for _ in range(TRIES):  # a point where S itself is (nearly) singular proves nothing: draw again
+                    phi = dict(singular_configurations(model, sigma, par, rng)).get(which)
+                    lost = None if phi is None else _loses_rank(fB, sigma, phi, p, rng)
+                    if phi is None or lost is not None:
+                        break
+                if lost is False:
+                    raise RuntimeError(f"model {model.name!r}: Bbar sigma keeps rank 2 on the singular set {which} "
+                                       f"of sigma = {label} (phi = {np.round(phi, 4).tolist()})")
+                on_sets += lost is True
+    rows = []
+    for sigma in listed:
+        rank, kind, where = offset_row("".join(map(str, sigma)), model.wheels, rule)
+        rows.append(PatternRank(sigma, rank, kind, where, model.wheels, "structure (hinge offsets)"))
+    return rows, {"method": "structure (hinge offsets)", "patterns": f"all 2^{n} by the rule; {len(rows)} rows "
+                  f"listed (at most {ROWS_FAILED} failed wheels)", "checked": f"{len(checked)} patterns against the "
+                  f"numeric rank of Bbar sigma at random points, and {on_sets} points of their singular sets",
+                  "rule": rule}
+
+
+def _loses_rank(fB, sigma, phi: np.ndarray, p, rng: random.Random) -> bool | None:
+    """rank(Bbar sigma) < 2 at the link angles ``phi`` (theta_N and P_N random); None where Bbar itself has
+    (nearly) rank < 2 there (S singular: no evidence either way)."""
+    N = len(phi) + 1
+    theta = [0.0] * (N + 1)
+    theta[N] = rng.uniform(-math.pi, math.pi)
+    for i in range(N - 1, 0, -1):
+        theta[i] = theta[i + 1] + phi[i - 1]
+    q = np.array([rng.uniform(-5, 5), rng.uniform(-5, 5), *[theta[i] for i in range(N, 0, -1)]])
+    B = np.array(fB(q, p))
+    full = np.linalg.svd(B, compute_uv=False)
+    if not np.all(np.isfinite(B)) or full[1] / full[0] < 1e-6:
+        return None
+    cols = [j for j, s in enumerate(sigma) if s]
+    sv = np.linalg.svd(B[:, cols], compute_uv=False)
+    return bool(len(sv) < 2 or sv[1] / sv[0] < RANK_TOL)
 
 
 def _singular_at(fB, rule: dict, sigma, model: ChainModel, q0, p0, rng: random.Random) -> bool:

@@ -172,14 +172,11 @@ def _redundancy(dv: Derived, pts: Sample, rng: np.random.Generator) -> Record:
     """The manifest's rule (or listed rows) against rank(Bbar sigma) at random points."""
     from linkedftc.model.redundancy_rule import rule_row
 
+    from ...reduction.offset_redundancy import offset_rule
     from ...reduction.redundancy_structure import on_axle_rule
 
     model, st = dv.model, dv.structured
-    if not model.on_axle:
-        return Record("redundancy", "(21) redundancy table", "verified",
-                      f"{len(dv.redundancy)} listed patterns, each its generic rank at random points during derive "
-                      "(hinge offsets: no rule to check against)")
-    rule = on_axle_rule(model)
+    rule = on_axle_rule(model) if model.on_axle else offset_rule(model)
     Bb = SXNumeric(st, "Bbar", ("q", "p"))(pts["q"], pts["p"])  # (n, 2, wheels)
     nw = len(model.wheels)
     bad = []

@@ -13,23 +13,34 @@ So robot 1's columns are [k_1, +-b_1] / r_1 (k_1 != 0) and every other wheel's c
 * one robot-1 wheel: rank 2 unless every working wheel of robots 2..N stops, i.e. on the set where
   each of their conditions holds (none works: never; both wheels of one robot: always).
 
-The derivation checks the rule against the numeric rank of Bbar sigma at random points
+A chain with hinge offsets has a rule of its own (:mod:`.redundancy_offsets`, kind ``OFF_AXLE``);
+:data:`RULES` holds both.  The derivation checks the rule against the numeric rank of Bbar sigma at random points
 (derivation/redundancy_structure.py); the manifest lists the rows of the patterns with at most
 two failed wheels as well.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
+
+from .redundancy_offsets import OFF_AXLE, offset_row
 
 #: The rule's kind this module evaluates (manifest ``redundancy_rule.kind``).
 ON_AXLE = "on-axle chain"
 
 
 def rule_row(label: str, wheels: tuple[str, ...], rule: dict[str, Any]) -> tuple[int, str, str]:
-    """``(rank, kind, singular_set)`` of the pattern ``label`` (one digit per wheel of ``wheels``)."""
-    if rule.get("kind") != ON_AXLE:
-        raise ValueError(f"redundancy rule of kind {rule.get('kind')!r}: only {ON_AXLE!r} is known")
+    """``(rank, kind, singular_set)`` of the pattern ``label`` (one digit per wheel of ``wheels``), by the rule's
+    kind: :data:`ON_AXLE` (this module) or :data:`OFF_AXLE` (:mod:`.redundancy_offsets`)."""
+    row = RULES.get(str(rule.get("kind")))
+    if row is None:
+        raise ValueError(f"redundancy rule of kind {rule.get('kind')!r}: only {', '.join(map(repr, RULES))} are known")
+    return row(label, wheels, rule)
+
+
+def on_axle_row(label: str, wheels: tuple[str, ...], rule: dict[str, Any]) -> tuple[int, str, str]:
+    """``(rank, kind, singular_set)`` of the pattern ``label`` by the rule of kind :data:`ON_AXLE`."""
     healthy = [w for w, c in zip(wheels, label, strict=True) if c == "1"]
     front = [w for w in healthy if w in rule["front_wheels"]]
     rest = [w for w in healthy if w not in rule["front_wheels"]]
@@ -48,4 +59,8 @@ def rule_row(label: str, wheels: tuple[str, ...], rule: dict[str, Any]) -> tuple
     return 2, "generic", "[" + ", ".join(shown) + "]" if len(shown) > 1 else shown[0]
 
 
-__all__ = ["rule_row", "ON_AXLE"]
+#: The rules by kind (the manifest's ``redundancy_rule.kind``).
+RULES: dict[str, Callable[[str, tuple[str, ...], dict[str, Any]], tuple[int, str, str]]] = {
+    ON_AXLE: on_axle_row, OFF_AXLE: offset_row}
+
+__all__ = ["rule_row", "on_axle_row", "RULES", "ON_AXLE", "OFF_AXLE"]
