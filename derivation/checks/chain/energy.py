@@ -7,7 +7,10 @@ With tau = 0 the constraint forces do no work (S^T A^T = 0), so along any motion
 (D = 0 without friction: T is conserved).  The state (q, eta, D) is integrated with RK4
 (qdot = S eta (7), eta_dot = M1bar^-1 rhs (50), Ddot = sum_j c_j phi_dot_j^2) from random
 admissible states, vectorised over the trajectories.  A trajectory that comes within
-STOP_ANGLE of a singular configuration |theta_i - theta_{i+1}| = pi/2 is stopped there.
+STOP_ANGLE of a singular configuration is stopped there: where psi_i = pi/2 for a link, with
+psi_i = phi_i - atan(e_i f_i), f_1 = 0, f_{i+1} = tan(psi_i) / d_i (structured.py: c_i + e_i f_i s_i
+= cos(psi_i) / cos(atan(e_i f_i)) = 0 is the chain's kinematic singularity); on an axle psi_i = phi_i =
+theta_i - theta_{i+1}, and with hinge offsets the singularity lies inside |phi_i| < pi/2.
 """
 
 from __future__ import annotations
@@ -55,6 +58,20 @@ def unforced_flow(dv, model: ChainModel):
     return flow, fM1
 
 
+def kinematic_angles(model: ChainModel, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """psi_i (module docstring), shape (N - 1, n): the kinematics are singular where some |psi_i| = pi/2."""
+    phis = relative_angles(model, q)
+    names = [d.name for d in model.declarations]
+    f = np.zeros(phis.shape[1:])
+    out = []
+    for phi, lk in zip(phis, model.links, strict=True):
+        e = p[names.index(lk.e.name)] if lk.e is not None else 0.0
+        psi = phi - np.arctan(e * f)
+        out.append(psi)
+        f = np.tan(psi) / p[names.index(lk.d.name)]
+    return np.array(out).reshape(phis.shape)
+
+
 def energy_balance(dv, rng: np.random.Generator, n: int = N_TRAJECTORIES, dt: float = DT,
                    duration: float = DURATION, flow=None, model: ChainModel | None = None) -> Balance:
     """Integrate the unforced chain from ``n`` random states; the worst drift of T + D.  ``flow``: (f, M1bar) as
@@ -83,9 +100,9 @@ def energy_balance(dv, rng: np.random.Generator, n: int = N_TRAJECTORIES, dt: fl
         q = np.where(live, q + step[0], q)
         eta = np.where(live, eta + step[1], eta)
         D = np.where(live, D + step[2], D)
-        live &= np.all(np.abs(relative_angles(model, q)) < STOP_ANGLE, axis=0)
+        live &= np.all(np.abs(kinematic_angles(model, q, p)) < STOP_ANGLE, axis=0)
         drift = np.where(live, np.maximum(drift, np.abs(kinetic(q, eta) + D - T0) / T0), drift)
     return Balance(float(np.max(drift)), (float(np.min(D / T0)), float(np.max(D / T0))), int(np.sum(~live)), steps)
 
 
-__all__ = ["energy_balance", "Balance", "TOL"]
+__all__ = ["energy_balance", "kinematic_angles", "Balance", "TOL"]

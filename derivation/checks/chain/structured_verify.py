@@ -120,7 +120,9 @@ def _energy(st: StructuredModel, rng: np.random.Generator) -> Record:
     good = b.drift <= ENERGY_TOL and (lo > 1e-3 if friction else hi == 0)
     what = ("unforced motion: T(t) + dissipated energy = T(0)" if friction
             else "unforced motion conserves the kinetic energy T = 1/2 eta^T M1bar eta")
-    stopped = f"; {b.stopped} stopped early, where some |theta_i - theta_i+1| > {STOP_ANGLE} rad" if b.stopped else ""
+    where = ("|theta_i - theta_i+1|" if st.model.on_axle else
+             "|psi_i| (near the kinematic singularity: psi_i = theta_i - theta_i+1 - atan(e_i f_i), energy.py)")
+    stopped = f"; {b.stopped} stopped early, where some {where} > {STOP_ANGLE} rad" if b.stopped else ""
     return Record("energy", what, _ok(good),
                   f"max relative drift of T + D {b.drift:.1e} (tolerance {ENERGY_TOL:g}) over {b.steps} RK4 steps of "
                   f"{DT} s of the structured reduced dynamics, tau = 0, from {N_TRAJECTORIES} random states{stopped}")
