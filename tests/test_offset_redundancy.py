@@ -172,6 +172,18 @@ def test_a_bank_pattern_the_rule_calls_never_is_refused_in_one_line_with_exit_2(
     assert "both wheels of Robots 1, 2, 3 failed" in err[0] and not (tmp_path / "run").exists()
 
 
+def test_an_offset_the_rule_rests_on_set_to_zero_is_refused_with_exit_2(tmp_path, capsys):
+    """With e1 = 0 omega_1 would reach robot 1 only, and the bank's "0011111111" would be never compensable."""
+    assert main(["simulate", "offset-chain-5", "--set", "parameters.e1=0", "--no-plots", "--out",
+                 str(tmp_path / "run")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "parameters.e1 = 0: the redundancy rule (21) of model 'offset-chain-5' holds for e1, e2 != 0" in line
+    assert not (tmp_path / "run").exists()
+    wheels = tuple(model_manifest("offset-chain-5")["chain"]["wheels"])
+    axle = offset_rule(_chain([None, 0.15, None, 0.15]))  # e1 = 0: the same chain with link 1 on the axle
+    assert offset_row("0011111111", wheels, axle)[1] == "never"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["offset-chain-5", "offset-chain-5-noise-free"])
 def test_simulate_offset_chain_5_passes_its_verdict(name, tmp_path, loop_cache):

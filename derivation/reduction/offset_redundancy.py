@@ -45,7 +45,9 @@ def offset_rule(model: ChainModel) -> dict:
     links = [{"angle": f"{a} - {b}", "d": lk.d.name, "e": lk.e.name if lk.e is not None else None}
              for lk, a, b in zip(model.links, model.theta[:-1], model.theta[1:], strict=True)]
     k = reached(model)
-    return {"kind": OFF_AXLE, "robots": model.n_robots, "reached": k, "wheels": wheels, "links": links,
+    offsets = [lk.e.name for lk in model.links[:k - 1] if lk.e is not None]  # the reach rests on these != 0
+    return {"kind": OFF_AXLE, "robots": model.n_robots, "reached": k, "offsets": offsets, "wheels": wheels,
+            "links": links,
             "doc": f"rank(Bbar sigma) from the chain's structure (linkedftc/model/redundancy_offsets.py): omega_1 "
                    f"reaches robots 1..{k} (the hinges ahead of them are off the axles); a wheel stops where its "
                    "robot's curvature kappa_i = omega_i/v_i is -1/b_i (r) or +1/b_i (l), and kappa_(i+1) = "

@@ -63,6 +63,12 @@ def _sets(working: list[str], rule: dict[str, Any], a_exists: bool, b_exists: bo
     return " or ".join(parts) + " (kappa_(i+1) = tan(theta_i - theta_(i+1) - atan(e_i kappa_i))/d_i)"
 
 
+def zeroed_offsets(rule: dict[str, Any], values: dict[str, float]) -> list[str]:
+    """The hinge offsets the rule's reach rests on (``rule["offsets"]``: those of links 1..k-1) that the
+    parameter ``values`` (by name) set to 0: with e_i = 0 omega_1 no longer reaches past link i."""
+    return [e for e in rule.get("offsets", ()) if float(values.get(e, 1.0)) == 0.0]
+
+
 def singular_sets(label: str, wheels: tuple[str, ...], rule: dict[str, Any]) -> tuple[str, ...]:
     """Which of the singular sets A and B (module docstring) a pattern with >= 2 working wheels, one of a reached
     robot at least and no reached robot with both, has: ``("A", "B")``, ``("A",)``, ``("B",)`` or ``()``
@@ -94,4 +100,4 @@ def offset_row(label: str, wheels: tuple[str, ...], rule: dict[str, Any]) -> tup
     return 2, "generic", _sets(working, rule, "A" in sets, "B" in sets)
 
 
-__all__ = ["offset_row", "singular_sets", "OFF_AXLE"]
+__all__ = ["offset_row", "singular_sets", "zeroed_offsets", "OFF_AXLE"]

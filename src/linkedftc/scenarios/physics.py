@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING
 from ..errors import UsageError
 from ..loop.feasibility import LINK_ANGLE_LIMIT, link_angle_problem
 from ..loop.holding import unholdable_window
-from ..model.generated import model_chain
+from ..model.generated import model_chain, model_manifest
+from ..model.redundancy_offsets import OFF_AXLE, zeroed_offsets
 from .loop_inputs import failure_schedule
 
 if TYPE_CHECKING:  # for annotations: scenario.py calls this module (tests/test_layout.py)
@@ -28,6 +29,19 @@ def check_physics(sc: Scenario, origin: str) -> None:
     (:func:`check_holdable`).  ``origin`` names the scenario in the message ("scenario paper.toml")."""
     check_feasible(sc, origin)
     check_holdable(sc, origin)
+    check_reach(sc, origin)
+
+
+def check_reach(sc: Scenario, origin: str) -> None:
+    """Refuse model parameters that set to 0 a hinge offset the model's redundancy rule for offsets rests on
+    (linkedftc/model/redundancy_offsets.py): the bank and failures were judged with omega_1 reaching past it."""
+    rule = model_manifest(sc.model).get("redundancy_rule", {})
+    if rule.get("kind") != OFF_AXLE or not (zeroed := zeroed_offsets(rule, sc.parameter_dict())):
+        return
+    k = rule["reached"]
+    raise UsageError(f"{origin}: parameters.{zeroed[0]} = 0: the redundancy rule (21) of model {sc.model!r} "
+                     f"holds for {', '.join(rule['offsets'])} != 0 (omega_1 reaches robots 1..{k} through those "
+                     f"hinges); give {zeroed[0]} a value other than 0, or derive a model with that hinge on the axle")
 
 
 def check_feasible(sc: Scenario, origin: str) -> None:
