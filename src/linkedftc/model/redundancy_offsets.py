@@ -13,8 +13,9 @@ A chain derived by the structured route with hinge offsets carries ``redundancy_
   k the first link on an axle (N if none; derivation/reduction/structured.py: g_{i+1} = 0 behind it):
   the wheels of robots k+1..N ("trailing") have Bbar columns [t_j, 0], and their curvatures are the
   configuration's, the same in every motion but one.
-* A robot at rest puts the hinge ahead of it at rest, so the robots behind it rest too (d > 0); a
-  hinge off the axle at rest puts the robot ahead at rest.  So a reached robot rests only if the
+* A robot at rest holds the hinge behind it (H_i, on robot i) at rest, so the robots behind it rest
+  too (d > 0: robot i+1 could only turn about H_i, which its no-slip row forbids); a hinge off the
+  axle at rest puts the robot ahead of it at rest (e_i != 0).  So a reached robot rests only if the
   chain does, and a trailing robot rests only in the motion v_N = 0 (call it the omega_1-motion):
   there robots k+1..N rest and robot k turns about its axle midpoint P_k (kappa_k = inf).
 
@@ -60,7 +61,8 @@ def _sets(working: list[str], rule: dict[str, Any], a_exists: bool, b_exists: bo
         rest = f"robot {n}" if k + 1 == n else f"robots {k + 1}-{n}"
         parts.append(f"[the motion v{n} = 0 ({rest} at rest, kappa_{k} = inf): "
                      + ", ".join(_stop(w, rule) for w in reached) + "]")
-    return " or ".join(parts) + " (kappa_(i+1) = tan(theta_i - theta_(i+1) - atan(e_i kappa_i))/d_i)"
+    return " or ".join(parts) + (" (kappa_i = omega_i/v_i; kappa_(i+1) = tan(theta_i - theta_(i+1) - atan(e_i kappa_i))"
+                                 "/d_i)")
 
 
 def zeroed_offsets(rule: dict[str, Any], values: dict[str, float]) -> list[str]:
