@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 
 from linkedftc.cli import main
+from linkedftc.derivation.checks.chain.energy import kinematic_angles
+from linkedftc.derivation.checks.chain.points import configurations_at, default_parameters, relative_angles
 from linkedftc.derivation.description import model as mdl
 from linkedftc.derivation.description.reader import read_description
 from linkedftc.derivation.reduction import offset_redundancy
@@ -182,6 +184,23 @@ def test_an_offset_the_rule_rests_on_set_to_zero_is_refused_with_exit_2(tmp_path
     wheels = tuple(model_manifest("offset-chain-5")["chain"]["wheels"])
     axle = offset_rule(_chain([None, 0.15, None, 0.15]))  # e1 = 0: the same chain with link 1 on the axle
     assert offset_row("0011111111", wheels, axle)[1] == "never"
+
+
+def test_the_energy_checks_stop_angle_is_the_kinematic_singularity():
+    """psi_i = phi_i on an axle (on-axle chains stop as before); with offsets |psi_2| = pi/2 exactly where the
+    heading-rate determinant of offset-chain-3, d1 cos phi1 cos phi2 + e2 sin phi1 sin phi2, vanishes."""
+    axle = mdl.uniform_chain(5)
+    phis = np.array([[0.3, -1.2], [0.1, 0.4], [-0.7, 1.25], [1.0, 0.0]])
+    q = configurations_at(axle, phis)
+    assert np.array_equal(kinematic_angles(axle, q, default_parameters(axle, 2)), relative_angles(axle, q))
+    model = mdl.MODELS["offset-chain-3"]
+    p = default_parameters(model, 3)
+    d1, e2 = (float(model.declarations[[d.name for d in model.declarations].index(n)].default) for n in ("d1", "e2"))
+    phi1 = np.array([0.4, 0.7, -1.0])
+    phi2 = np.arctan(-d1 * np.cos(phi1) / (e2 * np.sin(phi1)))
+    q = configurations_at(model, np.vstack([phi1, phi2]))
+    psi = kinematic_angles(model, q, p)
+    assert np.allclose(np.cos(psi[1]), 0, atol=1e-12) and np.array_equal(psi[0], relative_angles(model, q)[0])
 
 
 @pytest.mark.slow
