@@ -35,6 +35,9 @@ from .structured_checks import sample_points
 ROWS_FAILED = 2
 #: Further random patterns the on-axle rule is checked on.
 CHECKED_RANDOM = 200
+#: And, for a chain with hinge offsets, random patterns with at most one working wheel per robot (whose rows
+#: are mostly generic: a uniformly random pattern of 20 wheels leaves both wheels of no robot with p = 0.06).
+CHECKED_GENERIC = 50
 TRIES = 5  # points drawn on a singular set before giving up on it (each must keep S regular)
 RANK_TOL = 1e-8  # sigma_2 / sigma_1 below this: rank < 2 (as redundancy.RANK_TOL)
 
@@ -113,6 +116,7 @@ def _offset_table(st: StructuredModel, fB, generic_rank, listed, n_points: int) 
     rng = random.Random(19)
     n = len(model.wheels)
     checked = list(listed) + [tuple(rng.randint(0, 1) for _ in range(n)) for _ in range(CHECKED_RANDOM)]
+    checked += [_one_per_robot(model.n_robots, rng) for _ in range(CHECKED_GENERIC)]  # mostly generic rows
     params = [sample_points(st, 0)[0][1], sample_points(st, 1)[1][1]]  # the defaults, then random values
     names = [p.name for p in model.declarations]
     pars = [(p, dict(zip(names, map(float, p), strict=True))) for p in params]
@@ -142,6 +146,11 @@ def _offset_table(st: StructuredModel, fB, generic_rank, listed, n_points: int) 
                   f"listed (at most {ROWS_FAILED} failed wheels)", "checked": f"{len(checked)} patterns against the "
                   f"numeric rank of Bbar sigma at random points, and {on_sets} points of their singular sets",
                   "rule": rule}
+
+
+def _one_per_robot(n_robots: int, rng: random.Random) -> tuple[int, ...]:
+    """A random pattern with at most one working wheel per robot (r, l or none)."""
+    return tuple(v for _ in range(n_robots) for v in rng.choice(((1, 0), (0, 1), (0, 0))))
 
 
 def _loses_rank(fB, sigma, phi: np.ndarray, p, rng: random.Random) -> bool | None:
