@@ -588,3 +588,17 @@ def test_absent_scheduler_fails_fast_and_runs_nothing(small_spec, tmp_path, cli_
     assert lines[0].startswith("linkedftc sweep: error: no Dask scheduler answers at " + address)
     assert elapsed < 12, elapsed
     assert not (tmp_path / "out").exists()
+
+
+def test_heatmap_over_noise_seeds_reads_the_runs(tmp_path):
+    """A heatmap with noise.seed as an axis: the aggregated points average the seeds away, so each cell is
+    read from the runs (it used to end the sweep with KeyError 'noise.seed' after the runs)."""
+    from linkedftc.batch.plots import heatmap
+
+    spec = load_sweep(write_file(tmp_path, "s.toml", 'base = "paper-noise-free"\n[grid]\n"noise.seed" = [1, 2]\n'
+                                 '"switching.gamma" = [1.0, 3.0]\n[analysis]\nheatmap = { x = "switching.gamma", '
+                                 'y = "noise.seed", metric = "max_final_error" }\n'))
+    rows = [{"noise.seed": s, "switching.gamma": g, "max_final_error": 0.1 * s + g} for s in (1, 2) for g in (1.0, 3.0)]
+    agg = [{"switching.gamma": g, "max_final_error_mean": 0.15 + g} for g in (1.0, 3.0)]  # no seed: averaged
+    path = heatmap(spec, agg, tmp_path, rows)
+    assert path is not None and path.stat().st_size > 1000

@@ -88,6 +88,10 @@ def _numeric(values) -> bool:
     return all(is_number_text(v) for v in values)
 
 
+#: The field of the sensor-noise seed: Monte-Carlo repetitions, averaged over in the aggregated table.
+SEED_FIELD = "noise.seed"
+
+
 def heatmap(spec: SweepSpec, agg: list[dict], folder: Path, rows: list[dict] | None = None) -> Path | None:
     """The [analysis] heatmap (the mean of a metric over two grid axes) as heatmap.png; None when the spec asks for
     none."""
@@ -95,9 +99,11 @@ def heatmap(spec: SweepSpec, agg: list[dict], folder: Path, rows: list[dict] | N
     if not hm:
         return None
     xs, ys = spec.grid[hm["x"]], spec.grid[hm["y"]]
-    metric = f"{hm['metric']}_mean"
+    # The aggregated points average over noise.seed (batch/metrics.aggregate): an axis of seeds reads the runs.
+    by_seed = SEED_FIELD in (hm["x"], hm["y"]) and rows is not None
+    points, metric = (rows, hm["metric"]) if by_seed else (agg, f"{hm['metric']}_mean")
     Z = np.full((len(ys), len(xs)), np.nan)
-    for a in agg:
+    for a in points or ():
         try:
             i, j = ys.index(_cast(a[hm["y"]], ys)), xs.index(_cast(a[hm["x"]], xs))
         except ValueError:
