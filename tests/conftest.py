@@ -1,7 +1,12 @@
-"""Shared fixtures: the derivation is computed once per test session; one cache of compiled loops."""
+"""Shared fixtures: each derivation (and the paper check) is computed once per test run, one cache of
+compiled loops; the processes of a run (pytest-xdist's workers) share both, so no worker derives a
+model or compiles a loop that another has already (docs/choices.md, "The default test run's time")."""
 
 from __future__ import annotations
 
+import os
+import pickle
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -26,17 +31,55 @@ def shipped_models(*, fast_only: bool = False) -> list:
             for m in MODELS if not (fast_only and m in SLOW_MODELS) and route_of(MODELS[m]) == "closed form"]
 
 
+def _run_folder(tmp_path_factory) -> Path:
+    """The folder every process of this test run shares: under pytest-xdist each worker's basetemp
+    is a folder of the controller's (``popen-gw0``, ...), so its parent; else this process's basetemp."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
+@pytest.fixture(scope="session")
+def shared_folder(tmp_path_factory) -> Path:
+    """A folder of this test run's, shared by its processes (derivations, the paper check, loops)."""
+    return _run_folder(tmp_path_factory)
+
+
+def _computed_once(path: Path, compute: Callable[[], object]) -> object:
+    """``compute()``, pickled at ``path`` by the first process of the run that asks, loaded by the
+    others (waiting for it under ``path``.lock meanwhile)."""
+    from linkedftc.locks import FileLock
+
+    with FileLock(path.with_suffix(".lock")) as lock:
+        lock.acquire(wait=True)
+        if path.exists():
+            return pickle.loads(path.read_bytes())
+        value = compute()
+        tmp = path.with_suffix(".part")
+        tmp.write_bytes(pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
+        tmp.replace(path)
+        return value
+
+
 _DERIVED: dict = {}
 
 
 @pytest.fixture(scope="session")
-def derived():
-    """``derived(name)``: the model's derivation, computed once per test session."""
+def derived(shared_folder):
+    """``derived(name)``: the model's derivation, computed once per test run: the first process that
+    asks derives it (``derive(name)``, identities checked) and keeps it in the run's own derivation
+    cache (``derivation_cache.obtain``, its lock and pickle); the other processes load it from there."""
     from linkedftc.derivation.derive import derive
+    from linkedftc.derivation.description.model import MODELS
+    from linkedftc.derivation.emission import derivation_cache
+
+    folder = shared_folder / "derivations"
 
     def get(name: str):
         if name not in _DERIVED:
-            _DERIVED[name] = derive(name)
+            with pytest.MonkeyPatch.context() as mp:  # the run's folder, not the session's loop cache
+                mp.setenv("LINKEDFTC_CACHE", str(folder))
+                got = derivation_cache.obtain(MODELS[name], lambda: derive(name))
+            _DERIVED[name] = got.derived
         return _DERIVED[name]
 
     return get
@@ -53,12 +96,12 @@ def friction(derived):
 
 
 @pytest.fixture(scope="session")
-def paper_sections(nominal):
-    """The paper check of the nominal derivation, by section (verify.run_sections), computed once
-    for test_verify.py and test_verify_render.py (about 15 s)."""
+def paper_sections(derived, shared_folder):
+    """The paper check of the nominal derivation, by section (verify.run_sections), computed once per
+    test run for test_verify.py and test_verify_render.py (about 15 s), which may run in two processes."""
     from linkedftc.derivation.checks.paper import verify
 
-    return verify.run_sections(nominal)
+    return _computed_once(shared_folder / "paper-sections.pickle", lambda: verify.run_sections(derived("nominal")))
 
 
 @pytest.fixture(scope="session")
@@ -89,9 +132,10 @@ def random_parameters(rng: np.random.Generator, model: str = "nominal") -> np.nd
 
 
 @pytest.fixture(scope="session")
-def loop_cache(tmp_path_factory) -> Path:
-    """The session's cache of compiled loops, shared by every test that runs the loop."""
-    folder = tmp_path_factory.getbasetemp() / "linkedftc-cache"
+def loop_cache(shared_folder) -> Path:
+    """The test run's cache of compiled loops, shared by every test that runs the loop and by every
+    process of the run (the cache is lock-protected: a loop is compiled once per run, as in CI)."""
+    folder = shared_folder / "linkedftc-cache"
     folder.mkdir(exist_ok=True)
     return folder
 
@@ -103,3 +147,30 @@ def _session_loop_cache(loop_cache):
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("LINKEDFTC_CACHE", str(loop_cache))
         yield
+
+
+@pytest.fixture
+def main_here(monkeypatch, capsys):
+    """``main_here(*args, cwd=None)``: ``linkedftc ARGS`` run in this process (``linkedftc.cli.main``,
+    argparse's exits included, in ``cwd`` if given), as a ``CompletedProcess`` (returncode, stdout,
+    stderr) like the subprocess's.  For tests of what a command says, exits with and writes: the same
+    code path without an interpreter's start and imports (~1 s each); what only a process shows
+    (signals, the interpreter's exit) keeps its subprocess tests, and each file that moved keeps a few."""
+    import subprocess
+
+    from linkedftc.cli import main
+
+    def run(*args, cwd: Path | None = None) -> subprocess.CompletedProcess:
+        argv = [str(a) for a in args]
+        with monkeypatch.context() as mp:
+            if cwd is not None:
+                mp.chdir(cwd)
+            capsys.readouterr()
+            try:
+                code = main(argv)
+            except SystemExit as exc:  # argparse's usage errors, --help and --version
+                code = exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 1
+            out, err = capsys.readouterr()
+        return subprocess.CompletedProcess(["linkedftc", *argv], code, out, err)
+
+    return run

@@ -147,10 +147,10 @@ def test_wheel_states_and_the_wheels_the_law_drives():
         [1, 1, 1, 1], [0, 1, 0, 1], [1, 1, 0, 0], [0, 0, 0, 0]]
 
 
-def test_not_a_run_folder(tmp_path):
+def test_not_a_run_folder(tmp_path, main_here):
     (tmp_path / "notes.txt").write_text("mine")
     for target in (tmp_path, tmp_path / "missing"):
-        proc = _cli(target)
+        proc = main_here("animate", target)
         assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
         assert "linkedftc animate: error:" in proc.stderr and "linkedftc simulate" in proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
@@ -197,8 +197,9 @@ def test_an_existing_file_is_replaced_only_with_force(run_copy):
     (["--out", "x.avi"], ".mp4 or a .gif"),
     (["--gif", "--out", "x.mp4"], "--gif"),
 ])
-def test_bad_options(run_copy, args, says):
-    proc = _cli(run_copy, *args, cwd=run_copy)
+def test_bad_options(run_copy, main_here, args, says):
+    """In-process (main_here); the process's own exit 2 is test_a_run_of_an_older_version_names_it_and_the_fix's."""
+    proc = main_here("animate", run_copy, *args, cwd=run_copy)
     assert proc.returncode == 2 and says in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr
     assert not (run_copy / "animation.mp4").exists() and _leftovers(run_copy) == []

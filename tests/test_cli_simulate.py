@@ -1,7 +1,8 @@
 """`linkedftc simulate` and `linkedftc scenarios` as a user runs them (subprocesses).
 
-Outputs (files, --mat, --no-plots), --force, one-line usage errors (exit 2, nothing written),
-a diverging run (exit 3, results kept).  All runs share one cache of compiled loops.
+Outputs (files, --mat, --no-plots), --force, one-line usage errors (exit 2, nothing written; in-process,
+a few also as subprocesses), a diverging run (exit 3, results kept).  All runs share one cache of
+compiled loops.
 """
 
 from __future__ import annotations
@@ -258,15 +259,22 @@ BAD = {
 }
 
 
-@pytest.mark.parametrize("case", list(BAD))
-def test_bad_input_is_a_one_line_usage_error(cli, tmp_path, case):
+#: The cases also run as ``python -m linkedftc`` processes (a file's mistake, an option's, an unknown name);
+#: every case runs in-process (``main_here``: the same messages, exit codes and files, ~1 s less each).
+SUBPROCESS_CASES = ("wrong-type", "gain-zero", "unknown-scenario")
+
+
+@pytest.mark.parametrize(("case", "how"), [(c, "in-process") for c in BAD]
+                         + [(c, "subprocess") for c in SUBPROCESS_CASES])
+def test_bad_input_is_a_one_line_usage_error(cli, main_here, tmp_path, case, how):
     text, args, words = BAD[case]
     if text is not None:
         path = tmp_path / "bad.toml"
         path.write_text(text())
         args = (path.name, *args)
     out = tmp_path / "out"
-    proc = cli("simulate", *args, "--out", out, "--quiet")
+    run = cli if how == "subprocess" else lambda *a: main_here(*a, cwd=tmp_path)
+    proc = run("simulate", *args, "--out", out, "--quiet")
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr
