@@ -3,6 +3,8 @@
 Each generating subprocess takes ~7 s per model, so only the friction model is generated,
 three times in all: one write (module fixture), then a fresh --check and a --check of an
 edited copy, side by side.  Every call passes --out, so the checkout's generated/ is never touched.
+The refusals before any derivation run in-process (``main_here``: the same lines and exit codes
+without ~2.5 s of imports each); the first usage error and every generating call stay processes.
 The write and the checks run under different PYTHONHASHSEEDs: the output must not depend
 on hash order.
 """
@@ -67,24 +69,24 @@ def test_no_subcommand_is_a_usage_error():
 
 
 @pytest.mark.parametrize("args", [["--bogus"], ["derive", "--bogus"], ["frobnicate"]])
-def test_unknown_option_or_command_is_a_usage_error(args):
-    assert_clean_error(linkedftc(*args), 2, "linkedftc")
+def test_unknown_option_or_command_is_a_usage_error(args, main_here):
+    assert_clean_error(main_here(*args), 2, "linkedftc")
 
 
-def test_unknown_model_lists_the_models(tmp_path):
+def test_unknown_model_lists_the_models(tmp_path, main_here):
     out = tmp_path / "out"
-    res = linkedftc("derive", "--model", "nonexistent", "--out", str(out))
+    res = main_here("derive", "--model", "nonexistent", "--out", str(out))
     line = assert_clean_error(res, 2, "linkedftc derive")
     assert res.stderr.strip() == line, "exactly one line"
     assert "nonexistent" in line and "nominal" in line and "friction" in line
     assert not out.exists()
 
 
-def test_out_that_is_a_file_is_refused(tmp_path):
+def test_out_that_is_a_file_is_refused(tmp_path, main_here):
     target = tmp_path.resolve() / "a_file"
     target.write_text("keep me\n")
     for extra in ([], ["--force"]):
-        res = linkedftc("derive", "--model", "friction", "--out", str(target), *extra)
+        res = main_here("derive", "--model", "friction", "--out", str(target), *extra, cwd=ROOT)
         line = assert_clean_error(res, 2, "linkedftc derive")
         assert res.stderr.strip() == line and str(target) in line
     assert target.read_text() == "keep me\n"
