@@ -144,11 +144,15 @@ def test_a_digital_memory_monitor_keeps_the_true_law_under_noise():
     ("slip.mu=0", "[slip] mu = 0: must be > 0"),
     ("slip.load_share=1.5", "[slip] load_share = 1.5: a share of the robot's weight: must be in (0, 1]"),
 ])
-def test_bad_sampling_and_slip_settings_are_refused_in_one_line(tmp_path, setting, message):
+def test_bad_sampling_and_slip_settings_are_refused_in_one_line(tmp_path, main_here, setting, message):
+    """In-process (main_here), the first also as a ``python -m linkedftc`` process."""
     extra = ["--set", "sampling.period=0.01"] if setting.startswith("sampling.delay") else []
-    proc = subprocess.run([sys.executable, "-m", "linkedftc", "simulate", "paper-noise-free", *extra, "--set", setting,
-                           "--out", str(tmp_path / "run"), "--quiet"], capture_output=True, text=True,
-                          env=dict(os.environ), timeout=120)
+    args = ["simulate", "paper-noise-free", *extra, "--set", setting, "--out", str(tmp_path / "run"), "--quiet"]
+    if setting == "sampling.period=0.0015":
+        proc = subprocess.run([sys.executable, "-m", "linkedftc", *args], capture_output=True, text=True,
+                              env=dict(os.environ), timeout=120)
+        assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and message in proc.stderr, proc.stderr
+    proc = main_here(*args)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert message in proc.stderr

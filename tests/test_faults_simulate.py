@@ -292,9 +292,10 @@ BAD_OUT = {
 }
 
 
-@pytest.mark.parametrize("case", list(BAD_OUT))
-def test_bad_out_is_refused_before_any_work(case, tmp_path):
-    """Refused at once: the empty cache given to the run stays empty (nothing was compiled)."""
+@pytest.mark.parametrize(("case", "how"), [(c, "in-process") for c in BAD_OUT] + [("is-a-file", "subprocess")])
+def test_bad_out_is_refused_before_any_work(case, how, tmp_path, main_here, monkeypatch):
+    """Refused at once: the empty cache given to the run stays empty (nothing was compiled).  Each case
+    in-process (main_here), one also as a ``python -m linkedftc`` process."""
     (tmp_path / "a-file").write_text("x")
     (tmp_path / "locked").mkdir()
     undo = _immutable(tmp_path / "locked") if case == "read-only" else (lambda: None)
@@ -305,8 +306,12 @@ def test_bad_out_is_refused_before_any_work(case, tmp_path):
     path, words = BAD_OUT[case]
     try:
         t0 = time.perf_counter()
-        proc = cli("simulate", "paper", "--out", path(tmp_path), "--quiet", cwd=tmp_path,
-                   env={"LINKEDFTC_CACHE": str(fresh)})
+        args = ("simulate", "paper", "--out", path(tmp_path), "--quiet")
+        if how == "subprocess":
+            proc = cli(*args, cwd=tmp_path, env={"LINKEDFTC_CACHE": str(fresh)})
+        else:
+            monkeypatch.setenv("LINKEDFTC_CACHE", str(fresh))
+            proc = main_here(*args, cwd=tmp_path)
         elapsed = time.perf_counter() - t0
     finally:
         undo()
@@ -343,12 +348,17 @@ BAD_INPUT = {
 }
 
 
-@pytest.mark.parametrize("case", list(BAD_INPUT))
-def test_bad_input_is_one_line_exit_2_before_any_work(case, tmp_path):
+@pytest.mark.parametrize(("case", "how"), [(c, "in-process") for c in BAD_INPUT] + [("huge", "subprocess")])
+def test_bad_input_is_one_line_exit_2_before_any_work(case, how, tmp_path, main_here, monkeypatch):
+    """Each case in-process (main_here), one also as a ``python -m linkedftc`` process."""
     args, words = BAD_INPUT[case]
     fresh = tmp_path / "fresh-cache"
     fresh.mkdir()
-    proc = cli("simulate", "paper", *args, "--quiet", cwd=tmp_path, env={"LINKEDFTC_CACHE": str(fresh)})
+    if how == "subprocess":
+        proc = cli("simulate", "paper", *args, "--quiet", cwd=tmp_path, env={"LINKEDFTC_CACHE": str(fresh)})
+    else:
+        monkeypatch.setenv("LINKEDFTC_CACHE", str(fresh))
+        proc = main_here("simulate", "paper", *args, "--quiet", cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     line = one_line(proc)
     assert line.startswith("linkedftc simulate: error: ")
