@@ -13,8 +13,12 @@ import math
 import re
 import shlex
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import UsageError
+
+if TYPE_CHECKING:
+    from .spec import SweepSpec
 
 #: A string that ``--set`` reads back as itself without quotes.
 WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")
@@ -69,7 +73,7 @@ def rerun_command(base: str, overrides: dict) -> str:
     return " ".join(parts)
 
 
-def rerun_commands(spec, run_ids: list[int]) -> dict[int, str]:
+def rerun_commands(spec: SweepSpec, run_ids: list[int]) -> dict[int, str]:
     """The command of each run id of ``spec`` (ids it does not have are left out)."""
     runs = spec.runs()
     return {i: rerun_command(spec.base_name, runs[i].overrides) for i in run_ids if 0 <= i < len(runs)}

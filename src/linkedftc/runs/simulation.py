@@ -30,6 +30,7 @@ from ..scenarios.loop_inputs import initial_state, input_stream, loop_structure,
 from .limits import bytes_text, env_number
 
 if TYPE_CHECKING:
+    from ..loop.structure import LoopStructure
     from ..scenarios.scenario import Scenario
 
 #: Steps per call into the C loop (about 15 ms of work each on this machine).
@@ -108,7 +109,7 @@ def _progress_mode(progress) -> str | None:
     return "bar" if progress else None
 
 
-def slip_check(sc: Scenario, st, x) -> dict | None:
+def slip_check(sc: Scenario, st: LoopStructure, x: np.ndarray) -> dict | None:
     """The no-slip check's result from the final state (loop/slip.py): per robot the peak of
     |lambda_i| / (mu N_i) and the time above 1, over every step of the run."""
     if not st.slip:

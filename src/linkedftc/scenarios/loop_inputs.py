@@ -24,7 +24,7 @@ if TYPE_CHECKING:  # for annotations: scenario.py reaches this module through ph
     from .scenario import Scenario
 
 
-def loop_structure(sc) -> LoopStructure:
+def loop_structure(sc: Scenario) -> LoopStructure:
     """The structure of the compiled loop that runs ``sc`` (what shapes its step function)."""
     noisy = any(s > 0 for s in sc.noise.std)
     return LoopStructure(sc.model, tuple(b.sigma for b in sc.bank), sc.monitor.name, sc.reference.kind, noisy,
@@ -34,7 +34,7 @@ def loop_structure(sc) -> LoopStructure:
                          log_commanded=sc.logging.commanded)
 
 
-def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
+def pack_parameters(sc: Scenario, st: LoopStructure) -> np.ndarray:
     """The numeric input P of the step function (layout: LoopStructure.p_layout)."""
     L, P = st.p_layout, np.zeros(st.n_P)
     g, m = sc.gains, sc.monitor
@@ -48,9 +48,11 @@ def pack_parameters(sc, st: LoopStructure) -> np.ndarray:
     P[L["monitor"]] = (m.c1, m.c2, m.lam)
     P[L["hysteresis"]] = (m.hysteresis_factor, m.hysteresis_margin)
     P[L["ref"]] = reference_inputs(sc.reference.kind, sc.reference.params)
-    if st.sampled:
+    if st.sampled:  # loop_structure(sc) has sampled, slip exactly where sc has the table
+        assert sc.sampling is not None
         P[L["n_s"]] = sc.sampling.steps(sc.dt)
     if st.slip:
+        assert sc.slip is not None
         P[L["friction"]] = friction_inputs(sc.slip.mu, sc.slip.load_share)
     return P
 
@@ -72,7 +74,7 @@ def input_stream(sc: Scenario) -> InputStream:
     return InputStream(sc.noise.std, sc.noise.seed, sc.dt, failure_schedule(sc))
 
 
-def initial_state(sc, st: LoopStructure, noise0: np.ndarray) -> np.ndarray:
+def initial_state(sc: Scenario, st: LoopStructure, noise0: np.ndarray) -> np.ndarray:
     """X(0): the plant's initial state, filters at the first measurement, law 1 active."""
     X, XL, UL = np.zeros(st.n_X), st.x_layout, st.u_layout
     start = np.asarray(sc.initial.values, dtype=float)  # the measured signals: q, then eta
