@@ -100,32 +100,28 @@ def test_on_an_on_axle_chain_the_rule_is_the_on_axle_rule():
         assert offset_row(label, model.wheels, rule)[:2] == rule_row(label, model.wheels, axle)[:2], label
 
 
-def test_offset_chain_3s_closed_form_table_agrees_but_where_its_search_missed_a_singular_point():
+def test_offset_chain_3s_closed_form_table_agrees_with_the_rule_on_every_row():
     """offset-chain-3 (closed form route, every pattern searched numerically on a grid): the rule gives every
-    row's rank and kind, except two rows the table calls "always" and the rule "generic"; the point the rule
-    builds on their set lies inside the table's admissible region, and there the emitted Bbar sigma loses rank:
-    the grid search missed an isolated point."""
+    row's rank and kind.  Two rows, 101001 and its mirror image 010110, have an isolated singular point within
+    EDGE of the kinematic singular set, where the grid's local searches do not look: the table takes it from the
+    rule's construction (redundancy._structural_points), and there the emitted Bbar sigma loses rank."""
     model = mdl.MODELS["offset-chain-3"]
     rule = offset_rule(model)
-    rows = model_manifest("offset-chain-3")["redundancy"]
+    rows = {row["sigma"]: row for row in model_manifest("offset-chain-3")["redundancy"]}
     fB = load_model("offset-chain-3")["Bbar"]
     p = np.array([float(d.default) for d in model.declarations])
     par = {d.name: float(d.default) for d in model.declarations}
-    differ = []
-    for row in rows:
-        rank, kind, _ = offset_row(row["sigma"], model.wheels, rule)
-        assert rank == row["rank"], row["sigma"]
-        if kind != row["compensable"]:
-            differ.append(row["sigma"])
-            assert (row["compensable"], kind) == ("always", "generic")
-            sigma = tuple(int(c) for c in row["sigma"])
-            ((_, phi),) = singular_configurations(model, sigma, par, random.Random(1))
-            assert np.all(np.abs(phi) < math.pi / 2 - 0.1)  # inside the searched box, EDGE = 0.1 from its edge
-            d1, d2, e2 = (par[n] for n in ("d1", "d2", "e2"))  # the heading-rate determinant keeps its sign
-            assert d1 * math.cos(phi[0]) * math.cos(phi[1]) + e2 * math.sin(phi[0]) * math.sin(phi[1]) > 0
-            B = np.array(fB(_q(phi, random.Random(2)), p))
-            assert _rank(B) == 2 and _rank(B[:, [j for j, s in enumerate(sigma) if s]]) == 1
-    assert sorted(differ) == ["010110", "101001"]
+    for label, row in rows.items():
+        assert offset_row(label, model.wheels, rule)[:2] == (row["rank"], row["compensable"]), label
+    for label in ("101001", "010110"):
+        sigma = tuple(int(c) for c in label)
+        ((_, phi),) = singular_configurations(model, sigma, par, random.Random(1))
+        assert np.all(np.abs(phi) < math.pi / 2 - 0.1)  # inside the searched box, EDGE = 0.1 from its edge
+        d1, d2, e2 = (par[n] for n in ("d1", "d2", "e2"))  # the heading-rate determinant keeps its sign
+        assert d1 * math.cos(phi[0]) * math.cos(phi[1]) + e2 * math.sin(phi[0]) * math.sin(phi[1]) > 0
+        assert np.allclose(rows[label]["singular_points"], [phi], atol=1e-6)
+        B = np.array(fB(_q(phi, random.Random(2)), p))
+        assert _rank(B) == 2 and _rank(B[:, [j for j, s in enumerate(sigma) if s]]) == 1
 
 
 def test_a_wrong_rule_or_a_wrong_singular_set_fails_the_derive_check(monkeypatch):

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import random
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,7 @@ from ..constraints.nonholonomic import constraint_matrix, heading_rate_determina
 from ..description.chain import ChainModel
 from ..description.model import NOMINAL, theta1, theta2
 from ..symbolic import phi
+from .offset_redundancy import singular_configurations
 
 RANK_TOL = 1e-8  # rho below this: rank < 2
 EDGE = 0.1  # searches start at least this far (rad) inside the admissible box: at its edge rho -> 0
@@ -45,6 +47,7 @@ ADMISSIBLE = math.pi / 2 - 1e-3  # sampled |theta_i - theta_{i+1}| <= ADMISSIBLE
 GRID = {1: 4001, 2: 161, 3: 41}  # grid points per relative angle, by their number
 MAX_POINTS = 12  # singular points listed per pattern
 MAX_STARTS = 48  # local searches per pattern
+STRUCTURAL_TRIES = 8  # draws of the offset rule's singular sets (their free angles) per pattern
 PULL = 1e-6  # weight of |x - x0|^2 in a local search
 
 
@@ -297,9 +300,33 @@ def _numeric_rank(model, sigma, bbar: _Sampled) -> PatternRank:
         point = _free_angles(res.x, rank_of, bbar)
         if all(not _same(point, p) for p in points):
             points.append(point)
+    if not points and not model.on_axle:
+        points = _structural_points(model, tuple(sigma), rank_of, bbar)
     if not points:
         return PatternRank(tuple(sigma), 2, "always", "", **kw)
     return _generic(tuple(sigma), sorted(points, key=_order), model, kw["method"], total=len(points))
+
+
+def _structural_points(model: ChainModel, sigma: tuple[int, ...], rank_of, bbar: _Sampled) -> list[tuple[float, ...]]:
+    """Points of the offset rule's singular sets (offset_redundancy.py), at the default parameters, inside the
+    admissible box where Bbar sigma loses rank.  The grid's local searches miss a set that is an isolated point
+    (three wheels' conditions meeting in one) within EDGE of the kinematic singular set, where they do not look:
+    offset-chain-3's 101001 at phi = (-1.3527, 0.9579), D/D(0) = 0.054; the rule builds it exactly."""
+    par = {d.name: float(d.default) for d in model.declarations}
+    rng = random.Random(7)
+    out: list[tuple[float, ...]] = []
+    for _ in range(STRUCTURAL_TRIES):
+        for _, angles in singular_configurations(model, sigma, par, rng):
+            if np.max(np.abs(angles)) > ADMISSIBLE - EDGE or rank_of(angles) >= RANK_TOL:
+                continue
+            # Built, not searched: rho is 0 to rounding there, so the kinematics need only be regular at the point
+            # (the local searches keep EDGE from the kinematic singular set, where rho -> 0 anyway).
+            if not bbar.regular_at(angles)[0]:
+                continue
+            point = _free_angles(angles, rank_of, bbar)
+            if all(not _same(point, p) for p in out):
+                out.append(point)
+    return out
 
 
 def _order(p: tuple[float, ...]) -> list[float]:
