@@ -62,10 +62,26 @@ def failures(res: SimulationResult) -> list:
     return [f for f in res.scenario.failures[1:] if f.time <= res.t[-1]]
 
 
+#: The width of one character of a 7.5-pt label (pt): whether a label fits between its neighbours.
+CHAR_PT = 0.6 * 7.5
+
+
 def failure_lines(ax, res: SimulationResult, *, labelled: bool = False) -> None:
-    """A dotted line at each failure instant; ``labelled``: the new true pattern above the axes."""
-    for f in failures(res):
+    """A dotted line at each failure instant; ``labelled``: the new true pattern above the axes, as
+    sigma_(k) of the bank where the patterns written out would run into each other (a long chain's)."""
+    fs = failures(res)
+    for f in fs:
         ax.axvline(f.time, color="0.35", lw=0.9, ls=":", zorder=1)
-        if labelled:
-            ax.text(f.time, 1.01, rf"$\sigma$ = {f.pattern.label}", transform=ax.get_xaxis_transform(), ha="center",
-                    va="bottom", fontsize=7.5, color="0.25")
+    if not labelled or not fs:
+        return
+    times = [0.0, *(f.time for f in fs), float(res.t[-1])]
+    gap = min(b - a for a, b in zip(times, times[1:], strict=False)) / max(times[-1], 1e-12)
+    width_pt = ax.get_window_extent().width * 72 / ax.figure.dpi  # as laid out so far (a figure or a subfigure)
+    bank = [p.label for p in res.scenario.bank]
+    short = max((len(f.pattern.label) + 4) * CHAR_PT for f in fs) > gap * width_pt
+    for f in fs:
+        k = bank.index(f.pattern.label) + 1 if f.pattern.label in bank else 0
+        text = (rf"$\sigma_{{({k})}}$" if k else r"$\sigma$ not in the bank") if short else \
+            rf"$\sigma$ = {f.pattern.label}"
+        ax.text(f.time, 1.01, text, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=7.5,
+                color="0.25")

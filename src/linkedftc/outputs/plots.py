@@ -133,10 +133,9 @@ def share_on_true(segs: np.ndarray, edges: np.ndarray, windows: list[dict], n_la
     return np.bincount(into, weights=on, minlength=len(edges) - 1) / np.diff(edges)
 
 
-#: Fig. 8's true-pattern band: its width (pt, of the 8.5 in figure) and the width of one character of
-#: its 7.5-pt labels (pt), to tell whether a window's label fits inside the window.
+#: Fig. 8's true-pattern band: its width (pt, of the 8.5 in figure), to tell with the width of one character
+#: of its 7.5-pt labels (figure_kit.CHAR_PT) whether a window's label fits inside the window.
 BAND_WIDTH_PT = 0.8 * 8.5 * 72
-CHAR_PT = 0.6 * 7.5
 
 
 def _switching(res: SimulationResult, save) -> None:
@@ -154,7 +153,7 @@ def _switching(res: SimulationResult, save) -> None:
         k = w["true_law"]
         text = rf"$\sigma_{{({k})}}$ = {w['true_pattern']}" if k else f"{w['true_pattern']} (not in the bank)"
         span_pt = (w["end"] - w["start"]) / duration * BAND_WIDTH_PT
-        if len(w["true_pattern"]) + 6 > span_pt / CHAR_PT:  # a long chain's pattern would run into the next window
+        if len(w["true_pattern"]) + 6 > span_pt / kit.CHAR_PT:  # a long chain's pattern would run into the next window
             text = rf"$\sigma_{{({k})}}$" if k else "not in the bank"  # the legend spells each pattern out
         band.text((w["start"] + w["end"]) / 2, 0.5, text, ha="center", va="center", fontsize=7.5, color="white",
                   clip_on=True, weight="bold")
