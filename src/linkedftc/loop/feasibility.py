@@ -138,6 +138,15 @@ def pattern_needs(sc: _Scenario, n_points: int = 2001) -> list[PatternNeed]:
 LINK_ANGLE_LIMIT = math.radians(80.0)
 
 
+#: The reference checks' time grid: 10 dt apart, at most this many points.
+GRID_POINTS = 10001
+
+
+def check_times(duration: float, dt: float) -> np.ndarray:
+    """The times at which the reference checks look at a run (:data:`GRID_POINTS`)."""
+    return np.linspace(0.0, duration, max(min(math.ceil(duration / (10 * dt)) + 1, GRID_POINTS), 2))
+
+
 @lru_cache(maxsize=64)
 def link_angle_problem(law: str, model: str, kind: str, params: tuple, parameters: tuple,
                          duration: float, dt: float) -> tuple[float, int, float] | None:
@@ -146,8 +155,7 @@ def link_angle_problem(law: str, model: str, kind: str, params: tuple, parameter
     configuration along the reference reaches :data:`LINK_ANGLE_LIMIT` or is not finite; None
     when the whole reference is feasible.  For a law with an ``ideal`` function (the flat law's:
     its configuration along the reference is algebraic)."""
-    n = max(min(math.ceil(duration / (10 * dt)) + 1, 10001), 2)
-    times = np.linspace(0.0, duration, n)
+    times = check_times(duration, dt)
     _, q, _ = ideal_motion(model, model_chain(model).law(law), kind, params, parameters, times)
     rows = q.T  # [x, y, theta_N .. theta_1]
     N = rows.shape[1] - 2
@@ -162,4 +170,4 @@ def link_angle_problem(law: str, model: str, kind: str, params: tuple, parameter
 
 
 __all__ = ["PatternNeed", "ideal_motion", "ideal_torques", "pattern_needs", "LINK_ANGLE_LIMIT",
-           "link_angle_problem"]
+           "link_angle_problem", "check_times", "GRID_POINTS"]

@@ -35,14 +35,14 @@ import numpy as np
 
 from ..model.generated import load_model, model_chain, model_manifest
 from . import reference as ref
+from .feasibility import check_times
 
 #: The link angle at which a run stops (the loop's jackknife stop, LoopStructure.status_texts).
 JACKKNIFE_ANGLE = math.pi / 2
 #: The step of the kinematic integration (RK4), s: time constants are ell / v_d, d_i / v_i, 1 / kappa0.
 KINEMATIC_STEP = 0.02
-#: The most points of the reference's radius grid (as loop/feasibility.py's link angles) and of the
-#: kinematic integration (500 s at KINEMATIC_STEP).
-GRID_POINTS, MAX_POINTS = 10001, 25001
+#: The most points of the kinematic integration (500 s at KINEMATIC_STEP).
+MAX_POINTS = 25001
 
 
 @dataclass(frozen=True)
@@ -99,11 +99,11 @@ def _signals(kind: str, n: int) -> ca.Function:
 
 @lru_cache(maxsize=64)
 def tightest_turn(kind: str, params: tuple[float, ...], duration: float, dt: float) -> tuple[float, float]:
-    """(time, radius) of the reference's tightest turn |v_d / omega_d| on a grid of the run (10 dt
-    apart, at most :data:`GRID_POINTS` points): the first time within 1e-9 of the smallest radius
-    (t = 0 on a circle); radius inf for a straight line."""
-    n = max(min(math.ceil(duration / (10 * dt)) + 1, GRID_POINTS), 2)
-    times = np.linspace(0.0, duration, n)
+    """(time, radius) of the reference's tightest turn |v_d / omega_d| on the checks' grid of the run
+    (feasibility.check_times): the first time within 1e-9 of the smallest radius (t = 0 on a circle);
+    radius inf for a straight line."""
+    times = check_times(duration, dt)
+    n = len(times)
     r = np.array(_signals(kind, n)(times[None, :], ref.reference_inputs(kind, params)))
     with np.errstate(divide="ignore"):
         radius = np.abs(r[3]) / np.abs(r[4])
