@@ -91,11 +91,6 @@ def _value(e: sp.Expr, bindings: dict[sp.Symbol, ca.SX]) -> ca.SX:
     raise NotImplementedError(f"the structured route takes parameters and coordinates as they are, got {e}")
 
 
-def kinematic_rates(model: ChainModel, q: ca.SX, eta: ca.SX, p: dict[str, ca.SX]) -> ca.SX:
-    """qdot = S(q) eta by the two sweeps over the links (module docstring); ``p``: parameter by name."""
-    return body_frame_dynamics(model, q, eta, p)["along"]
-
-
 def chain_points(model: ChainModel, q: ca.SX, p: dict[str, ca.SX]) -> dict[str, ca.SX]:
     """The named points of chain.ChainModel.points, by the same recursion from P_N, each link one step
     (O(N) nodes; the SymPy forms flatten every P_i into a sum of N terms)."""
@@ -216,4 +211,4 @@ def structured_dynamics(model: ChainModel, point_names: list[str]) -> Structured
     return StructuredModel(model, sym, sx)
 
 
-__all__ = ["StructuredModel", "structured_dynamics", "kinematic_rates", "QUANTITIES"]
+__all__ = ["StructuredModel", "structured_dynamics", "QUANTITIES"]

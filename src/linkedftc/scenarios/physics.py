@@ -115,4 +115,4 @@ def check_holdable(sc: Scenario, origin: str) -> None:
                      "hold them at rest; raise tau_max or lower the stuck torque")
 
 
-__all__ = ["check_physics", "check_feasible", "check_turns", "check_holdable"]
+__all__ = ["check_physics", "check_feasible", "check_turns", "check_holdable", "check_reach"]
